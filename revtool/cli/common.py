@@ -1,0 +1,122 @@
+"""Options and helpers shared by every command (SPEC §2), defined once.
+
+Each command module is a thin skin: parse options, call one library function, render
+the result (a rich summary on stderr/stdout, or ``--json`` on stdout). Library code
+never imports from here; it reports progress through an ``on_progress(done, total)``
+callback and fails with :class:`revtool.errors.RevtoolError`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+err_console = Console(stderr=True, highlight=False)
+out_console = Console(highlight=False)
+
+ProgressCallback = Callable[[int, int], None]
+
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or chatter on stderr.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON summary on stdout.")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite existing output files.")]
+LogsArg = Annotated[list[Path], typer.Argument(help="Log files or bag directories (.mcap, ROS 2 bag dir, ROS 1 .bag).", show_default=False)]
+TopicMapOpt = Annotated[
+    Path | None,
+    typer.Option("--topic-map", help="TOML topic map for real bags (scan/odom/cmd_vel topics, channels, scale).", show_default=False),
+]
+ScanTopicOpt = Annotated[str | None, typer.Option("--scan-topic", help="LaserScan topic holding the state.", show_default=False)]
+OdomTopicOpt = Annotated[
+    str | None, typer.Option("--odom-topic", help="Odometry topic steps are segmented from (real bags).", show_default=False)
+]
+CmdVelTopicOpt = Annotated[
+    str | None, typer.Option("--cmd-vel-topic", help="Twist topic steps are segmented from (real bags).", show_default=False)
+]
+ChannelsOpt = Annotated[
+    str | None,
+    typer.Option("--channels", help="State channels: beam indices '0,90,180' or ranges '0:421:10', or angles in degrees 'deg:-90,0,90'.", show_default=False),
+]
+RosDistroOpt = Annotated[
+    str, typer.Option("--ros-distro", help="Typestore for bags without embedded message definitions.")
+]
+
+
+def _to_jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _to_jsonable(value.tolist())
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        f = float(value)
+        return f if np.isfinite(f) else (None if np.isnan(f) else ("inf" if f > 0 else "-inf"))
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def emit_json(summary: dict[str, Any]) -> None:
+    """Print ``summary`` as JSON on stdout (NaN becomes null, numpy types become Python)."""
+    sys.stdout.write(json.dumps(_to_jsonable(summary), indent=2, sort_keys=False) + "\n")
+    sys.stdout.flush()
+
+
+def info(message: str, *, quiet: bool) -> None:
+    """A human line on stderr, unless ``--quiet``."""
+    if not quiet:
+        err_console.print(message)
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> Iterator[ProgressCallback]:
+    """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr."""
+    if quiet or not err_console.is_terminal and not _force_progress():
+        yield lambda done, tot: None
+        return
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        task = bar.add_task(description, total=total)
+
+        def update(done: int, tot: int) -> None:
+            bar.update(task, completed=done, total=tot)
+
+        yield update
+
+
+def _force_progress() -> bool:
+    import os
+
+    return os.environ.get("REVTOOL_PROGRESS") == "1"
+
+
+__all__ = [
+    "ChannelsOpt",
+    "CmdVelTopicOpt",
+    "ForceOpt",
+    "JsonOpt",
+    "LogsArg",
+    "OdomTopicOpt",
+    "ProgressCallback",
+    "QuietOpt",
+    "RosDistroOpt",
+    "ScanTopicOpt",
+    "TopicMapOpt",
+    "emit_json",
+    "err_console",
+    "info",
+    "out_console",
+    "progress_bar",
+]

@@ -1,0 +1,10 @@
+"""`revtool cycles` (being built; see its issue)."""
+
+from __future__ import annotations
+
+from revtool.errors import UsageError
+
+
+def command() -> None:
+    """Not built yet."""
+    raise UsageError("revtool cycles: not built yet")

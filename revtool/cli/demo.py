@@ -1,0 +1,10 @@
+"""`revtool demo` (being built; see its issue)."""
+
+from __future__ import annotations
+
+from revtool.errors import UsageError
+
+
+def command() -> None:
+    """Not built yet."""
+    raise UsageError("revtool demo: not built yet")

@@ -1,0 +1,244 @@
+"""The step table: the one in-memory form every log becomes (SPEC §3).
+
+Whatever the source (a revtool simulator MCAP, a ROS 2 bag, a ROS 1 bag), the reading
+layer (:mod:`revtool.logs`) produces a :class:`StepTable`; every algorithm downstream
+(learn, evaluate, identify-pairs, ...) consumes one. Arrays only, no per-step objects.
+
+Conventions:
+- ``state_before[i]`` / ``state_after[i]``: state channels (e.g. range readings multiplied
+  by ``scale``) at the step's start and end boundary; float64, shape (N, D).
+- ``action_id[i]``: index into ``actions`` (-1 where the step has no discrete action,
+  e.g. continuous motion from a real bag).
+- ``action_vec[i]``: commanded motion ``[m_trans (m), m_rot (rad)]``; for real bags the
+  odometry delta of the segmented step.
+- ``collision[i]``: ground-truth collision flag, meaningful only where
+  ``collision_known[i]`` (the simulator knows; real bags do not).
+- ``reward[i]``: the RL baseline's reward as logged (NaN where unknown);
+  ``completed[i]``: fraction of the commanded motion actually achieved (NaN where unknown).
+- ``t[i]``: step start, int nanoseconds; ``episode[i]``: episode id. Steps of different
+  episodes never form a reversal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from revtool.errors import StepTableError
+
+
+@dataclass(frozen=True)
+class Action:
+    """One discrete action: a label and its motion ``[m_trans (m), m_rot (rad)]``."""
+
+    name: str
+    vec: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ActionSet:
+    """A discrete action set with its reverse pairs (``reverse[name] -> name``)."""
+
+    actions: tuple[Action, ...]
+    reverse: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        names = [a.name for a in self.actions]
+        if len(set(names)) != len(names):
+            raise StepTableError(f"action set: duplicate action names {names}")
+        for a, b in self.reverse.items():
+            if a not in names or b not in names:
+                raise StepTableError(f"reverse pairs: unknown action in {a!r} -> {b!r} (actions: {names})")
+        object.__setattr__(self, "reverse", MappingProxyType(dict(self.reverse)))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.actions)
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise StepTableError(f"unknown action {name!r} (actions: {', '.join(self.names)})") from None
+
+    def vectors(self) -> np.ndarray:
+        """(A, 2) array of the action vectors."""
+        return np.array([a.vec for a in self.actions], dtype=np.float64).reshape(-1, 2)
+
+    def reverse_ids(self) -> np.ndarray:
+        """(A,) int array: id of each action's reverse, -1 where it has none."""
+        out = np.full(len(self.actions), -1, dtype=np.int64)
+        for a, b in self.reverse.items():
+            out[self.index(a)] = self.index(b)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "actions": [{"name": a.name, "vec": list(a.vec)} for a in self.actions],
+            "reverse": dict(self.reverse),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ActionSet:
+        try:
+            actions = tuple(
+                Action(str(a["name"]), (float(a["vec"][0]), float(a["vec"][1]))) for a in data["actions"]
+            )
+            reverse = {str(k): str(v) for k, v in dict(data.get("reverse", {})).items()}
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            raise StepTableError(f"action set: malformed description ({err})") from err
+        return cls(actions, reverse)
+
+
+@dataclass(frozen=True)
+class SourceFile:
+    """Provenance of one log read into a table."""
+
+    path: str
+    sha256: str
+    format: str  # e.g. "mcap", "rosbag2-sqlite3", "rosbag2-mcap", "rosbag1"
+
+
+@dataclass(frozen=True, eq=False)
+class StepTable:
+    """All steps of one or more logs as numpy arrays (see the module docstring)."""
+
+    state_before: np.ndarray
+    state_after: np.ndarray
+    action_id: np.ndarray
+    action_vec: np.ndarray
+    collision: np.ndarray
+    collision_known: np.ndarray
+    t: np.ndarray
+    episode: np.ndarray
+    channels: tuple[str, ...]
+    scale: float = 1.0
+    action_set: ActionSet | None = None
+    reward: np.ndarray | None = None
+    completed: np.ndarray | None = None
+    sources: tuple[SourceFile, ...] = ()
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.action_id)
+        sb = np.asarray(self.state_before, dtype=np.float64)
+        sa = np.asarray(self.state_after, dtype=np.float64)
+        if sb.ndim != 2 or sa.shape != sb.shape or sb.shape[0] != n:
+            raise StepTableError(
+                f"step table: state arrays must be (N, D) alike with N={n}, got {sb.shape} and {sa.shape}"
+            )
+        if len(self.channels) != sb.shape[1]:
+            raise StepTableError(f"step table: {len(self.channels)} channel names for {sb.shape[1]} channels")
+        fix: dict[str, Any] = {
+            "state_before": sb,
+            "state_after": sa,
+            "action_id": np.asarray(self.action_id, dtype=np.int64),
+            "action_vec": np.asarray(self.action_vec, dtype=np.float64).reshape(n, 2),
+            "collision": np.asarray(self.collision, dtype=bool).reshape(n),
+            "collision_known": np.asarray(self.collision_known, dtype=bool).reshape(n),
+            "t": np.asarray(self.t, dtype=np.int64).reshape(n),
+            "episode": np.asarray(self.episode, dtype=np.int64).reshape(n),
+            "reward": (np.full(n, np.nan) if self.reward is None else np.asarray(self.reward, np.float64).reshape(n)),
+            "completed": (
+                np.full(n, np.nan) if self.completed is None else np.asarray(self.completed, np.float64).reshape(n)
+            ),
+            "channels": tuple(str(c) for c in self.channels),
+            "meta": MappingProxyType(dict(self.meta)),
+        }
+        for name, value in fix.items():
+            object.__setattr__(self, name, value)
+        for arr in (self.state_before, self.state_after, self.action_id, self.action_vec, self.collision):
+            arr.setflags(write=False)
+
+    def __len__(self) -> int:
+        return int(self.action_id.shape[0])
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.state_before.shape[1])
+
+    @property
+    def has_ground_truth(self) -> bool:
+        return bool(len(self) and self.collision_known.all())
+
+    def action_names(self) -> np.ndarray:
+        """(N,) array of action labels ('' where the step has no discrete action)."""
+        names = np.array(["", *(self.action_set.names if self.action_set else ())], dtype=object)
+        return names[self.action_id + 1]
+
+    def select(self, mask_or_index: np.ndarray) -> StepTable:
+        """A new table of the selected steps (boolean mask or index array)."""
+        idx = np.asarray(mask_or_index)
+        return replace(
+            self,
+            state_before=self.state_before[idx],
+            state_after=self.state_after[idx],
+            action_id=self.action_id[idx],
+            action_vec=self.action_vec[idx],
+            collision=self.collision[idx],
+            collision_known=self.collision_known[idx],
+            t=self.t[idx],
+            episode=self.episode[idx],
+            reward=self.reward[idx] if self.reward is not None else None,
+            completed=self.completed[idx] if self.completed is not None else None,
+        )
+
+    def with_channels(self, index: np.ndarray | list[int]) -> StepTable:
+        """A new table keeping only the given state channels (by index)."""
+        idx = np.asarray(index, dtype=np.int64)
+        return replace(
+            self,
+            state_before=self.state_before[:, idx],
+            state_after=self.state_after[:, idx],
+            channels=tuple(self.channels[i] for i in idx),
+        )
+
+
+def concat(tables: list[StepTable]) -> StepTable:
+    """Concatenate tables of the same channels and action set; episodes are kept apart."""
+    if not tables:
+        raise StepTableError("no step tables to concatenate")
+    first = tables[0]
+    for tab in tables[1:]:
+        if tab.channels != first.channels:
+            raise StepTableError(
+                f"logs have different state channels: {len(first.channels)} vs {len(tab.channels)} channels"
+            )
+        a = first.action_set.to_dict() if first.action_set else None
+        b = tab.action_set.to_dict() if tab.action_set else None
+        if a != b:
+            raise StepTableError("logs have different action sets")
+    episodes = []
+    offset = 0
+    for tab in tables:
+        ep = tab.episode
+        if len(ep):
+            _, inv = np.unique(ep, return_inverse=True)
+            episodes.append(inv + offset)
+            offset += int(inv.max()) + 1
+        else:
+            episodes.append(ep)
+    return StepTable(
+        state_before=np.concatenate([t.state_before for t in tables]),
+        state_after=np.concatenate([t.state_after for t in tables]),
+        action_id=np.concatenate([t.action_id for t in tables]),
+        action_vec=np.concatenate([t.action_vec for t in tables]),
+        collision=np.concatenate([t.collision for t in tables]),
+        collision_known=np.concatenate([t.collision_known for t in tables]),
+        t=np.concatenate([t.t for t in tables]),
+        episode=np.concatenate(episodes),
+        channels=first.channels,
+        scale=first.scale,
+        action_set=first.action_set,
+        reward=np.concatenate([t.reward for t in tables if t.reward is not None]),
+        completed=np.concatenate([t.completed for t in tables if t.completed is not None]),
+        sources=tuple(s for t in tables for s in t.sources),
+        meta=dict(first.meta),
+    )
+
+
+__all__ = ["Action", "ActionSet", "SourceFile", "StepTable", "concat"]
