@@ -18,6 +18,7 @@ import hashlib
 import io
 import json
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -107,7 +108,7 @@ def load(path: Path | str, kind: str | None = None) -> tuple[dict[str, Any], dic
             npz = zf.read(ARRAYS)
     except ModelFileError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError, UnicodeDecodeError, KeyError) as err:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, UnicodeDecodeError, KeyError, NotImplementedError) as err:
         raise ModelFileError(f"{path}: damaged or not a revtool model file ({type(err).__name__}: {err})") from err
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
         raise ModelFileError(f"{path}: not a revtool model file (format {manifest.get('format') if isinstance(manifest, dict) else None!r})")
@@ -123,7 +124,7 @@ def load(path: Path | str, kind: str | None = None) -> tuple[dict[str, Any], dic
     try:
         with np.load(io.BytesIO(npz), allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as err:
+    except (ValueError, OSError, zipfile.BadZipFile, zlib.error, EOFError, KeyError) as err:
         raise ModelFileError(f"{path}: damaged arrays ({err})") from err
     for name in manifest.get("arrays", {}):
         if name not in arrays:
