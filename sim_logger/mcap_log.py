@@ -168,7 +168,7 @@ class RunLogWriter:
         self.run_info = info
         self._run_json = json.dumps(info, allow_nan=False, separators=(",", ":"))
         self._path = Path(path) if isinstance(path, str | Path) else None
-        self._stream: IO[bytes] = open(self._path, "wb") if self._path else path  # noqa: SIM115
+        self._stream: IO[bytes] = open(self._path, "wb") if self._path else path
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=comp)
         self._writer.start(profile=PROFILE, library=LIBRARY)

@@ -145,7 +145,7 @@ def write_log(
         "seed": int(seed),
         "pattern": pattern,
         "steps": int(n),
-        "episodes": int(len(np.unique(ep))) if n else 0,
+        "episodes": len(np.unique(ep)) if n else 0,
         "sim_logger_version": "test",
         "actions": aset,
         "reverse": rev,
