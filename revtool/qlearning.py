@@ -1,0 +1,415 @@
+"""The Q-learning baseline of the collision-prediction benchmark (SPEC §6; thesis §4.1.1,
+App. A §III.A.c, App. B §3.6).
+
+The baseline is tabular Q-learning with no look-ahead (γ = 0: the runs are random motion,
+so only the immediate reward matters). States are the range readings discretized into
+tiles (``RLtilesize = 168`` on ×1000 readings, App. B §3.7), a Q cell is a (tile, action)
+pair, and the prediction for a step is ``sign(Q)`` *before* the step is learned:
+``Q < 0`` -> collision predicted, ``Q > 0`` -> no collision, ``Q == 0`` -> no prediction.
+
+Two update rules:
+
+- ``appB`` (App. B §3.6, thesis §4.1.1): ``Q <- Q + α (r - Q)``, α = 0.01;
+- ``appA`` (App. A §III.A.c step 4): ``Q <- α r + Q``, α = 0.1.
+
+Rewards, computed from the step table's ground truth (``collision``), ``completed`` and
+``action_vec`` (the reversibility model never sees any of these):
+
+- ``appB`` (App. B §4.2: "a negative reward signal proportional to the size of unfinished
+  movement"): ``r = +1`` for a collision-free step (the completed motion, as a fraction of
+  the commanded one) and ``r = -(1 - completed)`` on a collision, ``-1`` where ``completed``
+  is unknown. A collision whose motion nevertheless completed gets ``-0.001`` so that it
+  never reads as "no outcome". For discrete actions the motion length is a constant factor
+  per (tile, action) cell, so it cannot change ``sign(Q)`` under the appB update; it is
+  left out.
+- ``appA`` (App. A eq. for r): ``(|w1| + |w2|) / 100`` without collision, ``-5`` with one,
+  where ``w1, w2`` are the commanded left/right wheel displacements in wheel-decoder units,
+  derived from ``[m_trans, m_rot]`` with a wheel base (default Khepera II, 53 mm) and a
+  decoder unit (default Khepera II, 1/12 mm).
+- ``logged``: the ``reward`` recorded in the log by the simulator.
+
+Tiles: ``floor(x / tile)`` per state channel, ``x`` in the step table's units (readings ×
+``scale``; the simulator logs ×1000, i.e. millimetres). ``+inf`` (no return, REP 117),
+``-inf`` and NaN each get their own tile index. A tile row plus the action id is hashed to
+one uint64 with numpy (collisions are detected and resolved exactly), ``np.unique`` turns
+the hashes into dense cell ids, and the online pass is one sequential loop over ints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool import modelfile
+from revtool.errors import EvaluationError, ModelFileError
+from revtool.steptable import ActionSet, StepTable
+
+VARIANTS = ("appA", "appB")
+REWARDS = ("appA", "appB", "logged")
+DEFAULT_ALPHA = {"appA": 0.1, "appB": 0.01}
+KIND = "qtable"
+
+# Tile indices reserved for non-finite readings (far outside any real tile index).
+_POS_INF_TILE = np.int64(2**52)
+_NEG_INF_TILE = np.int64(-(2**52))
+_NAN_TILE = np.int64(2**53)
+
+
+@dataclass(frozen=True)
+class QParams:
+    """Parameters of the baseline; ``alpha=None`` means the variant's thesis value."""
+
+    variant: str = "appB"
+    alpha: float | None = None
+    tile: float | tuple[float, ...] = 168.0
+    reward: str = "appB"
+    wheel_base: float = 0.053  # m, Khepera II (appA reward only)
+    wheel_unit: float = 1.0 / 12000.0  # m per wheel-decoder unit, Khepera II (appA reward only)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise EvaluationError(f"Q-learning variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.reward not in REWARDS:
+            raise EvaluationError(f"Q-learning reward must be one of {', '.join(REWARDS)}, got {self.reward!r}")
+        tiles = np.atleast_1d(np.asarray(self.tile, dtype=np.float64))
+        if tiles.ndim != 1 or not np.all(np.isfinite(tiles)) or np.any(tiles <= 0):
+            raise EvaluationError(f"tile size must be positive and finite, got {self.tile!r}")
+        object.__setattr__(self, "tile", float(tiles[0]) if tiles.size == 1 else tuple(float(t) for t in tiles))
+        if self.alpha is not None and not (np.isfinite(self.alpha) and self.alpha > 0):
+            raise EvaluationError(f"Q-learning alpha must be positive, got {self.alpha!r}")
+        if not (self.wheel_base > 0 and self.wheel_unit > 0):
+            raise EvaluationError("wheel_base and wheel_unit must be positive")
+
+    @property
+    def learning_rate(self) -> float:
+        return float(DEFAULT_ALPHA[self.variant] if self.alpha is None else self.alpha)
+
+    def tile_sizes(self, n_channels: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(self.tile, dtype=np.float64))
+        if t.size == 1:
+            return np.full(n_channels, t[0])
+        if t.size != n_channels:
+            raise EvaluationError(f"{t.size} tile sizes given for {n_channels} state channels")
+        return t
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["tile"] = list(self.tile) if isinstance(self.tile, tuple) else self.tile
+        d["learning_rate"] = self.learning_rate
+        return d
+
+
+def tiles(states: np.ndarray, tile: float | np.ndarray) -> np.ndarray:
+    """(N, D) int64 tile indices ``floor(x / tile)``; +inf, -inf, NaN get reserved indices."""
+    x = np.asarray(states, dtype=np.float64)
+    size = np.broadcast_to(np.asarray(tile, dtype=np.float64), x.shape[1:])
+    with np.errstate(invalid="ignore"):
+        q = np.floor(x / size)
+    out = np.where(np.isfinite(q), q, 0.0).astype(np.int64)
+    out[np.isposinf(x)] = _POS_INF_TILE
+    out[np.isneginf(x)] = _NEG_INF_TILE
+    out[np.isnan(x)] = _NAN_TILE
+    return out
+
+
+def _hash_rows(rows: np.ndarray) -> np.ndarray:
+    """One uint64 per int64 row (splitmix64-style mixing of each column)."""
+    h = np.full(rows.shape[0], np.uint64(0x9E3779B97F4A7C15), dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for col in rows.T:
+            z = col.astype(np.uint64) + h * np.uint64(0xBF58476D1CE4E5B9)
+            z ^= z >> np.uint64(30)
+            z *= np.uint64(0xBF58476D1CE4E5B9)
+            z ^= z >> np.uint64(27)
+            z *= np.uint64(0x94D049BB133111EB)
+            h = z ^ (z >> np.uint64(31))
+    return h
+
+
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first_index, inverse)`` of the distinct rows of an int64 array, exactly.
+
+    Hash-based (fast on 10^6 rows); a hash collision is detected by comparing every row
+    with its class representative, and then the exact (slower) ``np.unique(axis=0)`` runs.
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    if rows.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    _, first, inverse = np.unique(_hash_rows(rows), return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if not np.array_equal(rows[first[inverse]], rows):  # pragma: no cover - 64-bit hash collision
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        inverse = inverse.reshape(-1)
+    return first.astype(np.int64), inverse.astype(np.int64)
+
+
+def action_keys(table: StepTable) -> np.ndarray:
+    """Per-step action key: ``action_id`` for discrete actions (>= 0).
+
+    Steps without a discrete action (continuous motion from a real bag) are keyed by a
+    63-bit hash of their exact ``action_vec`` as a negative number, which stays the same
+    from one log to the next (so a pre-loaded Q table keeps matching them).
+    """
+    ids = table.action_id.copy()
+    free = ids < 0
+    if free.any():
+        vec = np.ascontiguousarray(table.action_vec[free] + 0.0)  # -0.0 -> 0.0
+        h = _hash_rows(vec.view(np.int64)) >> np.uint64(1)
+        ids[free] = -h.astype(np.int64) - 1
+    return ids
+
+
+def rewards(table: StepTable, params: QParams) -> np.ndarray:
+    """The baseline's reward of every step (see the module docstring)."""
+    if not table.has_ground_truth and params.reward != "logged":
+        raise EvaluationError("the Q-learning reward needs ground-truth collisions, which this log does not have")
+    coll = table.collision
+    if params.reward == "appB":
+        comp = np.clip(table.completed, 0.0, 1.0)
+        penalty = np.where(np.isfinite(comp), 1.0 - comp, 1.0)
+        penalty = np.maximum(penalty, 1e-3)  # a completed collision still counts as a collision
+        return np.where(coll, -penalty, 1.0)
+    if params.reward == "appA":
+        m_trans, m_rot = table.action_vec[:, 0], table.action_vec[:, 1]
+        half = 0.5 * params.wheel_base * m_rot
+        w1 = (m_trans - half) / params.wheel_unit
+        w2 = (m_trans + half) / params.wheel_unit
+        return np.where(coll, -5.0, (np.abs(w1) + np.abs(w2)) / 100.0)
+    r = table.reward
+    bad = ~np.isfinite(r)
+    if bad.any():
+        raise EvaluationError(f"--reward logged: {int(bad.sum())} of {len(r)} steps have no logged reward (step {int(np.argmax(bad))} first)")
+    return r.copy()
+
+
+def online_q(keys: np.ndarray, reward: np.ndarray, q0: np.ndarray, *, variant: str, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """The online pass: ``(q_before (N,), q_final (K,))``; q_before[t] is read before step t learns.
+
+    A sequential loop over plain ints and floats (no per-step objects are kept); the update
+    order is the log order, so the result equals the obvious per-step reference exactly.
+    """
+    keys = np.ascontiguousarray(keys, dtype=np.int64)
+    reward = np.ascontiguousarray(reward, dtype=np.float64)
+    q = np.array(q0, dtype=np.float64).tolist()
+    out = np.empty(len(keys), dtype=np.float64)
+    mo = memoryview(out)
+    a = float(alpha)
+    i = 0
+    if variant == "appB":
+        for k, r in zip(memoryview(keys), memoryview(reward), strict=True):
+            qk = q[k]
+            mo[i] = qk
+            q[k] = qk + a * (r - qk)
+            i += 1
+    elif variant == "appA":
+        for k, r in zip(memoryview(keys), memoryview(reward), strict=True):
+            qk = q[k]
+            mo[i] = qk
+            q[k] = a * r + qk
+            i += 1
+    else:
+        raise EvaluationError(f"unknown Q-learning variant {variant!r}")
+    return out, np.asarray(q, dtype=np.float64)
+
+
+def sign_prediction(q: np.ndarray) -> np.ndarray:
+    """int8 prediction from Q: 1 collision (Q < 0), 0 no collision (Q > 0), -1 none (Q == 0)."""
+    q = np.asarray(q)
+    return np.where(q < 0, 1, np.where(q > 0, 0, -1)).astype(np.int8)
+
+
+@dataclass(frozen=True)
+class QTable:
+    """A learned Q table: one row per (tile, action) cell, with the tiling that defines it."""
+
+    params: QParams
+    channels: tuple[str, ...]
+    scale: float
+    tile_index: np.ndarray  # (K, D) int64
+    action: np.ndarray  # (K,) int64 action key
+    q: np.ndarray  # (K,) float64
+    count: np.ndarray  # (K,) int64 updates
+    action_set: ActionSet | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def empty(cls, params: QParams, channels: Sequence[str], scale: float = 1.0, action_set: ActionSet | None = None) -> QTable:
+        d = len(channels)
+        return cls(params, tuple(channels), float(scale), np.zeros((0, d), np.int64), np.zeros(0, np.int64),
+                   np.zeros(0), np.zeros(0, np.int64), action_set)
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    def lookup(self, states: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Q of each (state, action); 0 for cells never visited."""
+        sizes = self.params.tile_sizes(len(self.channels))
+        rows = np.column_stack([tiles(np.atleast_2d(states), sizes), np.asarray(action, np.int64).reshape(-1)])
+        known = np.column_stack([self.tile_index, self.action])
+        first, inv = unique_rows(np.vstack([known, rows]))
+        cell_of_class = np.full(len(first), -1, np.int64)
+        cls_known = inv[: len(known)]
+        cell_of_class[cls_known] = np.arange(len(known))
+        cells = cell_of_class[inv[len(known):]]
+        return np.where(cells >= 0, self.q[np.maximum(cells, 0)] if len(self.q) else 0.0, 0.0)
+
+    def save(self, path: Path | str, *, force: bool = False, provenance: Sequence[Mapping[str, str]] = ()) -> Path:
+        """Write with :func:`revtool.modelfile.save`, kind ``"qtable"``."""
+        manifest = {
+            "algorithm": "q-learning (gamma = 0)",
+            "params": self.params.to_dict(),
+            "tiling": {
+                "rule": "tile_index = floor(x / tile) per channel, x = reading * scale",
+                "tile": self.params.tile_sizes(len(self.channels)).tolist(),
+                "pos_inf_index": int(_POS_INF_TILE),
+                "neg_inf_index": int(_NEG_INF_TILE),
+                "nan_index": int(_NAN_TILE),
+            },
+            "prediction": "sign(Q): Q < 0 collision, Q > 0 no collision, Q == 0 (or unseen cell) no prediction",
+            "channels": list(self.channels),
+            "scale": self.scale,
+            "action_set": self.action_set.to_dict() if self.action_set is not None else None,
+            "cells": len(self),
+            "provenance": [dict(p) for p in provenance],
+            "meta": dict(self.meta),
+        }
+        arrays = {"tile_index": self.tile_index, "action": self.action, "q": self.q, "count": self.count}
+        return modelfile.save(path, KIND, manifest, arrays, force=force)
+
+    @classmethod
+    def load(cls, path: Path | str) -> QTable:
+        manifest, arrays = modelfile.load(path, KIND)
+        try:
+            p = dict(manifest["params"])
+            tile = p["tile"]
+            params = QParams(
+                variant=str(p["variant"]),
+                alpha=None if p.get("alpha") is None else float(p["alpha"]),
+                tile=tuple(tile) if isinstance(tile, list) else float(tile),
+                reward=str(p["reward"]),
+                wheel_base=float(p.get("wheel_base", 0.053)),
+                wheel_unit=float(p.get("wheel_unit", 1 / 12000)),
+            )
+            channels = tuple(str(c) for c in manifest["channels"])
+            aset = ActionSet.from_dict(manifest["action_set"]) if manifest.get("action_set") else None
+            tab = cls(params, channels, float(manifest.get("scale", 1.0)), arrays["tile_index"].astype(np.int64),
+                      arrays["action"].astype(np.int64), arrays["q"].astype(np.float64),
+                      arrays["count"].astype(np.int64), aset, dict(manifest.get("meta", {})))
+        except (KeyError, TypeError, ValueError, EvaluationError) as err:
+            raise ModelFileError(f"{path}: malformed Q table ({type(err).__name__}: {err})") from err
+        if tab.tile_index.shape != (len(tab.q), len(channels)) or tab.action.shape != tab.q.shape or tab.count.shape != tab.q.shape:
+            raise ModelFileError(f"{path}: malformed Q table (array shapes do not agree)")
+        return tab
+
+
+@dataclass(frozen=True)
+class QResult:
+    """Online output on a table: Q read before each step, its prediction, and the final table."""
+
+    q_before: np.ndarray  # (N,) float64
+    prediction: np.ndarray  # (N,) int8: -1 none, 0 no collision, 1 collision
+    table: QTable
+
+
+def check_compatible(prior: QTable, table: StepTable, source: str = "Q table") -> None:
+    """Raise if a pre-loaded Q table does not fit the channels / actions of ``table``."""
+    if prior.channels != table.channels:
+        raise EvaluationError(
+            f"{source}: state channels differ from the evaluated log ({len(prior.channels)} vs {len(table.channels)} channels:"
+            f" {','.join(prior.channels[:4])}... vs {','.join(table.channels[:4])}...)"
+        )
+    a = prior.action_set.names if prior.action_set else ()
+    b = table.action_set.names if table.action_set else ()
+    if a != b:
+        raise EvaluationError(f"{source}: action set {list(a)} differs from the evaluated log's {list(b)}")
+
+
+def online_qlearning(
+    table: StepTable,
+    params: QParams | None = None,
+    *,
+    prior: QTable | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> QResult:
+    """One online pass of the baseline over ``table`` (predict first, then learn each step).
+
+    ``prior`` pre-loads experience (App. B test 3): its cells start with their learned Q;
+    its tiling and update rule are used unless ``params`` is given.
+    """
+    if prior is not None:
+        check_compatible(prior, table)
+        params = params or prior.params
+    params = params or QParams()
+    n, d = len(table), table.n_channels
+    sizes = params.tile_sizes(d)
+    acts = action_keys(table)
+    r = rewards(table, params)
+    if on_progress:
+        on_progress(0, n)
+    rows = np.column_stack([tiles(table.state_before, sizes), acts])
+    if prior is not None and len(prior):
+        known = np.column_stack([prior.tile_index, prior.action])
+    else:
+        known = np.zeros((0, d + 1), np.int64)
+    first, inv = unique_rows(np.vstack([known, rows]))
+    all_rows = np.vstack([known, rows])[first]
+    q0 = np.zeros(len(first))
+    c0 = np.zeros(len(first), np.int64)
+    if len(known):
+        q0[inv[: len(known)]] = prior.q  # type: ignore[union-attr]
+        c0[inv[: len(known)]] = prior.count  # type: ignore[union-attr]
+    keys = inv[len(known):]
+    q_before, q_final = online_q(keys, r, q0, variant=params.variant, alpha=params.learning_rate)
+    count = c0 + np.bincount(keys, minlength=len(first))
+    if on_progress:
+        on_progress(n, n)
+    qt = QTable(params, table.channels, table.scale, all_rows[:, :d].copy(), all_rows[:, d].copy(), q_final, count,
+                table.action_set)
+    return QResult(q_before, sign_prediction(q_before), qt)
+
+
+def fit_qtable(table: StepTable, params: QParams | None = None, *, prior: QTable | None = None) -> QTable:
+    """The Q table after learning every step of ``table`` (pre-loaded experience for another log)."""
+    return online_qlearning(table, params, prior=prior).table
+
+
+def reference_qlearning(table: StepTable, params: QParams) -> np.ndarray:
+    """Naive per-step reference (dict of tuples); for tests and benchmarks only."""
+    sizes = params.tile_sizes(table.n_channels)
+    acts = action_keys(table)
+    r = rewards(table, params)
+    t = tiles(table.state_before, sizes)
+    q: dict[tuple[int, ...], float] = {}
+    out = np.empty(len(table))
+    a = params.learning_rate
+    for i in range(len(table)):
+        key = (*t[i].tolist(), int(acts[i]))
+        old = q.get(key, 0.0)
+        out[i] = old
+        q[key] = old + a * (r[i] - old) if params.variant == "appB" else a * r[i] + old
+    return out
+
+
+__all__ = [
+    "DEFAULT_ALPHA",
+    "KIND",
+    "REWARDS",
+    "VARIANTS",
+    "QParams",
+    "QResult",
+    "QTable",
+    "action_keys",
+    "check_compatible",
+    "fit_qtable",
+    "online_q",
+    "online_qlearning",
+    "reference_qlearning",
+    "rewards",
+    "sign_prediction",
+    "tiles",
+    "unique_rows",
+]

@@ -1,0 +1,143 @@
+"""Scoring semantics of revtool.evaluation, pinned on hand-made tables with known predictions."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+from test_qlearning import KHEPERA, make_table
+
+from revtool import evaluation as ev
+from revtool.errors import EvaluationError
+from revtool.qlearning import QParams, fit_qtable
+
+
+def test_correct_counts_no_prediction_as_wrong():
+    pred = np.array([-1, -1, 0, 1, 1, 0], np.int8)
+    coll = np.array([True, False, False, True, False, True])
+    assert ev.correct(pred, coll).tolist() == [False, False, True, True, False, False]
+
+
+def test_window_rates_full_windows_only():
+    hits = np.r_[np.zeros(100), np.ones(100), np.ones(50)]
+    assert ev.window_rates(hits, 100).tolist() == [0.0, 1.0]
+    assert ev.window_ends(250, 100).tolist() == [100, 200]
+    # shorter than one window: one window over everything
+    assert ev.window_rates(np.array([1, 0, 1, 1]), 100).tolist() == [0.75]
+    assert ev.window_ends(4, 100).tolist() == [4]
+    with pytest.raises(EvaluationError):
+        ev.window_rates(hits, 0)
+
+
+def test_first_step_at_70():
+    rates = np.array([0.2, 0.69, 0.7, 0.9])
+    ends = np.array([100, 200, 300, 400])
+    assert ev.first_step_at(rates, ends, 0.7) == 300
+    assert ev.first_step_at(rates, ends, 0.95) is None
+
+
+def test_confusion_counts():
+    pred = np.array([1, 1, 0, -1, 0, -1], np.int8)
+    coll = np.array([True, False, True, True, False, False])
+    c = ev.confusion(pred, coll)
+    assert c == {
+        "collision/collision": 1, "collision/free": 1, "collision/none": 1,
+        "free/collision": 1, "free/free": 1, "free/none": 1,
+    }
+
+
+def test_unknown_method():
+    with pytest.raises(EvaluationError, match="unknown method 'sarsa'"):
+        ev.check_methods(["qlearning", "sarsa"])
+    assert ev.check_methods(["qlearning,reversibility", "qlearning"]) == ("qlearning", "reversibility")
+
+
+def _wall_log(n: int = 30):
+    """One state; F always collides, B never: Q-learning's every prediction is known.
+
+    Step 0 (F) and step 1 (B) are first visits (no prediction, wrong); afterwards F is
+    predicted 'collision' (right) and B 'free' (right)."""
+    actions = ["F", "B"] * (n // 2)
+    coll = [a == "F" for a in actions]
+    return make_table([[40.0]] * n, actions, coll, completed=[0.0 if c else 1.0 for c in coll])
+
+
+def test_qlearning_scores_by_hand():
+    t = _wall_log(30)
+    e = ev.evaluate(t, methods=["qlearning"], window=10)
+    s = e.summary()
+    q = s["methods"]["qlearning"]
+    assert s["steps"] == 30 and s["window"] == 10 and s["collisions"] == 15
+    assert q["window_rates"] == [0.8, 1.0, 1.0]
+    assert q["final_window_rate"] == 1.0
+    assert q["mean_rate"] == pytest.approx(28 / 30)
+    assert q["first_step_at_70"] == 10
+    assert q["no_prediction"] == 2
+    assert q["confusion"] == {
+        "collision/collision": 14, "collision/free": 0, "collision/none": 1,
+        "free/collision": 0, "free/free": 14, "free/none": 1,
+    }
+    assert q["per_action"]["F"] == {"steps": 15, "collisions": 15, "rate": pytest.approx(14 / 15), "no_prediction": 1}
+    assert q["per_action"]["B"]["rate"] == pytest.approx(14 / 15)
+
+
+def test_qlearning_wrong_when_the_world_changes():
+    # F collides 5 times, then never again: appB Q stays negative for a while -> wrong.
+    actions = ["F"] * 10
+    coll = [True] * 5 + [False] * 5
+    t = make_table([[10.0]] * 10, actions, coll, completed=[0.0] * 5 + [1.0] * 5)
+    e = ev.evaluate(t, methods=["qlearning"], window=5)
+    # steps 1..4 right (collision predicted), step 0 none; steps 5..9: Q still < 0 -> wrong
+    assert e.hits("qlearning").tolist() == [False, True, True, True, True] + [False] * 5
+    assert e.rates("qlearning").tolist() == [0.8, 0.0]
+
+
+def test_preloaded_q_table_predicts_from_step_0():
+    prior = fit_qtable(_wall_log(20))
+    e = ev.evaluate(_wall_log(10), methods=["qlearning"], prior_q=prior, window=10)
+    assert e.summary()["methods"]["qlearning"]["window_rates"] == [1.0]
+    assert e.summary()["qlearning"]["preloaded_cells"] == 2
+
+
+def test_no_ground_truth_offers_model_predictions():
+    t = make_table([[1.0]] * 3, ["F", "B", "F"], [False] * 3, known=False)
+    with pytest.raises(EvaluationError, match="--model MODEL --predictions FILE"):
+        ev.evaluate(t, methods=["qlearning"])
+
+
+def test_train_and_test_channels_must_match():
+    a = make_table([[1.0, 2.0]] * 3, ["F", "B", "F"], [False] * 3)
+    b = make_table([[1.0]] * 3, ["F", "B", "F"], [False] * 3)
+    with pytest.raises(EvaluationError, match="state channels"):
+        ev.check_same_channels(a, b)
+    ev.check_same_channels(a, a)
+
+
+def test_predictions_csv_rows():
+    t = _wall_log(6)
+    e = ev.evaluate(t, methods=["qlearning"], window=3)
+    rows = list(csv.DictReader(io.StringIO(ev.predictions_csv(t, e.runs, scored=True))))
+    assert len(rows) == 6
+    assert list(rows[0]) == ["step", "episode", "action", "collision", "qlearning_prediction", "qlearning_q", "qlearning_correct"]
+    assert [r["action"] for r in rows] == ["F", "B"] * 3
+    assert [int(r["qlearning_prediction"]) for r in rows] == [-1, -1, 1, 0, 1, 0]
+    assert [int(r["qlearning_correct"]) for r in rows] == [0, 0, 1, 1, 1, 1]
+    assert float(rows[2]["qlearning_q"]) < 0 < float(rows[3]["qlearning_q"])
+
+
+def test_plots_are_pngs(tmp_path):
+    e = ev.evaluate(_wall_log(300), methods=["qlearning"], q_params=QParams(), window=100)
+    p1 = ev.plot_rates(e, tmp_path / "rates.png", title="wall")
+    p2 = ev.plot_confusion(e, tmp_path / "confusion.png")
+    for p in (p1, p2):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(Exception, match="already exists"):
+        ev.plot_rates(e, p1)
+    assert not list(tmp_path.glob(".*part*"))
+
+
+def test_action_set_names_in_summary():
+    e = ev.evaluate(_wall_log(4), methods=["qlearning"])
+    assert e.action_names == KHEPERA.names
