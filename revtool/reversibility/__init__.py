@@ -1,0 +1,34 @@
+"""The world-model-free reversibility model (SPEC §5; thesis §3.3.1, Fig. 4.3, App. B §3.5).
+
+Public API (docs/ARCHITECTURE.md "revtool.reversibility API")::
+
+    from revtool.reversibility import ReversibilityParams, online_assess, ReversibilityModel
+
+    res = online_assess(table, ReversibilityParams(eps_orig="auto", eps_rev="auto"))
+    res.v_rev, res.prediction, res.n_selected          # per step, online semantics
+    model = ReversibilityModel.fit(table, params); model.save("k.rmodel")
+    ReversibilityModel.load("k.rmodel").assess(state, "F")  # -> Assessment
+
+Modules: memory (reversibilities of a step table, availability rule), distances, naive
+(the brute-force reference), online (the fast exact pass), thresholds (auto ε), estimator
+(scikit-learn), params, model (file I/O).
+"""
+
+from revtool.reversibility.distances import DISTANCES, Distance
+from revtool.reversibility.memory import Reversibilities, extract
+from revtool.reversibility.model import Assessment, ReversibilityModel
+from revtool.reversibility.online import OnlineResult, online_assess
+from revtool.reversibility.params import PREDICTORS, ReversibilityParams
+
+__all__ = [
+    "DISTANCES",
+    "PREDICTORS",
+    "Assessment",
+    "Distance",
+    "OnlineResult",
+    "Reversibilities",
+    "ReversibilityModel",
+    "ReversibilityParams",
+    "extract",
+    "online_assess",
+]

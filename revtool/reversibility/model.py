@@ -1,0 +1,257 @@
+"""ReversibilityModel: the learned set of reversibilities, its assessment and its file.
+
+Model file (SPEC §8): :mod:`revtool.modelfile` kind ``"reversibility"``. Manifest keys
+besides the common ones: ``algorithm``, ``model_version`` (1), ``params`` (as given),
+``distance`` (name; weights in the ``weights`` array), ``thresholds`` (resolved values and
+how they were chosen), ``power``, ``actions`` (action set with reverse pairs),
+``reverse_ids``, ``channels``, ``scale``, ``metrics``, ``provenance`` (source logs with
+SHA-256). Arrays: ``s_init``, ``s_interim``, ``s_final`` (M, D) float64, ``a_fwd``, ``a_rev``,
+``step`` (M,) int64, ``d_rev`` (M,) float64, ``weights`` (D,) float64.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool import modelfile
+from revtool.errors import ModelError, ModelFileError
+from revtool.reversibility.distances import Distance
+from revtool.reversibility.memory import Reversibilities
+from revtool.reversibility.naive import Memory, assess_one, decide
+from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
+from revtool.reversibility.prepare import prepare
+from revtool.steptable import ActionSet, SourceFile, StepTable
+
+KIND = "reversibility"
+ALGORITHM = "world-model-free reversibility model (Gavsin, Fig. 4.3 / App. B 3.5)"
+MODEL_VERSION = 1
+FAR_FUTURE = np.iinfo(np.int64).max
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """Result of ``assess(state, action)`` (thesis §3.3.1): Irr(s,a) = v_rev, undo = (−a)."""
+
+    irreversibility: float  # v_rev; NaN = no prediction
+    undo: tuple[str, ...]  # undo path: the reverse action
+    reward: float  # intrinsic reward ε_rev − v_rev (NaN without a prediction)
+    prediction: int  # -1 none, 0 reversible, 1 irreversible
+    n_selected: int
+
+
+class ReversibilityModel:
+    """A set of reversibilities with the distance and thresholds that assess from them."""
+
+    def __init__(self, *, params: ReversibilityParams, action_set: ActionSet, reverse_ids: np.ndarray,
+                 channels: tuple[str, ...], scale: float, rev: Reversibilities, resolved: Resolved,
+                 sources: tuple[SourceFile, ...] = (), n_steps: int = 0) -> None:
+        self.params = params
+        self.action_set = action_set
+        self.reverse_ids = np.asarray(reverse_ids, dtype=np.int64)
+        self.channels = tuple(channels)
+        self.scale = float(scale)
+        self.rev = rev
+        self.resolved = resolved
+        self.sources = tuple(sources)
+        self.n_steps = int(n_steps)
+        self.d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+
+    # -- learning --------------------------------------------------------------------------
+    @classmethod
+    def fit(cls, table: StepTable, params: ReversibilityParams | None = None, *,
+            reverse_ids: np.ndarray | None = None) -> ReversibilityModel:
+        """Collect every reversibility of ``table`` and resolve the thresholds."""
+        params = params or ReversibilityParams()
+        prep = prepare(table, params, reverse_ids)
+        resolved = resolve(params, prep.rev)
+        return cls(params=params, action_set=prep.action_set, reverse_ids=prep.reverse_ids, channels=table.channels,
+                   scale=prep.scale, rev=prep.rev, resolved=resolved, sources=table.sources, n_steps=len(table))
+
+    # -- properties ------------------------------------------------------------------------
+    @property
+    def dist(self) -> Distance:
+        return self.resolved.dist
+
+    @property
+    def eps_orig(self) -> float:
+        return self.resolved.eps_orig
+
+    @property
+    def eps_rev(self) -> float:
+        return self.resolved.eps_rev
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
+
+    def __len__(self) -> int:
+        return len(self.rev)
+
+    def memory(self) -> Memory:
+        """All reversibilities, available from time 0 (the model as pre-loaded experience)."""
+        return Memory(self.rev.s_init, self.rev.a_fwd, self.d_rev, np.zeros(len(self.rev), dtype=np.int64))
+
+    def _action_id(self, action: str | int) -> int:
+        if isinstance(action, str):
+            if action not in self.action_set.names:
+                raise ModelError(f"unknown action {action!r} (actions: {', '.join(self.action_set.names)})")
+            return self.action_set.names.index(action)
+        a = int(action)
+        if not 0 <= a < len(self.action_set.actions):
+            raise ModelError(f"action id {a} outside 0..{len(self.action_set.actions) - 1}")
+        return a
+
+    def _state(self, state: np.ndarray) -> np.ndarray:
+        s = np.asarray(state, dtype=np.float64)
+        if s.shape[-1:] != (self.n_channels,):
+            raise ModelError(f"state has {s.shape[-1] if s.ndim else 0} channel(s), the model expects {self.n_channels}")
+        if not np.all(np.isfinite(s)):
+            raise ModelError("state contains NaN/inf")
+        return s
+
+    # -- assessment ------------------------------------------------------------------------
+    def assess(self, state: np.ndarray, action: str | int) -> Assessment:
+        """Assess ``action`` in ``state`` from every reversibility of the model (exact)."""
+        s = self._state(state).reshape(-1)
+        a = self._action_id(action)
+        v, n = assess_one(self.memory(), s, a, 0, self.dist, self.eps_orig, self.resolved.power)
+        pred = int(decide(np.array([v]), self.eps_rev)[0])
+        r = self.reverse_ids[a]
+        undo = (self.action_set.names[r],) if r >= 0 else ()
+        return Assessment(v, undo, self.eps_rev - v, pred, n)
+
+    def assess_many(self, states: np.ndarray, actions: np.ndarray, *, exact: bool | None = None,
+                    on_progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(v_rev, prediction, n_selected)`` for many (state, action id) queries at once."""
+        from revtool.reversibility.online import run_engine
+
+        s = self._state(states).reshape(-1, self.n_channels)
+        a = np.asarray(actions, dtype=np.int64).reshape(-1)
+        if len(a) != len(s):
+            raise ModelError(f"{len(s)} states but {len(a)} actions")
+        if np.any((a < -1) | (a >= len(self.action_set.actions))):
+            raise ModelError(f"action ids must be in -1..{len(self.action_set.actions) - 1}")
+        times = np.full(len(a), FAR_FUTURE, dtype=np.int64)
+        ex = self.params.exact if exact is None else exact
+        v, pred, nsel, _ = run_engine(self.memory(), s, a, times, self.resolved, self.params, exact=ex,
+                                      on_progress=on_progress)
+        return v, pred, nsel
+
+    # -- reporting -------------------------------------------------------------------------
+    def metrics(self) -> dict[str, Any]:
+        names = self.action_set.names
+        counts = self.rev.counts(len(names))
+        failed = np.bincount(self.rev.a_fwd[self.d_rev > self.eps_rev], minlength=len(names))[: len(names)]
+        return {
+            "steps": self.n_steps,
+            "reversibilities": len(self.rev),
+            "reversibilities_per_action": {n: int(c) for n, c in zip(names, counts, strict=True)},
+            "failed_per_action": {n: int(c) for n, c in zip(names, failed, strict=True)},
+            "d_rev": ({"min": float(self.d_rev.min()), "median": float(np.median(self.d_rev)),
+                       "max": float(self.d_rev.max())} if len(self.d_rev) else None),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "kind": KIND,
+            "predictor": self.params.predictor,
+            "distance": self.dist.name,
+            "eps_orig": self.eps_orig,
+            "eps_rev": self.eps_rev,
+            "thresholds": self.resolved.thresholds,
+            "channels": list(self.channels),
+            "scale": self.scale,
+            "actions": self.action_set.to_dict(),
+            "metrics": self.metrics(),
+        }
+
+    # -- files -----------------------------------------------------------------------------
+    def manifest(self) -> dict[str, Any]:
+        return {
+            "algorithm": ALGORITHM,
+            "model_version": MODEL_VERSION,
+            "created_by": "revtool learn",
+            "params": self.params.to_dict(),
+            "predictor": self.params.predictor,
+            "distance": self.dist.name,
+            "thresholds": self.resolved.thresholds,
+            "power": self.resolved.power,
+            "actions": self.action_set.to_dict(),
+            "reverse_ids": [int(x) for x in self.reverse_ids],
+            "channels": list(self.channels),
+            "scale": self.scale,
+            "metrics": self.metrics(),
+            "provenance": {"sources": [{"path": s.path, "sha256": s.sha256, "format": s.format} for s in self.sources]},
+        }
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        w = self.dist.weights if self.dist.weights is not None else np.ones(self.n_channels)
+        return {
+            "s_init": self.rev.s_init, "s_interim": self.rev.s_interim, "s_final": self.rev.s_final,
+            "a_fwd": self.rev.a_fwd, "a_rev": self.rev.a_rev, "step": self.rev.step,
+            "d_rev": self.d_rev, "weights": np.asarray(w, dtype=np.float64),
+        }
+
+    def save(self, path: Path | str, *, force: bool = False) -> Path:
+        return modelfile.save(path, KIND, self._jsonable(self.manifest()), self.arrays(), force=force)
+
+    @staticmethod
+    def _jsonable(obj: Any) -> Any:
+        if isinstance(obj, dict):
+            return {str(k): ReversibilityModel._jsonable(v) for k, v in obj.items()}
+        if isinstance(obj, list | tuple):
+            return [ReversibilityModel._jsonable(v) for v in obj]
+        if isinstance(obj, np.generic):
+            return obj.item()
+        if isinstance(obj, float) and not np.isfinite(obj):
+            return None
+        return obj
+
+    @classmethod
+    def load(cls, path: Path | str) -> ReversibilityModel:
+        manifest, arrays = modelfile.load(path, KIND)
+        try:
+            if int(manifest.get("model_version", 1)) > MODEL_VERSION:
+                raise ModelFileError(f"{path}: reversibility model version {manifest['model_version']} is newer than this revtool reads")
+            params = ReversibilityParams.from_dict(dict(manifest["params"]))
+            aset = ActionSet.from_dict(manifest["actions"])
+            th = dict(manifest["thresholds"])
+            channels = tuple(manifest["channels"])
+            d = len(channels)
+            need = ("s_init", "s_interim", "s_final", "a_fwd", "a_rev", "step", "d_rev", "weights")
+            for name in need:
+                if name not in arrays:
+                    raise ModelFileError(f"{path}: damaged model file (array {name!r} is missing)")
+            m = len(arrays["a_fwd"])
+            for name in ("s_init", "s_interim", "s_final"):
+                if arrays[name].shape != (m, d):
+                    raise ModelFileError(f"{path}: array {name!r} has shape {arrays[name].shape}, expected {(m, d)}")
+            w = np.asarray(arrays["weights"], dtype=np.float64)
+            name = str(manifest["distance"])
+            dist = Distance(name, w if name == "scaled" else None)
+            resolved = Resolved(dist, float(th["eps_orig"]["value"]), float(th["eps_rev"]["value"]),
+                                float(manifest["power"]), th)
+            rev = Reversibilities(
+                np.asarray(arrays["s_init"], np.float64), np.asarray(arrays["s_interim"], np.float64),
+                np.asarray(arrays["s_final"], np.float64), np.asarray(arrays["a_fwd"], np.int64),
+                np.asarray(arrays["a_rev"], np.int64), np.asarray(arrays["step"], np.int64),
+                np.zeros(m, dtype=np.int64),
+            )
+            sources = tuple(SourceFile(str(s["path"]), str(s["sha256"]), str(s["format"]))
+                            for s in manifest.get("provenance", {}).get("sources", []))
+            model = cls(params=params, action_set=aset, reverse_ids=np.asarray(manifest["reverse_ids"], np.int64),
+                        channels=channels, scale=float(manifest["scale"]), rev=rev, resolved=resolved,
+                        sources=sources, n_steps=int(manifest.get("metrics", {}).get("steps", 0)))
+        except ModelFileError:
+            raise
+        except (KeyError, TypeError, ValueError, ModelError) as err:
+            raise ModelFileError(f"{path}: malformed reversibility model ({type(err).__name__}: {err})") from err
+        return model
+
+
+__all__ = ["ALGORITHM", "KIND", "Assessment", "ReversibilityModel"]

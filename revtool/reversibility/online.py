@@ -1,0 +1,101 @@
+"""The online pass: at every step predict from the reversibilities completed before it.
+
+``online_assess(table, params, prior=None, reverse_ids=None)`` runs Fig. 4.3 over a log in
+one pass (the availability rule is in :mod:`.memory`: rows (k, k+1) are usable from row
+k+3; a prior model's reversibilities from row 0, before the log's in memory order).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from revtool.errors import ModelError
+from revtool.reversibility import memory as mem
+from revtool.reversibility.naive import Memory, naive_assess
+from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
+from revtool.reversibility.prepare import prepare
+from revtool.steptable import StepTable
+
+if TYPE_CHECKING:
+    from revtool.reversibility.model import ReversibilityModel
+
+
+@dataclass(frozen=True, eq=False)
+class OnlineResult:
+    """Per-step output of the online pass (arrays of length N = steps of the table)."""
+
+    v_rev: np.ndarray  # (N,) float64, NaN = no prediction
+    prediction: np.ndarray  # (N,) int8: -1 no prediction, 0 reversible, 1 irreversible (collision)
+    n_selected: np.ndarray  # (N,) int64 reversibilities with d_orig < eps_orig
+    eps_orig: float = float("nan")
+    eps_rev: float = float("nan")
+    thresholds: dict[str, Any] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def reward(self) -> np.ndarray:
+        """Intrinsic reward r = ε_rev − v_rev (NaN where no prediction)."""
+        return self.eps_rev - self.v_rev
+
+
+def run_engine(memory: Memory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, resolved: Resolved,
+               params: ReversibilityParams, *, exact: bool = False,
+               on_progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """Assess queries against ``memory`` with the method in ``params``."""
+    if params.method == "naive":
+        v, pred, nsel = naive_assess(memory, states, actions, times, resolved.dist, resolved.eps_orig,
+                                     resolved.eps_rev, resolved.power, on_progress)
+        return v, pred, nsel, {"method": "naive"}
+    v, pred, nsel = naive_assess(memory, states, actions, times, resolved.dist, resolved.eps_orig,
+                                 resolved.eps_rev, resolved.power, on_progress)
+    return v, pred, nsel, {"method": "naive"}
+
+
+def _prior_memory(prior: ReversibilityModel, names: tuple[str, ...], n_channels: int, scale: float) -> mem.Reversibilities:
+    if prior.n_channels != n_channels:
+        raise ModelError(f"prior model has {prior.n_channels} state channels, the log has {n_channels}")
+    mapping = np.array([names.index(n) if n in names else -1 for n in prior.action_set.names], dtype=np.int64)
+    r = prior.rev
+    keep = mapping[r.a_fwd] >= 0
+    r = r.select(np.flatnonzero(keep))
+    f = scale / prior.scale if prior.scale > 0 else 1.0
+    return mem.Reversibilities(
+        r.s_init * f, r.s_interim * f, r.s_final * f, mapping[r.a_fwd], mapping[r.a_rev],
+        np.full(len(r), -1, dtype=np.int64), np.zeros(len(r), dtype=np.int64),
+    )
+
+
+def online_assess(table: StepTable, params: ReversibilityParams | None = None, *,
+                  prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
+                  on_progress: Callable[[int, int], None] | None = None) -> OnlineResult:
+    """Predict at every step of ``table`` from reversibilities completed before it.
+
+    With ``prior`` (a model learned from other logs: pre-loaded experience), its
+    reversibilities are in memory from the first step and ``auto`` thresholds are derived
+    from the prior's reversibilities (not from this log).
+    """
+    params = params or ReversibilityParams()
+    prep = prepare(table, params, reverse_ids, require_reversal=prior is None)
+    rev = prep.rev
+    if prior is not None:
+        prior_rev = _prior_memory(prior, prep.action_set.names, table.n_channels, prep.scale)
+        if len(prior_rev) == 0:
+            raise ModelError("prior model has no reversibility for the log's actions")
+        resolved = resolve(params, prior_rev)
+        rev = mem.concat(prior_rev, rev)
+    else:
+        resolved = resolve(params, rev)
+    d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    memory = Memory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
+    times = np.arange(len(table), dtype=np.int64)
+    v, pred, nsel, stats = run_engine(memory, prep.before, table.action_id, times, resolved, params,
+                                      exact=params.exact, on_progress=on_progress)
+    stats = {**stats, "reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))}
+    return OnlineResult(v, pred, nsel, resolved.eps_orig, resolved.eps_rev, resolved.thresholds, stats)
+
+
+__all__ = ["OnlineResult", "online_assess", "run_engine"]

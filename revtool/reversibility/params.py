@@ -1,0 +1,145 @@
+"""Parameters of the world-model-free model and their resolution against a log."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from revtool.errors import UsageError
+from revtool.reversibility import thresholds as th
+from revtool.reversibility.distances import DISTANCES, Distance
+from revtool.reversibility.memory import Reversibilities
+
+PREDICTORS = ("faithful", "noise-aware")
+METHODS = ("fast", "naive")
+
+
+def _check_eps(name: str, value: float | str) -> float | str:
+    if isinstance(value, str):
+        if value == "auto":
+            return value
+        try:
+            value = float(value)
+        except ValueError:
+            raise UsageError(f"{name}: expected 'auto' or a positive number, got {value!r}") from None
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise UsageError(f"{name}: expected 'auto' or a positive number, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class ReversibilityParams:
+    """How to learn and assess (SPEC §5). Thresholds are in the units of the distance.
+
+    - ``eps_orig`` / ``eps_rev``: ``"auto"`` (see :mod:`.thresholds`) or a number.
+    - ``distance``: d_orig = d_rev, one of euclidean, sqeuclidean, manhattan, scaled.
+    - ``predictor``: ``faithful`` (the thesis' algorithm with ``distance``) or
+      ``noise-aware`` (thesis §6.2: scaled distance with per-channel noise weights,
+      constant channels dropped; see :func:`.thresholds.noise_weights`).
+    - ``exact``: compute every ``v_rev`` as the full weighted sum (slower); otherwise
+      ``v_rev`` is certified within a bound and every *decision* is still exact.
+    - ``method``: ``fast`` (online.py) or ``naive`` (the brute-force reference).
+    - ``scale``: rescale states to metres × ``scale`` (None: as the log gives them).
+    - ``power``: rank weight exponent (1/i^power; 3 in the thesis).
+    - ``k``: size of the exact nearest prefix in the fast pass (tail bound ~1/(2k²)).
+    - ``weights``: per-channel weights for ``distance="scaled"`` (None: 1/std per channel).
+    """
+
+    eps_orig: float | str = "auto"
+    eps_rev: float | str = "auto"
+    distance: str = "euclidean"
+    predictor: str = "faithful"
+    exact: bool = False
+    method: str = "fast"
+    scale: float | None = None
+    power: float = 3.0
+    k: int = 16
+    weights: tuple[float, ...] | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eps_orig", _check_eps("eps_orig", self.eps_orig))
+        object.__setattr__(self, "eps_rev", _check_eps("eps_rev", self.eps_rev))
+        if self.distance not in DISTANCES:
+            raise UsageError(f"distance: unknown distance {self.distance!r} (choose from {', '.join(DISTANCES)})")
+        if self.predictor not in PREDICTORS:
+            raise UsageError(f"predictor: unknown predictor {self.predictor!r} (choose from {', '.join(PREDICTORS)})")
+        if self.method not in METHODS:
+            raise UsageError(f"method: unknown method {self.method!r} (choose from {', '.join(METHODS)})")
+        if self.scale is not None and (not np.isfinite(self.scale) or self.scale <= 0):
+            raise UsageError(f"scale: expected a positive number, got {self.scale!r}")
+        if not np.isfinite(self.power) or self.power <= 0:
+            raise UsageError(f"power: expected a positive number, got {self.power!r}")
+        if int(self.k) < 1:
+            raise UsageError(f"k: expected a positive integer, got {self.k!r}")
+        if self.weights is not None:
+            object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["weights"] = list(self.weights) if self.weights is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ReversibilityParams:
+        known = {f for f in cls.__dataclass_fields__}
+        kw = {k: v for k, v in data.items() if k in known}
+        if kw.get("weights") is not None:
+            kw["weights"] = tuple(kw["weights"])
+        return cls(**kw)
+
+
+@dataclass(frozen=True, eq=False)
+class Resolved:
+    """Parameters made concrete for one memory: the distance object and numeric thresholds."""
+
+    dist: Distance
+    eps_orig: float
+    eps_rev: float
+    power: float
+    thresholds: dict[str, Any]
+
+
+def std_weights(states: np.ndarray) -> np.ndarray:
+    sd = np.std(states, axis=0) if len(states) else np.ones(states.shape[1])
+    return np.where(sd > 0, 1.0 / np.where(sd > 0, sd, 1.0), 0.0)
+
+
+def make_distance(params: ReversibilityParams, rev: Reversibilities) -> tuple[Distance, dict[str, Any]]:
+    n = rev.n_channels
+    if params.predictor == "noise-aware":
+        w, info = th.noise_weights(rev)
+        return Distance("scaled", w), {"distance": "scaled", "weights": info}
+    if params.distance == "scaled":
+        if params.weights is not None:
+            if len(params.weights) != n:
+                raise UsageError(f"weights: {len(params.weights)} weights for {n} state channels")
+            return Distance("scaled", np.asarray(params.weights)), {"distance": "scaled", "weights": {"method": "given"}}
+        return Distance("scaled", std_weights(rev.s_init)), {"distance": "scaled", "weights": {"method": "1/std of s_init per channel"}}
+    return Distance(params.distance), {"distance": params.distance}
+
+
+def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | None = None,
+            dist_info: dict[str, Any] | None = None, d_rev: np.ndarray | None = None) -> Resolved:
+    """Choose the distance and the thresholds (``auto`` from ``rev`` alone)."""
+    if dist is None:
+        dist, dist_info = make_distance(params, rev)
+    if d_rev is None:
+        d_rev = dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    info: dict[str, Any] = {**(dist_info or {"distance": dist.name})}
+    if params.eps_rev == "auto":
+        eps_rev, meta = th.auto_eps_rev(d_rev)
+    else:
+        eps_rev, meta = float(params.eps_rev), {"method": "given"}
+    info["eps_rev"] = {"value": eps_rev, **meta}
+    if params.eps_orig == "auto":
+        eps_orig, meta = th.auto_eps_orig(rev, dist)
+    else:
+        eps_orig, meta = float(params.eps_orig), {"method": "given"}
+    info["eps_orig"] = {"value": eps_orig, **meta}
+    return Resolved(dist, float(eps_orig), float(eps_rev), float(params.power), info)
+
+
+__all__ = ["METHODS", "PREDICTORS", "Resolved", "ReversibilityParams", "make_distance", "resolve", "std_weights"]

@@ -1,0 +1,77 @@
+"""From a step table to the arrays assessment runs on: checks, rescaling, reversibilities."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from revtool.errors import ModelError
+from revtool.reversibility.memory import Reversibilities, extract
+from revtool.reversibility.params import ReversibilityParams
+from revtool.steptable import ActionSet, StepTable
+
+
+def source_name(table: StepTable) -> str:
+    if len(table.sources) == 1:
+        return table.sources[0].path
+    if table.sources:
+        return f"{table.sources[0].path} (+{len(table.sources) - 1} more)"
+    return "step table"
+
+
+def check_states(table: StepTable, states: np.ndarray, which: str) -> None:
+    bad = ~np.isfinite(states)
+    if bad.any():
+        row, col = (int(x) for x in np.argwhere(bad)[0])
+        raise ModelError(
+            f"{source_name(table)}: {int(bad.any(axis=1).sum())} step(s) have NaN/inf states "
+            f"(first: step {row}, {which}, channel {table.channels[col]!r}); clean or drop them first"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    table: StepTable
+    before: np.ndarray
+    after: np.ndarray
+    action_set: ActionSet
+    reverse_ids: np.ndarray
+    scale: float  # effective scale of the states (readings = metres x scale when known)
+    rev: Reversibilities
+
+
+def prepare(table: StepTable, params: ReversibilityParams, reverse_ids: np.ndarray | None = None,
+            *, require_reversal: bool = True) -> Prepared:
+    name = source_name(table)
+    if len(table) == 0:
+        raise ModelError(f"{name}: the log has no steps")
+    if table.action_set is None or not table.action_set.actions:
+        raise ModelError(f"{name}: the log has no discrete action set (real bags: snap steps to an action set in the topic map)")
+    aset = table.action_set
+    if reverse_ids is None:
+        reverse_ids = aset.reverse_ids()
+    reverse_ids = np.asarray(reverse_ids, dtype=np.int64).reshape(-1)
+    if len(reverse_ids) != len(aset.actions):
+        raise ModelError(f"reverse_ids: {len(reverse_ids)} entries for {len(aset.actions)} actions")
+    if np.any(reverse_ids >= len(aset.actions)) or np.any(reverse_ids < -1):
+        raise ModelError(f"reverse_ids: entries must be action ids in 0..{len(aset.actions) - 1} or -1")
+    if np.all(reverse_ids < 0):
+        raise ModelError(f"{name}: no reverse pairs known for actions {', '.join(aset.names)} (give --pairs FILE)")
+    factor = 1.0
+    scale = float(table.scale)
+    if params.scale is not None:
+        factor = float(params.scale) / float(table.scale)
+        scale = float(params.scale)
+    before = table.state_before * factor if factor != 1.0 else table.state_before
+    after = table.state_after * factor if factor != 1.0 else table.state_after
+    check_states(table, before, "state before")
+    check_states(table, after, "state after")
+    rev = extract(table, reverse_ids, (before, after))
+    if require_reversal and len(rev) == 0:
+        pairs = ", ".join(f"{aset.names[i]}->{aset.names[j]}" for i, j in enumerate(reverse_ids) if j >= 0)
+        raise ModelError(f"{name}: no reversal in the log: no step is followed by its reverse in the same episode (pairs: {pairs})")
+    return Prepared(table, before, after, aset, reverse_ids, scale, rev)
+
+
+__all__ = ["Prepared", "check_states", "prepare", "source_name"]

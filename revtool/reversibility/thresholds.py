@@ -1,0 +1,139 @@
+"""Automatic thresholds ε_rev and ε_orig from the log alone (SPEC §5 "auto").
+
+ε_rev — two-mode split of the reversal distances. Over all reversibilities the values
+``d_rev(s_init, s_final)`` form two populations: reversals that held (sensor noise and
+small slips, near 0) and reversals that failed (a collision: the forward motion stalled,
+the reverse motion was executed, the robot ends elsewhere; large). The modes differ by
+orders of magnitude, so the split is made on ``log10(d_rev)``: Otsu's method (the cut
+maximising the between-class variance, 256 bins) on the positive values, zeros counting
+into the low class. ``ε_rev = 10**cut``. The report also gives Otsu's separability
+η = σ²_between / σ²_total (near 1: two clean modes, near 0: one mode) and the fraction
+of reversibilities above ε_rev. With fewer than two distinct positive values there is no
+second mode: ε_rev = max(d_rev) (nothing in the log failed).
+
+ε_orig — neighbour distances. A prediction needs a reversibility whose initial state is
+"near"; how near the nearest one usually is depends on the log (sensor count, scale,
+room). For up to 2000 reversibilities sampled with a fixed seed, take ``d_orig`` from its
+initial state to the nearest *earlier* reversibility of the same forward action (what
+the online pass would have found); ε_orig = the 95th percentile of those distances, so
+that about 95 % of the queries like them find support while far-away states get no
+prediction.
+
+These use the whole log (hindsight), as the thesis' manual thresholds did ("using
+statistical information of the data from a particular test run", App. B §5). A model
+given as ``prior`` brings its own thresholds instead.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from revtool.errors import ModelError
+from revtool.reversibility.distances import Distance
+from revtool.reversibility.memory import Reversibilities
+
+EPS_ORIG_QUANTILE = 0.95
+EPS_ORIG_SAMPLE = 2000
+OTSU_BINS = 256
+
+
+def otsu(values: np.ndarray, bins: int = OTSU_BINS) -> tuple[float, float]:
+    """Otsu's cut of ``values`` and its separability η in [0, 1]."""
+    x = np.asarray(values, dtype=np.float64)
+    lo, hi = float(x.min()), float(x.max())
+    if hi <= lo:
+        return hi, 0.0
+    hist, edges = np.histogram(x, bins=bins, range=(lo, hi))
+    p = hist / hist.sum()
+    centers = 0.5 * (edges[:-1] + edges[1:])
+    w0 = np.cumsum(p)
+    m0 = np.cumsum(p * centers)
+    mt = m0[-1]
+    w1 = 1.0 - w0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        between = (mt * w0 - m0) ** 2 / (w0 * w1)
+    between[~np.isfinite(between)] = -1.0
+    k = int(np.argmax(between[:-1]))
+    total = float(np.sum(p * (centers - mt) ** 2))
+    eta = float(between[k] / total) if total > 0 else 0.0
+    return float(edges[k + 1]), min(max(eta, 0.0), 1.0)
+
+
+def auto_eps_rev(d_rev: np.ndarray) -> tuple[float, dict[str, Any]]:
+    d = np.asarray(d_rev, dtype=np.float64)
+    if len(d) == 0:
+        raise ModelError("cannot choose eps_rev automatically: no reversibilities")
+    pos = d[d > 0]
+    if len(np.unique(pos)) < 2:
+        eps = float(d.max())
+        return eps, {"method": "max (single mode: fewer than two distinct positive d_rev)", "separability": 0.0,
+                     "fraction_above": 0.0}
+    logs = np.log10(pos)
+    # Zeros join the low class: place them one decade below the smallest positive value.
+    logs = np.concatenate([logs, np.full(len(d) - len(pos), logs.min() - 1.0)])
+    cut, eta = otsu(logs)
+    eps = float(10.0**cut)
+    return eps, {"method": "otsu on log10(d_rev)", "separability": round(eta, 4),
+                 "fraction_above": float(np.mean(d > eps))}
+
+
+def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG_SAMPLE, seed: int = 0) -> np.ndarray:
+    """d_orig from sampled reversibilities to their nearest earlier one of the same action."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for a in np.unique(rev.a_fwd):
+        idx = np.flatnonzero(rev.a_fwd == a)
+        if len(idx) < 2:
+            continue
+        n_take = min(len(idx) - 1, max(1, round(sample * len(idx) / len(rev))))
+        pos = np.sort(rng.choice(np.arange(1, len(idx)), size=n_take, replace=False))
+        xs = dist.transform(rev.s_init[idx])
+        sq = np.einsum("ij,ij->i", xs, xs) if dist.minkowski_p == 2 else None
+        for p in pos:
+            q = xs[p]
+            if sq is not None:
+                r2 = np.maximum(sq[:p] + sq[p] - 2.0 * (xs[:p] @ q), 0.0)
+                r = float(np.sqrt(r2.min()))
+            else:
+                r = float(np.abs(xs[:p] - q).sum(axis=1).min())
+            out.append(float(dist.from_norm(r)))
+    return np.asarray(out)
+
+
+def auto_eps_orig(rev: Reversibilities, dist: Distance, quantile: float = EPS_ORIG_QUANTILE) -> tuple[float, dict[str, Any]]:
+    nn = nearest_earlier(rev, dist)
+    if len(nn) == 0:
+        raise ModelError("cannot choose eps_orig automatically: no action has two reversibilities")
+    eps = float(np.quantile(nn, quantile))
+    if eps <= 0:  # exact repeats: any positive radius selects them
+        pos = nn[nn > 0]
+        eps = float(pos.min()) if len(pos) else 1.0
+    return eps, {"method": f"quantile {quantile} of d_orig to the nearest earlier reversibility (same action)",
+                 "samples": len(nn), "median_nearest": float(np.median(nn))}
+
+
+def noise_weights(rev: Reversibilities) -> tuple[np.ndarray, dict[str, Any]]:
+    """Per-channel weights of the noise-aware predictor (thesis §6.2).
+
+    Channel c gets weight 1/σ_c with σ_c = 1.4826·MAD of ``s_final_c − s_init_c`` over the
+    reversibilities (a robust estimate of how much the channel differs after an undo that
+    held: its noise level), floored at 1e-3 of the channel's spread of readings. Channels
+    whose readings never vary in the log carry no information and get weight 0 (dropped).
+    """
+    if len(rev) == 0:
+        raise ModelError("cannot estimate channel noise: no reversibilities")
+    diff = rev.s_final - rev.s_init
+    mad = 1.4826 * np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
+    spread = rev.s_init.max(axis=0) - rev.s_init.min(axis=0)
+    sigma = np.maximum(mad, 1e-3 * spread)
+    dropped = spread <= 0
+    w = np.where(dropped, 0.0, 1.0 / np.where(sigma > 0, sigma, 1.0))
+    if not np.any(w > 0):
+        raise ModelError("noise-aware predictor: every state channel is constant in the log")
+    return w, {"method": "1/(1.4826*MAD of s_final - s_init), floor 1e-3 of channel spread; constant channels dropped",
+               "dropped_channels": [int(i) for i in np.flatnonzero(dropped)]}
+
+
+__all__ = ["auto_eps_orig", "auto_eps_rev", "nearest_earlier", "noise_weights", "otsu"]
