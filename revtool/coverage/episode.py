@@ -1,0 +1,171 @@
+"""One coverage run: the planner proposes, the governor decides, the world executes (§4.2).
+
+The loop (thesis §4.2 "Test Runs"): take the next uncovered cell in lawnmower order; rank
+the actions towards it; query the governor with each in turn until one is allowed; execute
+it and then its post-action (if any); update the covered cells from the centre's path.
+A target the robot does not enter within ``patience`` decisions (executed actions plus
+denials) is skipped ("tried many times from different positions, before it is skipped").
+The run stops when every cell is covered or skipped, when no action at all is allowed,
+or after ``max_actions`` executed actions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from revtool.coverage.governors import Governor
+from revtool.coverage.metrics import covered_cells, displacement
+from revtool.coverage.planner import LawnmowerPlanner
+from revtool.coverage.world import CoverageWorld, StepRecord
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one run produced; arrays for the trajectory, a list of executed steps."""
+
+    governor: str
+    seed: int
+    object_start: tuple[float, float]
+    object_end: tuple[float, float]
+    steps: list[StepRecord]
+    post: list[bool]  # per step: executed as part of a post-action
+    covered: np.ndarray  # (n_cells,) bool
+    skipped: np.ndarray  # (n_cells,) bool
+    denied: int
+    stop_reason: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def cells_covered(self) -> int:
+        return int(self.covered.sum())
+
+    @property
+    def navigation_time_s(self) -> float:
+        if not self.steps:
+            return 0.0
+        return (self.steps[-1].end_ns - self.steps[0].start_ns) * 1e-9
+
+    @property
+    def object_displacement(self) -> float:
+        return displacement(self.object_start, self.object_end)
+
+    def path(self) -> np.ndarray:
+        """(K, 2) robot-centre polyline of the whole run."""
+        if not self.steps:
+            return np.zeros((0, 2))
+        return np.vstack([s.path for s in self.steps])
+
+    def poses(self) -> np.ndarray:
+        """(N + 1, 3) robot pose at every step boundary."""
+        if not self.steps:
+            return np.zeros((0, 3))
+        return np.array([self.steps[0].pose_before] + [s.pose_after for s in self.steps])
+
+    def objects(self) -> np.ndarray:
+        """(N + 1, 2) object position at every step boundary."""
+        return np.array([self.object_start] + [s.object_after for s in self.steps])
+
+    def metrics(self) -> dict[str, Any]:
+        return {
+            "governor": self.governor,
+            "seed": self.seed,
+            "cells_covered": self.cells_covered,
+            "cells_total": int(self.covered.size),
+            "cells_skipped": int(self.skipped.sum()),
+            "object_start": list(self.object_start),
+            "object_end": list(self.object_end),
+            "object_displacement_m": self.object_displacement,
+            "navigation_time_s": self.navigation_time_s,
+            "actions": len(self.steps),
+            "post_actions": int(sum(self.post)),
+            "denied": self.denied,
+            "collisions": int(sum(s.collision for s in self.steps)),
+            "stop_reason": self.stop_reason,
+            **self.extra,
+        }
+
+
+def run_episode(
+    world: CoverageWorld,
+    governor: Governor,
+    planner: LawnmowerPlanner | None = None,
+    *,
+    seed: int = 0,
+    patience: int = 30,
+    max_actions: int = 2000,
+    on_step: Callable[[StepRecord, bool], None] | None = None,
+) -> EpisodeResult:
+    """Cover ``world``'s area under ``governor``; see the module docstring."""
+    area = world.area
+    planner = planner or LawnmowerPlanner.for_setup(world.setup)
+    covered = covered_cells(area, np.array([world.pose()[:2]]))
+    skipped = np.zeros(area.n_cells, dtype=bool)
+    steps: list[StepRecord] = []
+    post: list[bool] = []
+    object_start = world.object_position()
+    denied = 0
+    tries = 0
+    target = planner.next_target(covered | skipped)
+    stop = "all cells covered or skipped"
+
+    def execute(action: str, is_post: bool) -> None:
+        rec = world.step(action)
+        steps.append(rec)
+        post.append(is_post)
+        covered[covered_cells(area, rec.path)] = True
+        if on_step is not None:
+            on_step(rec, is_post)
+
+    while target is not None:
+        if len(steps) >= max_actions:
+            stop = f"max_actions ({max_actions}) reached"
+            break
+        pose = world.pose()
+        chosen = None
+        for action, _cost in planner.rank(pose, target):
+            decision = governor.decide(world, action)
+            if decision.allowed:
+                chosen = (action, decision)
+                break
+            denied += 1
+            tries += 1
+            planner.remember_denial(pose, action)
+            if decision.keep_out is not None:
+                planner.add_keep_out(decision.keep_out)
+        if chosen is None:
+            stop = "no action allowed"
+            break
+        action, decision = chosen
+        execute(action, False)
+        for extra in decision.post_action:
+            execute(extra, True)
+        tries += 1
+        planner.note_visit(world.pose())
+        nxt = planner.next_target(covered | skipped)
+        if nxt == target and tries >= patience:
+            skipped[target] = True
+            nxt = planner.next_target(covered | skipped)
+        if nxt != target:
+            tries = 0
+            planner.new_target()
+        target = nxt
+    skipped &= ~covered  # a skipped cell entered later counts as covered
+    return EpisodeResult(
+        governor=governor.name,
+        seed=seed,
+        object_start=object_start,
+        object_end=world.object_position(),
+        steps=steps,
+        post=post,
+        covered=covered,
+        skipped=skipped,
+        denied=denied,
+        stop_reason=stop,
+    )
+
+
+__all__ = ["EpisodeResult", "run_episode"]
