@@ -18,7 +18,8 @@ Methods (names used by ``--methods``):
 
 - ``reversibility``: the world-model-free model with the thesis' faithful predictor
   (Fig. 4.3; it never sees the collision flag);
-- ``reversibility-improved``: the same model with the improved predictor (thesis §6.2);
+- ``reversibility-improved``: the same model with the improved ``noise-aware`` predictor
+  (thesis §6.2: per-channel noise-scaled distance, constant channels dropped);
 - ``qlearning``: the baseline of :mod:`revtool.qlearning` (it learns from the collision flag).
 """
 
@@ -38,11 +39,11 @@ from revtool.errors import EvaluationError
 from revtool.qlearning import QParams, QTable, check_compatible, online_qlearning
 from revtool.steptable import StepTable
 
-REVERSIBILITY_METHODS = {"reversibility": "faithful", "reversibility-improved": "improved"}
+REVERSIBILITY_METHODS = {"reversibility": "faithful", "reversibility-improved": "noise-aware"}
 METHODS = ("reversibility", "reversibility-improved", "qlearning")
 LABELS = {
     "reversibility": "reversibility (faithful, Fig. 4.3)",
-    "reversibility-improved": "reversibility (improved predictor)",
+    "reversibility-improved": "reversibility (noise-aware, §6.2)",
     "qlearning": "Q-learning",
 }
 COLORS = {"reversibility": "tab:blue", "reversibility-improved": "tab:green", "qlearning": "tab:red"}

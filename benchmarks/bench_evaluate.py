@@ -1,0 +1,133 @@
+"""Speed of `revtool evaluate` on a 10^6-step, 8-channel log (SPEC §11, issue 5 item 6).
+
+Builds an in-memory step table of a Khepera-like robot (8 range sensors, max 100 mm,
+×1000 readings) doing the thesis' `pairs` pattern in a 196 × 125 mm box, with collisions
+from the geometry, then times one full evaluation (both reversibility predictors and
+Q-learning, scoring, summary). Before timing it checks that the fast Q-learning pass
+gives exactly the predictions of the naive per-step reference on a prefix, and prints
+the speed-up over that reference (measured on the prefix, extrapolated per step).
+
+    .venv/bin/python benchmarks/bench_evaluate.py            # 10^6 steps
+    .venv/bin/python benchmarks/bench_evaluate.py --steps 200000 --prefix 5000
+
+Prints ratios and steps per second; no absolute claims are tested anywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from revtool import evaluation as ev
+from revtool import qlearning as ql
+from revtool.steptable import Action, ActionSet, StepTable
+
+KHEPERA = ActionSet(
+    (Action("F", (0.016, 0.0)), Action("B", (-0.016, 0.0)), Action("L", (0.0, math.radians(30))), Action("R", (0.0, -math.radians(30)))),
+    {"F": "B", "B": "F", "L": "R", "R": "L"},
+)
+
+
+def box_ranges(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, w: float, h: float, radius: float, rmax: float) -> np.ndarray:
+    """(N, 8) ranges (m, from the body's edge) of 8 evenly spaced rays to the walls of a w × h box."""
+    ang = yaw[:, None] + np.arange(8) * (2 * math.pi / 8)
+    c, s = np.cos(ang), np.sin(ang)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(c > 1e-12, (w - x[:, None]) / c, np.where(c < -1e-12, -x[:, None] / c, np.inf))
+        ty = np.where(s > 1e-12, (h - y[:, None]) / s, np.where(s < -1e-12, -y[:, None] / s, np.inf))
+    d = np.minimum(tx, ty) - radius
+    return np.where(d > rmax, np.inf, np.maximum(d, 0.0))
+
+
+def synthetic_khepera(n: int, seed: int = 0, noise_mm: float = 1.0) -> StepTable:
+    """A `pairs` run (random, reverse, random, ...) with stalls at the walls; ×1000 readings."""
+    rng = np.random.default_rng(seed)
+    w, h, radius, rmax = 0.196, 0.125, 0.035, 0.100
+    vecs = KHEPERA.vectors()
+    rev = KHEPERA.reverse_ids()
+    aid = np.empty(n, np.int64)
+    rand = rng.integers(0, 4, n)
+    xs, ys, yaws = np.empty(n + 1), np.empty(n + 1), np.empty(n + 1)
+    coll = np.zeros(n, bool)
+    comp = np.ones(n)
+    x, y, yaw = w / 2, h / 2, 0.0
+    prev = 0
+    for i in range(n):
+        a = int(rev[prev]) if i % 3 == 1 else int(rand[i])
+        aid[i] = a
+        prev = a
+        xs[i], ys[i], yaws[i] = x, y, yaw
+        dt, dr = vecs[a]
+        if dt:
+            nx, ny = x + dt * math.cos(yaw), y + dt * math.sin(yaw)
+            lo_x, hi_x, lo_y, hi_y = radius, w - radius, radius, h - radius
+            if lo_x <= nx <= hi_x and lo_y <= ny <= hi_y:
+                x, y = nx, ny
+            else:  # stall at the wall: only the feasible fraction of the motion happens
+                mx, my = dt * math.cos(yaw), dt * math.sin(yaw)
+                fx = (hi_x - x) / mx if mx > 1e-15 else ((lo_x - x) / mx if mx < -1e-15 else 1.0)
+                fy = (hi_y - y) / my if my > 1e-15 else ((lo_y - y) / my if my < -1e-15 else 1.0)
+                f = min(max(min(fx, fy, 1.0), 0.0), 1.0)
+                x, y = x + f * mx, y + f * my
+                coll[i], comp[i] = True, f
+        else:
+            yaw = (yaw + dr) % (2 * math.pi)
+    xs[n], ys[n], yaws[n] = x, y, yaw
+    ranges = box_ranges(xs, ys, yaws, w, h, radius, rmax) * 1000.0
+    ranges = ranges + np.where(np.isfinite(ranges), rng.normal(0, noise_mm, ranges.shape), 0.0)
+    return StepTable(
+        state_before=ranges[:-1], state_after=ranges[1:], action_id=aid, action_vec=vecs[aid], collision=coll,
+        collision_known=np.ones(n, bool), t=np.arange(n, dtype=np.int64) * 10**9, episode=np.zeros(n, np.int64),
+        channels=tuple(f"s{i}" for i in range(8)), scale=1000.0, action_set=KHEPERA, completed=comp,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--prefix", type=int, default=20_000, help="steps checked against the naive references")
+    ap.add_argument("--tile", type=float, default=168.0)
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    table = synthetic_khepera(args.steps, seed=1)
+    t_gen = time.perf_counter() - t0
+    print(f"synthetic Khepera pairs log: {len(table)} steps, {table.n_channels} channels, "
+          f"{table.collision.mean() * 100:.1f} % collisions (built in {t_gen:.1f} s)")
+
+    from revtool.reversibility import ReversibilityParams
+
+    rev_params = ReversibilityParams()
+    qp = ql.QParams(tile=args.tile)
+
+    # Exactness on a prefix, and the naive reference's speed.
+    prefix = table.select(np.arange(min(args.prefix, len(table))))
+    t0 = time.perf_counter()
+    ref = ql.reference_qlearning(prefix, qp)
+    t_ref = (time.perf_counter() - t0) / len(prefix)
+    fast = ql.online_qlearning(prefix, qp)
+    assert np.array_equal(fast.q_before, ref), "fast Q-learning differs from the naive reference"
+    print(f"Q-learning fast == naive reference on the first {len(prefix)} steps: OK")
+
+    t0 = time.perf_counter()
+    res_q = ql.online_qlearning(table, qp)
+    t_q = time.perf_counter() - t0
+    print(f"Q-learning alone: {len(table) / t_q:,.0f} steps/s, {t_ref * len(table) / t_q:.0f}x the naive per-step reference "
+          f"({len(res_q.table)} cells)")
+
+    t0 = time.perf_counter()
+    result = ev.evaluate(table, rev_params=rev_params, q_params=qp)
+    summary = result.summary()
+    t_all = time.perf_counter() - t0
+    print(f"full evaluation (reversibility faithful + improved + Q-learning, scoring): {t_all:.1f} s for {len(table)} steps "
+          f"= {len(table) / t_all:,.0f} steps/s; budget ratio (≈60 s) {t_all / 60:.2f}")
+    for name, m in summary["methods"].items():
+        print(f"  {name:24s} final window {m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  "
+              f"no prediction {m['no_prediction']}")
+
+
+if __name__ == "__main__":
+    main()
