@@ -1,10 +1,120 @@
-"""`revtool inspect` (being built; see its issue)."""
+"""`revtool inspect LOG...`: what is in a log or bag."""
 
 from __future__ import annotations
 
-from revtool.errors import UsageError
+from pathlib import Path
+from typing import Any
+
+from rich.table import Table
+
+from revtool.cli.common import (
+    ChannelsOpt,
+    CmdVelTopicOpt,
+    JsonOpt,
+    LogsArg,
+    OdomTopicOpt,
+    QuietOpt,
+    RosDistroOpt,
+    ScanTopicOpt,
+    TopicMapOpt,
+    emit_json,
+    out_console,
+    progress_bar,
+)
+from revtool.logs import TopicMap, inspect_log
 
 
-def command() -> None:
-    """Not built yet."""
-    raise UsageError("revtool inspect: not built yet")
+def topic_map_from_options(
+    topic_map: Path | None,
+    scan_topic: str | None,
+    odom_topic: str | None,
+    cmd_vel_topic: str | None,
+    channels: str | None,
+    ros_distro: str | None,
+) -> TopicMap:
+    """A TopicMap from a TOML file (if any) with the flags applied on top."""
+    base = TopicMap.from_toml(topic_map) if topic_map is not None else TopicMap()
+    return base.merged(
+        scan_topic=scan_topic, odom_topic=odom_topic, cmd_vel_topic=cmd_vel_topic, channels=channels,
+        ros_distro=ros_distro if ros_distro != "humble" or topic_map is None else None,
+    )  # fmt: skip
+
+
+def _render(s: dict[str, Any]) -> None:
+    c = out_console
+    c.print(f"[bold]{s['path']}[/bold]  format [cyan]{s['format']}[/cyan]  {s['messages']} messages  {s['duration_s']:.1f} s")
+    c.print(f"  sha256 {s['sha256']}")
+    tab = Table(show_edge=False, pad_edge=False, box=None)
+    for col in ("topic", "type", "count", "beams/scan"):
+        tab.add_column(col, justify="right" if col in ("count", "beams/scan") else "left")
+    for t in s["topics"]:
+        sc = s["scans"].get(t["topic"], {})
+        tab.add_row(t["topic"], t["type"], str(t["count"]), str(sc.get("beams", "")) if sc else "")
+    c.print(tab)
+    for topic, sc in s["scans"].items():
+        if "error" in sc:
+            c.print(f"  {topic}: [red]{sc['error']}[/red]")
+        elif sc.get("beams") is not None:
+            c.print(
+                f"  {topic}: {sc['beams']} beams over [{sc['angle_min_deg']:.1f}°, {sc['angle_max_deg']:.1f}°], "
+                f"range [{sc['range_min']:g}, {sc['range_max']:g}] m; NaN {sc['nan']}, +inf {sc['pos_inf']}, "
+                f"-inf {sc['neg_inf']}, above range_max {sc['above_range_max']}"
+            )
+    if s["run_info"]:
+        r = s["run_info"]
+        c.print(f"  run: scenario {r.get('scenario')}, seed {r.get('seed')}, pattern {r.get('pattern')}, {r.get('steps')} steps")
+    st = s["steps"]
+    if st is None:
+        c.print(f"  steps: none ({s['steps_note']})")
+        return
+    how = f"segmented from {st['source']}" if st["segmented"] else f"from {st['source']}"
+    c.print(f"  steps: [bold]{st['count']}[/bold] {how}, state {st['channels']} channels of {st['scan_topic']} ×{st['scale']:g}, {st['episodes']} episode(s)")
+    if st["actions"]:
+        c.print("  actions: " + ", ".join(f"{k} {v}" for k, v in st["actions"].items()) + (f"  (reverse pairs: {', '.join(f'{a}->{b}' for a, b in st['reverse'].items())})" if st["reverse"] else ""))
+    if st["m_trans"]:
+        mt, mr = st["m_trans"], st["m_rot"]
+        c.print(f"  m_trans \\[m]: min {mt['min']:.3f}, mean {mt['mean']:.3f}, max {mt['max']:.3f};  m_rot \\[rad]: min {mr['min']:.3f}, mean {mr['mean']:.3f}, max {mr['max']:.3f}")
+    c.print(f"  collisions: {st['collisions'] if st['collision_known'] else 'unknown (no ground truth)'}")
+    extra = {k: st[k] for k in ("dropped_nan_steps", "replaced_pos_inf", "replaced_neg_inf", "above_range_max", "dropped_partial_steps", "dropped_tiny_steps") if st.get(k)}
+    if extra:
+        c.print("  treatment: " + ", ".join(f"{k} {v}" for k, v in extra.items()))
+
+
+def command(
+    logs: LogsArg,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+    scan_topic: ScanTopicOpt = None,
+    odom_topic: OdomTopicOpt = None,
+    cmd_vel_topic: CmdVelTopicOpt = None,
+    channels: ChannelsOpt = None,
+    topic_map: TopicMapOpt = None,
+    ros_distro: RosDistroOpt = "humble",
+) -> None:
+    """Show what is in logs or bags: format, duration, topics with types and counts,
+    beams per scan, and the steps (actions with counts, collisions) when there are any.
+
+    Reads revtool MCAP logs, ROS 2 bag directories (.db3 or .mcap storage), single .mcap
+    files and ROS 1 .bag files. Nothing is written.
+
+    Examples:
+
+      revtool inspect runs/khepera.mcap
+
+      revtool inspect bags/aces3_db3 --json
+
+      revtool inspect scans_demo.bag --scan-topic /front_scan
+
+      revtool inspect turtlebot3.bag --cmd-vel-topic /cmd_vel --topic-map topics.toml
+    """
+    tm = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro)
+    summaries = []
+    with progress_bar("inspecting", quiet=quiet or json_out, total=len(logs)) as bar:
+        for i, path in enumerate(logs):
+            summaries.append(inspect_log(path, tm))
+            bar(i + 1, len(logs))
+    if json_out:
+        emit_json({"logs": summaries})
+        return
+    for s in summaries:
+        _render(s)

@@ -1,0 +1,267 @@
+"""Vectorised decoding of raw messages: many messages at once, no per-message objects.
+
+The hot path of the reading layer. A batch of raw messages (``bytes`` from rosbags'
+``AnyReader.messages()``) is joined into one ``uint8`` buffer; a :class:`_Cursor` walks
+all messages in lock-step, one field at a time, with numpy gathers at per-message offsets
+(variable-length strings such as ``header.frame_id`` give each message its own offsets).
+
+Both wire formats are handled: ROS 2 CDR (4-byte encapsulation header, little endian,
+alignment to the field size counted from the end of the encapsulation header) and ROS 1
+(packed, ``header.seq`` first, strings without the trailing NUL).
+
+Anything unusual (big-endian CDR, a message that ends early, a string that runs past the
+end) raises :class:`FastPathError`; the caller then falls back to rosbags' deserializer,
+which gives the authoritative answer or error. tests/test_logs_decode.py checks every
+decoder against that deserializer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+class FastPathError(Exception):
+    """The vectorised decoder cannot take this batch; use the deserializer."""
+
+
+class _Cursor:
+    def __init__(self, raws: Sequence[bytes | memoryview], ros1: bool) -> None:
+        if not raws:
+            raise FastPathError("empty batch")
+        lens = np.fromiter((len(r) for r in raws), np.int64, len(raws))
+        self.lens = lens
+        self.buf = np.frombuffer(b"".join(raws), np.uint8)
+        self.start = np.zeros(len(raws), np.int64)
+        np.cumsum(lens[:-1], out=self.start[1:])
+        self.end = self.start + lens
+        self.ros1 = ros1
+        if ros1:
+            self.base = self.start
+        else:
+            if lens.min() < 4:
+                raise FastPathError("message shorter than the CDR header")
+            b0, b1 = self.buf[self.start], self.buf[self.start + 1]
+            if not (np.all(b0 == 0) and np.all(b1 == 1)):
+                raise FastPathError("not little-endian CDR")
+            self.base = self.start + 4
+        self.pos = self.base.copy()
+
+    def align(self, size: int) -> None:
+        if not self.ros1 and size > 1:
+            off = self.pos - self.base
+            self.pos = self.base + (off + size - 1) // size * size
+
+    def _check(self, nbytes: np.ndarray | int) -> None:
+        if np.any(self.pos + nbytes > self.end):
+            raise FastPathError("message ends early")
+
+    def take(self, dtype: str, count: int = 1) -> np.ndarray:
+        """(M, count) values of ``dtype`` at the cursor, aligned (CDR) and advanced."""
+        size = np.dtype(dtype).itemsize
+        self.align(size)
+        nbytes = size * count
+        self._check(nbytes)
+        if np.all(self.lens == self.lens[0]) and np.all(self.pos - self.start == self.pos[0] - self.start[0]):
+            off = int(self.pos[0] - self.start[0])
+            rows = self.buf.reshape(len(self.lens), int(self.lens[0]))[:, off : off + nbytes]
+        else:
+            rows = self.buf[self.pos[:, None] + np.arange(nbytes)]
+        self.pos = self.pos + nbytes
+        return np.ascontiguousarray(rows).view(dtype)
+
+    def scalar(self, dtype: str) -> np.ndarray:
+        return self.take(dtype, 1)[:, 0]
+
+    def skip_string(self) -> np.ndarray:
+        """Skip a string; return its byte length (without NUL)."""
+        n = self.scalar("<u4").astype(np.int64)
+        self._check(n)
+        if not self.ros1:
+            if np.any(n < 1):
+                raise FastPathError("CDR string without NUL")
+            self.pos = self.pos + n
+            return n - 1
+        self.pos = self.pos + n
+        return n
+
+    def strings(self) -> list[str]:
+        """Decode a string field (one Python str per message: use for small batches only)."""
+        n = self.scalar("<u4").astype(np.int64)
+        self._check(n)
+        body = n - (0 if self.ros1 else 1)
+        if np.any(body < 0):
+            raise FastPathError("CDR string without NUL")
+        out = [bytes(self.buf[p : p + k]).decode("utf-8", "replace") for p, k in zip(self.pos, body, strict=True)]
+        self.pos = self.pos + n
+        return out
+
+    def header(self) -> np.ndarray:
+        """std_msgs/Header: return the stamp as int ns."""
+        if self.ros1:
+            self.scalar("<u4")  # seq
+            sec = self.scalar("<u4").astype(np.int64)
+        else:
+            sec = self.scalar("<i4").astype(np.int64)
+        nsec = self.scalar("<u4").astype(np.int64)
+        self.skip_string()
+        return sec * 1_000_000_000 + nsec
+
+    def time(self) -> np.ndarray:
+        sec = self.scalar("<u4" if self.ros1 else "<i4").astype(np.int64)
+        return sec * 1_000_000_000 + self.scalar("<u4").astype(np.int64)
+
+    def done(self, exact: bool = True) -> None:
+        if exact and not np.all(self.pos == self.end):
+            # CDR may pad the end to 4 (or 8) bytes; anything more means another layout.
+            slack = self.end - self.pos
+            if self.ros1 or np.any((slack < 0) | (slack >= 8)):
+                raise FastPathError("unexpected trailing bytes")
+
+
+def laser_scans(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
+    """Decode LaserScan messages: stamp, geometry fields (M,) and ranges (M, beams) float32.
+
+    Raises :class:`FastPathError` also when the beam count differs between messages of
+    the batch (the caller then finds the first differing message with :func:`beam_counts`).
+    """
+    c = _Cursor(raws, ros1)
+    stamp = c.header()
+    geom = c.take("<f4", 7)
+    n = c.scalar("<u4").astype(np.int64)
+    if np.any(n != n[0]):
+        raise FastPathError("beam count changes")
+    beams = int(n[0])
+    ranges = c.take("<f4", beams) if beams else np.zeros((len(n), 0), np.float32)
+    ni = c.scalar("<u4").astype(np.int64)
+    c._check(ni * 4)
+    c.pos = c.pos + ni * 4
+    c.done()
+    return {
+        "stamp": stamp,
+        "angle_min": geom[:, 0].astype(np.float64),
+        "angle_max": geom[:, 1].astype(np.float64),
+        "angle_increment": geom[:, 2].astype(np.float64),
+        "range_min": geom[:, 5].astype(np.float64),
+        "range_max": geom[:, 6].astype(np.float64),
+        "ranges": ranges,
+    }
+
+
+def beam_counts(raws: Sequence[bytes | memoryview], ros1: bool) -> np.ndarray:
+    """(M,) beam count of each LaserScan message."""
+    c = _Cursor(raws, ros1)
+    c.header()
+    c.take("<f4", 7)
+    return c.scalar("<u4").astype(np.int64)
+
+
+def odometry(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
+    """Decode nav_msgs/Odometry: stamp, x, y, yaw (M,)."""
+    c = _Cursor(raws, ros1)
+    stamp = c.header()
+    c.skip_string()  # child_frame_id
+    pose = c.take("<f8", 7)
+    c.take("<f8", 36)
+    c.take("<f8", 6)
+    c.take("<f8", 36)
+    c.done()
+    qx, qy, qz, qw = pose[:, 3], pose[:, 4], pose[:, 5], pose[:, 6]
+    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return {"stamp": stamp, "x": pose[:, 0].copy(), "y": pose[:, 1].copy(), "yaw": yaw}
+
+
+def twists(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
+    """Decode geometry_msgs/Twist: v (linear.x), w (angular.z) (M,)."""
+    c = _Cursor(raws, ros1)
+    vals = c.take("<f8", 6)
+    c.done()
+    return {"v": vals[:, 0].copy(), "w": vals[:, 5].copy()}
+
+
+def action_steps(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
+    """Decode revtool_msgs/ActionStep (fields of sim_logger/msg/.../ActionStep.msg)."""
+    c = _Cursor(raws, ros1)
+    end = c.header()
+    start = c.time()
+    episode = c.scalar("<u4").astype(np.int64)
+    step = c.scalar("<u4").astype(np.int64)
+    c.skip_string()  # label; action_id is authoritative
+    action_id = c.scalar("<i4").astype(np.int64)
+    vecs = c.take("<f8", 6)
+    flags = c.take("u1", 2)
+    tail = c.take("<f8", 2)
+    c.done()
+    return {
+        "end": end,
+        "start": start,
+        "episode": episode,
+        "step": step,
+        "action_id": action_id,
+        "action_vec": vecs[:, 0:2].copy(),
+        "achieved_delta": vecs[:, 2:4].copy(),
+        "odom_delta": vecs[:, 4:6].copy(),
+        "collision": flags[:, 0] != 0,
+        "stalled": flags[:, 1] != 0,
+        "completed": tail[:, 0].copy(),
+        "reward": tail[:, 1].copy(),
+    }
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def from_objects(kind: str, msgs: Sequence[Any]) -> dict[str, np.ndarray]:
+    """The same dicts as the fast decoders, from deserialized rosbags messages (fallback)."""
+    m = len(msgs)
+    if kind == "scan":
+        counts = {len(x.ranges) for x in msgs}
+        if len(counts) > 1:
+            raise FastPathError("beam count changes")
+        beams = counts.pop() if counts else 0
+        return {
+            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
+            "angle_min": np.array([x.angle_min for x in msgs], np.float64),
+            "angle_max": np.array([x.angle_max for x in msgs], np.float64),
+            "angle_increment": np.array([x.angle_increment for x in msgs], np.float64),
+            "range_min": np.array([x.range_min for x in msgs], np.float64),
+            "range_max": np.array([x.range_max for x in msgs], np.float64),
+            "ranges": np.array([np.asarray(x.ranges, np.float32) for x in msgs], np.float32).reshape(m, beams),
+        }
+    if kind == "odom":
+        def yaw(q: Any) -> float:
+            return float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+
+        return {
+            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
+            "x": np.array([x.pose.pose.position.x for x in msgs], np.float64),
+            "y": np.array([x.pose.pose.position.y for x in msgs], np.float64),
+            "yaw": np.array([yaw(x.pose.pose.orientation) for x in msgs], np.float64),
+        }
+    if kind == "twist":
+        tw = [x.twist if hasattr(x, "twist") else x for x in msgs]  # TwistStamped too
+        return {"v": np.array([t.linear.x for t in tw], np.float64), "w": np.array([t.angular.z for t in tw], np.float64)}
+    if kind == "action":
+        return {
+            "end": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
+            "start": np.array([_stamp_ns(x.start) for x in msgs], np.int64),
+            "episode": np.array([x.episode for x in msgs], np.int64),
+            "step": np.array([x.step for x in msgs], np.int64),
+            "action_id": np.array([x.action_id for x in msgs], np.int64),
+            "action_vec": np.array([x.action_vec for x in msgs], np.float64).reshape(m, 2),
+            "achieved_delta": np.array([x.achieved_delta for x in msgs], np.float64).reshape(m, 2),
+            "odom_delta": np.array([x.odom_delta for x in msgs], np.float64).reshape(m, 2),
+            "collision": np.array([x.collision for x in msgs], bool),
+            "stalled": np.array([x.stalled for x in msgs], bool),
+            "completed": np.array([x.completed for x in msgs], np.float64),
+            "reward": np.array([x.reward for x in msgs], np.float64),
+        }
+    raise ValueError(kind)
+
+
+FAST = {"scan": laser_scans, "odom": odometry, "twist": twists, "action": action_steps}
+
+__all__ = ["FAST", "FastPathError", "action_steps", "beam_counts", "from_objects", "laser_scans", "odometry", "twists"]

@@ -1,0 +1,113 @@
+"""What is in a log: format, duration, topics, beams per scan, and its steps when it has any."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool.errors import LogError, StepTableError, TopicError
+from revtool.logs.reader import open_log
+from revtool.logs.steps import T_SCAN, _collect, _run_info, read_steps, topic_types
+from revtool.logs.topicmap import TopicMap
+from revtool.modelfile import sha256_file
+
+
+def _scan_summary(data: dict[str, np.ndarray]) -> dict[str, Any]:
+    if "ranges" not in data:
+        return {"messages": 0, "beams": None}
+    r = data["ranges"]
+    return {
+        "messages": int(r.shape[0]),
+        "beams": int(r.shape[1]),
+        "angle_min_deg": float(np.degrees(data["angle_min"][0])),
+        "angle_max_deg": float(np.degrees(data["angle_max"][0])),
+        "range_min": float(data["range_min"][0]),
+        "range_max": float(data["range_max"][0]),
+        "nan": int(np.isnan(r).sum()),
+        "pos_inf": int(np.isposinf(r).sum()),
+        "neg_inf": int(np.isneginf(r).sum()),
+        "above_range_max": int((r > data["range_max"][:, None]).sum()),
+    }
+
+
+def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str, Any]:
+    """A JSON-able description of one log (see docs/logs.md, ``revtool inspect``).
+
+    Unreadable files raise :class:`LogError`. Problems that only concern steps (no
+    odometry, several scan topics to choose from, a beam count change) do not fail the
+    inspection: they are reported under ``steps_note``.
+    """
+    path = Path(path)
+    tm = topic_map or TopicMap()
+    with open_log(path, tm.ros_distro) as (reader, fmt):
+        types = topic_types(reader)
+        topics = [
+            {"topic": c.topic, "type": c.msgtype, "count": int(c.msgcount)}
+            for c in sorted(reader.connections, key=lambda c: c.topic)
+        ]
+        start, end = int(reader.start_time), int(reader.end_time)
+        messages = int(reader.message_count)
+        run = _run_info(reader, path, types)
+        scans: dict[str, Any] = {}
+        scan_topics = sorted(t for t, ty in types.items() if ty == T_SCAN)
+        try:
+            data = _collect(reader, path, dict.fromkeys(scan_topics, "scan"), None)
+            scans = {t: _scan_summary(data[t]) for t in scan_topics}
+        except StepTableError as err:
+            scans = {t: {"error": str(err)} for t in scan_topics}
+    duration = (end - start) * 1e-9 if messages else 0.0
+    summary: dict[str, Any] = {
+        "path": str(path),
+        "format": fmt,
+        "sha256": sha256_file(path),
+        "messages": messages,
+        "start_ns": start if messages else None,
+        "end_ns": end if messages else None,
+        "duration_s": duration,
+        "topics": topics,
+        "scans": scans,
+        "run_info": run,
+        "steps": None,
+        "steps_note": None,
+    }
+    try:
+        table = read_steps([path], tm)
+    except (TopicError, StepTableError) as err:
+        summary["steps_note"] = str(err).removeprefix(f"{path}: ")
+        return summary
+    except LogError:
+        raise
+    names = table.action_names()
+    counts = Counter(str(n) for n in names if n)
+    steps: dict[str, Any] = {
+        "count": len(table),
+        "source": table.meta.get("step_source"),
+        "segmented": table.meta.get("source") == "segmented",
+        "scan_topic": table.meta.get("scan_topic"),
+        "channels": table.n_channels,
+        "scale": table.scale,
+        "episodes": len(np.unique(table.episode)) if len(table) else 0,
+        "actions": dict(counts),
+        "reverse": dict(table.action_set.reverse) if table.action_set else {},
+        "collisions": int(table.collision[table.collision_known].sum()) if table.collision_known.any() else None,
+        "collision_known": bool(table.collision_known.all()) if len(table) else False,
+        "m_trans": _stats(table.action_vec[:, 0]),
+        "m_rot": _stats(table.action_vec[:, 1]),
+    }
+    for key in ("dropped_nan_steps", "replaced_pos_inf", "replaced_neg_inf", "above_range_max", "dropped_partial_steps", "dropped_tiny_steps"):
+        if key in table.meta:
+            steps[key] = int(table.meta[key] or 0)
+    summary["steps"] = steps
+    return summary
+
+
+def _stats(x: np.ndarray) -> dict[str, float] | None:
+    if len(x) == 0:
+        return None
+    return {"min": float(x.min()), "mean": float(x.mean()), "max": float(x.max()), "mean_abs": float(np.abs(x).mean())}
+
+
+__all__ = ["inspect_log"]

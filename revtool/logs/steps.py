@@ -1,0 +1,464 @@
+"""From a log to a :class:`revtool.steptable.StepTable` (SPEC §3).
+
+Two sources of steps:
+
+- **revtool logs** (a ``/revtool/run`` topic and ``/revtool/action`` steps, written by
+  sim_logger): one step per ActionStep; ``state_before`` = the scan whose log time equals
+  the step's ``start``, ``state_after`` = the scan at the step's end (header stamp), both
+  multiplied by the run info's ``state.scale``; action set and reverse pairs from the run
+  info; collision ground truth known.
+- **real bags** (or a revtool log read with an explicit ``odom_topic``/``cmd_vel_topic``):
+  steps segmented from odometry or velocity commands (:mod:`revtool.logs.segment`),
+  states = the scans nearest in log time to each step's start and end; collision unknown;
+  actions optionally snapped to a given action set.
+
+Range treatment (REP 117), applied to the selected channels and counted in
+``table.meta``: ``+inf`` (no return) → that scan's ``range_max`` (``replaced_pos_inf``);
+``-inf`` (too close) → ``range_min`` (``replaced_neg_inf``); NaN (invalid) → the steps
+whose states contain one are dropped (``dropped_nan_steps``). Finite readings beyond
+``range_max`` are kept as recorded (``above_range_max`` counts them).
+A LaserScan whose beam count differs from the topic's first message is an error naming
+the message index.
+"""
+
+from __future__ import annotations
+
+import json
+from array import array
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool.errors import LogError, RevtoolError, StepTableError, TopicError
+from revtool.logs import decode
+from revtool.logs.reader import open_log
+from revtool.logs.segment import Segments, from_cmd_vel, from_odometry, snap
+from revtool.logs.topicmap import TopicMap, parse_channels
+from revtool.modelfile import sha256_file
+from revtool.steptable import ActionSet, SourceFile, StepTable, concat
+
+T_SCAN = "sensor_msgs/msg/LaserScan"
+T_ODOM = "nav_msgs/msg/Odometry"
+T_TWIST = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+T_ACTION = "revtool_msgs/msg/ActionStep"
+T_STRING = "std_msgs/msg/String"
+RUN_TOPIC = "/revtool/run"
+ACTION_TOPIC = "/revtool/action"
+BATCH = 4096
+
+ProgressFn = Callable[[int, int], None]
+
+
+def norm_topic(name: str) -> str:
+    """Topic names compare with one leading slash (ROS 1 allows ``right_scan``)."""
+    return "/" + name.lstrip("/")
+
+
+def topic_types(reader: Any) -> dict[str, str]:
+    """{topic: msgtype} of a reader's connections."""
+    return {c.topic: c.msgtype for c in reader.connections}
+
+
+def _listing(types: dict[str, str]) -> str:
+    return ", ".join(f"{t} ({ty})" for t, ty in sorted(types.items())) or "none"
+
+
+def find_topic(types: dict[str, str], wanted: str | None, accept: Sequence[str], role: str, path: Path, flag: str) -> str | None:
+    """The actual topic name for ``wanted`` (normalised), or the only topic of ``accept`` types.
+
+    Returns None when nothing was asked for and no topic has an accepted type; raises
+    :class:`TopicError` for a named topic that does not exist or has the wrong type, and
+    for several candidates.
+    """
+    if wanted:
+        hits = [t for t in types if norm_topic(t) == norm_topic(wanted)]
+        if not hits:
+            raise TopicError(f"{path}: no topic {wanted!r} ({flag}); topics: {_listing(types)}")
+        topic = hits[0]
+        if types[topic] not in accept:
+            raise TopicError(f"{path}: topic {topic!r} is a {types[topic]}, not a {' or '.join(accept)} ({flag})")
+        return topic
+    cands = sorted(t for t, ty in types.items() if ty in accept)
+    if len(cands) > 1:
+        raise TopicError(f"{path}: several {role} topics ({', '.join(cands)}); choose one with {flag}")
+    return cands[0] if cands else None
+
+
+# -- one pass over the messages ------------------------------------------------------
+
+
+class _Stream:
+    """Raw messages of one topic, decoded batch by batch."""
+
+    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: Callable[[dict[str, np.ndarray], int], dict[str, np.ndarray]] | None = None) -> None:
+        self.path, self.topic, self.msgtype, self.kind = path, topic, msgtype, kind
+        self.reader, self.ros1 = reader, ros1
+        self.raws: list[bytes] = []
+        self.times = array("q")
+        self.chunks: list[dict[str, np.ndarray]] = []
+        self.count = 0
+        self.beams: int | None = None
+        self.on_scan = on_scan
+
+    def flush(self) -> None:
+        if not self.raws:
+            return
+        raws, self.raws = self.raws, []
+        try:
+            out = decode.FAST[self.kind](raws, self.ros1)
+        except decode.FastPathError as err:
+            if self.kind == "scan" and "beam count" in str(err):
+                self._beam_error(raws)
+            out = self._slow(raws)
+        if self.kind == "scan":
+            beams = out["ranges"].shape[1]
+            if self.beams is None:
+                self.beams = beams
+            elif beams != self.beams:
+                raise StepTableError(
+                    f"{self.path}: {self.topic}: message {self.count} has {beams} beams, the topic's first message {self.beams}"
+                )
+            if self.on_scan is not None:
+                out = self.on_scan(out, self.count)
+        self.chunks.append(out)
+        self.count += len(raws)
+
+    def _beam_error(self, raws: list[bytes]) -> None:
+        try:
+            n = decode.beam_counts(raws, self.ros1)
+        except decode.FastPathError:
+            n = np.array([len(self.reader.deserialize(r, self.msgtype).ranges) for r in raws])
+        first = self.beams if self.beams is not None else int(n[0])
+        bad = int(np.flatnonzero(n != first)[0])
+        raise StepTableError(
+            f"{self.path}: {self.topic}: message {self.count + bad} has {int(n[bad])} beams, the topic's first message {first}"
+        )
+
+    def _slow(self, raws: list[bytes]) -> dict[str, np.ndarray]:
+        msgs = []
+        for i, raw in enumerate(raws):
+            try:
+                msgs.append(self.reader.deserialize(raw, self.msgtype))
+            except Exception as err:  # rosbags raises assorted errors on damaged bytes
+                raise LogError(f"{self.path}: {self.topic}: message {self.count + i} cannot be decoded ({type(err).__name__}: {err})") from err
+        return decode.from_objects(self.kind, msgs)
+
+    def result(self) -> dict[str, np.ndarray]:
+        self.flush()
+        t = np.frombuffer(self.times, np.int64).copy() if len(self.times) else np.zeros(0, np.int64)
+        if not self.chunks:
+            return {"t": t}
+        out = {k: np.concatenate([c[k] for c in self.chunks]) for k in self.chunks[0]}
+        out["t"] = t
+        return out
+
+
+def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
+    """Read the messages of ``wanted`` {topic: kind} in one pass; decoded arrays per topic."""
+    types = topic_types(reader)
+    ros1 = not reader.is2
+    streams = {t: _Stream(path, t, types[t], k, reader, ros1, on_scan if k == "scan" else None) for t, k in wanted.items()}
+    conns = [c for c in reader.connections if c.topic in streams]
+    total = sum(c.msgcount for c in conns)
+    done = 0
+    if conns:
+        for conn, t, raw in reader.messages(connections=conns):
+            s = streams[conn.topic]
+            s.raws.append(raw)
+            s.times.append(t)
+            if len(s.raws) >= BATCH:
+                s.flush()
+                done += BATCH
+                if on_progress is not None:
+                    on_progress(done, total)
+    out = {t: s.result() for t, s in streams.items()}
+    if on_progress is not None:
+        on_progress(total, total)
+    return out
+
+
+# -- range treatment -------------------------------------------------------------------
+
+
+class _ScanPrep:
+    """Selects channels and applies REP 117 treatment to each decoded scan batch."""
+
+    def __init__(self, path: Path, topic: str, spec: str | None) -> None:
+        self.path, self.topic, self.spec = path, topic, spec
+        self.index: np.ndarray | None = None
+        self.names: tuple[str, ...] = ()
+        self.beams = 0
+        self.pos_inf = self.neg_inf = self.above = 0
+
+    def __call__(self, out: dict[str, np.ndarray], first_index: int) -> dict[str, np.ndarray]:
+        r = out["ranges"]
+        if self.index is None:
+            self.beams = r.shape[1]
+            if self.spec:
+                self.index, self.names = parse_channels(self.spec, self.beams, float(out["angle_min"][0]), float(out["angle_increment"][0]) or 1.0)
+            else:
+                self.index = np.arange(self.beams)
+                self.names = tuple(f"beam{i}" for i in self.index)
+        if self.spec:
+            r = r[:, self.index]
+        else:
+            r = r.copy()
+        pos = np.isposinf(r)
+        neg = np.isneginf(r)
+        if pos.any():
+            self.pos_inf += int(pos.sum())
+            r = np.where(pos, out["range_max"][:, None].astype(np.float32), r)
+        if neg.any():
+            self.neg_inf += int(neg.sum())
+            r = np.where(neg, out["range_min"][:, None].astype(np.float32), r)
+        self.above += int((r > out["range_max"][:, None]).sum())
+        out = dict(out)
+        out["ranges"] = r
+        return out
+
+    def meta(self) -> dict[str, Any]:
+        return {"replaced_pos_inf": self.pos_inf, "replaced_neg_inf": self.neg_inf, "above_range_max": self.above, "beams": self.beams}
+
+
+def _run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] | None:
+    topic = next((t for t in types if norm_topic(t) == RUN_TOPIC and types[t] == T_STRING), None)
+    if topic is None:
+        return None
+    conns = [c for c in reader.connections if c.topic == topic]
+    for conn, _, raw in reader.messages(connections=conns):
+        try:
+            info = json.loads(reader.deserialize(raw, conn.msgtype).data)
+        except (ValueError, TypeError) as err:
+            raise LogError(f"{path}: {RUN_TOPIC}: run info is not valid JSON ({err})") from err
+        except Exception as err:
+            raise LogError(f"{path}: {RUN_TOPIC}: cannot decode the run info ({type(err).__name__}: {err})") from err
+        if not isinstance(info, dict) or info.get("format") != "revtool-run":
+            raise LogError(f"{path}: {RUN_TOPIC}: not a revtool run info (format {info.get('format') if isinstance(info, dict) else None!r})")
+        if int(info.get("version", 0)) > 1:
+            raise LogError(f"{path}: run info version {info.get('version')} is newer than this revtool reads (1); upgrade revtool")
+        return info
+    return None
+
+
+def _states(ranges: np.ndarray, idx_b: np.ndarray, idx_a: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    return ranges[idx_b].astype(np.float64) * scale, ranges[idx_a].astype(np.float64) * scale
+
+
+def _drop_nan(table_kw: dict[str, Any]) -> int:
+    sb, sa = table_kw["state_before"], table_kw["state_after"]
+    bad = np.isnan(sb).any(axis=1) | np.isnan(sa).any(axis=1)
+    n = int(bad.sum())
+    if n:
+        keep = ~bad
+        for k, v in list(table_kw.items()):
+            if isinstance(v, np.ndarray) and v.shape[:1] == bad.shape:
+                table_kw[k] = v[keep]
+    return n
+
+
+# -- one file ----------------------------------------------------------------------------
+
+
+def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
+    with open_log(path, tm.ros_distro) as (reader, fmt):
+        types = topic_types(reader)
+        run = _run_info(reader, path, types)
+        has_actions = any(norm_topic(t) == ACTION_TOPIC and ty == T_ACTION for t, ty in types.items())
+        if run is not None and has_actions and not tm.segments:
+            table = _read_revtool(reader, path, types, run, tm, on_progress)
+        else:
+            table = _read_segmented(reader, path, types, run, tm, on_progress)
+    source = SourceFile(str(path), sha256_file(path), fmt)
+    from dataclasses import replace
+
+    return replace(table, sources=(source,))
+
+
+def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any], tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
+    try:
+        state = run.get("state") or {}
+        scan_name = tm.scan_topic or state.get("topic", "/scan")
+        scale = float(tm.scale if tm.scale is not None else state.get("scale", 1.0))
+        aset = ActionSet.from_dict({"actions": run["actions"], "reverse": run.get("reverse", {})})
+    except (KeyError, TypeError, AttributeError, ValueError) as err:
+        raise LogError(f"{path}: {RUN_TOPIC}: run info lacks or mangles a field ({type(err).__name__}: {err})") from err
+    except StepTableError as err:
+        raise LogError(f"{path}: {RUN_TOPIC}: {err}") from err
+    scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
+    action_topic = next(t for t in types if norm_topic(t) == ACTION_TOPIC)
+    assert scan is not None
+    prep = _ScanPrep(path, scan, tm.channels)
+    data = _collect(reader, path, {scan: "scan", action_topic: "action"}, on_progress, prep)
+    sc, ac = data[scan], data[action_topic]
+    if "action_id" not in ac or len(ac["action_id"]) == 0:
+        raise StepTableError(f"{path}: {action_topic} has no steps")
+    if "ranges" not in sc:
+        raise StepTableError(f"{path}: {scan} has no messages")
+    names = prep.names
+    run_names = state.get("channels") if isinstance(state, dict) else None
+    if isinstance(run_names, list) and len(run_names) == prep.beams:
+        names = tuple(str(run_names[i]) for i in prep.index)  # type: ignore[union-attr]
+    t_scan = sc["t"]
+    order = np.argsort(t_scan, kind="stable")
+    ts = t_scan[order]
+
+    def at(times: np.ndarray, what: str) -> np.ndarray:
+        k = np.clip(np.searchsorted(ts, times), 0, len(ts) - 1)
+        miss = ts[k] != times
+        if miss.any():
+            i = int(np.flatnonzero(miss)[0])
+            raise StepTableError(f"{path}: step {i} (of {len(times)}): no {scan} message at its {what} time {int(times[i])} ns")
+        return order[k]
+
+    ib, ia = at(ac["start"], "start"), at(ac["end"], "end")
+    aid = ac["action_id"]
+    if aid.min() < -1 or aid.max() >= len(aset.actions):
+        i = int(np.flatnonzero((aid < -1) | (aid >= len(aset.actions)))[0])
+        raise StepTableError(f"{path}: step {i}: action_id {int(aid[i])} is outside the run's action set ({', '.join(aset.names)})")
+    sb, sa = _states(sc["ranges"], ib, ia, scale)
+    kw: dict[str, Any] = {
+        "state_before": sb, "state_after": sa, "action_id": aid, "action_vec": ac["action_vec"],
+        "collision": ac["collision"], "collision_known": np.ones(len(aid), bool), "t": ac["start"],
+        "episode": ac["episode"], "reward": ac["reward"], "completed": ac["completed"],
+    }  # fmt: skip
+    dropped = _drop_nan(kw)
+    meta = {
+        "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
+        "dropped_nan_steps": dropped, **prep.meta(),
+    }  # fmt: skip
+    return StepTable(**kw, channels=names, scale=scale, action_set=aset, meta=meta)
+
+
+def _read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any] | None, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
+    run_state = (run or {}).get("state") if isinstance((run or {}).get("state"), dict) else {}
+    scan_name = tm.scan_topic or run_state.get("topic")
+    scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
+    if scan is None:
+        raise TopicError(f"{path}: no sensor_msgs/LaserScan topic for the state; topics: {_listing(types)}")
+    if tm.cmd_vel_topic:
+        motion, kind = find_topic(types, tm.cmd_vel_topic, T_TWIST, "Twist", path, "--cmd-vel-topic"), "twist"
+    elif tm.odom_topic:
+        motion, kind = find_topic(types, tm.odom_topic, (T_ODOM,), "Odometry", path, "--odom-topic"), "odom"
+    else:
+        odoms = sorted(t for t, ty in types.items() if ty == T_ODOM)
+        twists = sorted(t for t, ty in types.items() if ty in T_TWIST)
+        if any(norm_topic(t) == "/odom" for t in odoms):
+            motion, kind = next(t for t in odoms if norm_topic(t) == "/odom"), "odom"
+        elif len(odoms) == 1:
+            motion, kind = odoms[0], "odom"
+        elif len(odoms) > 1:
+            raise TopicError(f"{path}: several Odometry topics ({', '.join(odoms)}); choose one with --odom-topic")
+        elif len(twists) == 1:
+            motion, kind = twists[0], "twist"
+        elif len(twists) > 1:
+            raise TopicError(f"{path}: several Twist topics ({', '.join(twists)}); choose one with --cmd-vel-topic")
+        else:
+            raise StepTableError(
+                f"{path}: no steps: the log has no {ACTION_TOPIC} actions and no odometry or cmd_vel topic to segment "
+                f"them from (topics: {_listing(types)}); name one with --odom-topic or --cmd-vel-topic"
+            )
+    assert motion is not None
+    scale = float(tm.scale if tm.scale is not None else run_state.get("scale", 1.0))
+    prep = _ScanPrep(path, scan, tm.channels)
+    data = _collect(reader, path, {scan: "scan", motion: kind}, on_progress, prep)
+    sc, mo = data[scan], data[motion]
+    if "ranges" not in sc:
+        raise StepTableError(f"{path}: {scan} has no messages")
+    opts = {"still_speed": tm.still_speed, "still_turn_rate": tm.still_turn_rate, "max_step_s": tm.max_step_s, "min_motion": tm.min_motion}
+    seg: Segments
+    if kind == "odom":
+        if "x" not in mo:
+            raise StepTableError(f"{path}: {motion} has no messages")
+        seg = from_odometry(mo["t"], mo["x"], mo["y"], mo["yaw"], **opts)
+    else:
+        if "v" not in mo:
+            raise StepTableError(f"{path}: {motion} has no messages")
+        seg = from_cmd_vel(mo["t"], mo["v"], mo["w"], **opts)
+    n = len(seg.start)
+    if n == 0:
+        raise StepTableError(
+            f"{path}: no steps segmented from {motion}: no motion between two stationary periods "
+            f"(still below {tm.still_speed} m/s and {tm.still_turn_rate} rad/s; for continuous driving set segmentation.max_step_s)"
+        )
+    t_scan = sc["t"]
+    order = np.argsort(t_scan, kind="stable")
+    ts = t_scan[order]
+
+    def nearest(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = np.clip(np.searchsorted(ts, times), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(times), np.int64)
+        if len(ts) > 1:
+            left_closer = np.abs(times - ts[k - 1]) <= np.abs(ts[k] - times)
+            k = np.where(left_closer, k - 1, k)
+        return order[k], np.abs(ts[k] - times)
+
+    ib, ob = nearest(seg.start)
+    ia, oa = nearest(seg.end)
+    sb, sa = _states(sc["ranges"], ib, ia, scale)
+    aid = np.full(n, -1, np.int64)
+    aset = tm.snap_actions
+    snap_err = None
+    if aset is not None:
+        aid, err = snap(seg.action, aset.vectors())
+        snap_err = float(err.mean())
+    elif run is not None and run.get("actions"):
+        aset = None  # real-bag semantics: no discrete actions unless snapping is asked for
+    kw: dict[str, Any] = {
+        "state_before": sb, "state_after": sa, "action_id": aid, "action_vec": seg.action,
+        "collision": np.zeros(n, bool), "collision_known": np.zeros(n, bool), "t": seg.start,
+        "episode": np.zeros(n, np.int64), "end": seg.end, "scan_offset": np.maximum(ob, oa),
+    }  # fmt: skip
+    dropped = _drop_nan(kw)
+    end, offset = kw.pop("end"), kw.pop("scan_offset")
+    meta = {
+        "source": "segmented", "step_source": motion, "segmented_from": kind, "scan_topic": scan,
+        "step_end": end, "max_scan_offset_s": float(offset.max()) * 1e-9 if len(offset) else 0.0,
+        "dropped_partial_steps": seg.dropped_partial, "dropped_tiny_steps": seg.dropped_tiny,
+        "dropped_nan_steps": dropped, "snap_mean_error": snap_err, **prep.meta(),
+    }  # fmt: skip
+    if run is not None:
+        meta["run_info"] = run
+    return StepTable(**kw, channels=prep.names, scale=scale, action_set=aset, meta=meta)
+
+
+def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | None = None, *, on_progress: ProgressFn | None = None) -> StepTable:
+    """Read one or more logs into one step table (episodes of different files kept apart).
+
+    Raises :class:`LogError` (unreadable/damaged file), :class:`TopicError` (missing or
+    ambiguous topic) or :class:`StepTableError` (no steps, beam count change), naming the file.
+    """
+    tm = topic_map or TopicMap()
+    if isinstance(paths, str | Path):
+        paths = [paths]
+    if not paths:
+        raise LogError("no logs given")
+    tables = []
+    for i, p in enumerate(paths):
+        cb = None
+        if on_progress is not None:
+            k = len(paths)
+
+            def cb(done: int, total: int, i: int = i, k: int = k) -> None:
+                on_progress(i * 1000 + (1000 * done // max(total, 1)), 1000 * k)
+
+        tables.append(_read_one(Path(p), tm, cb))
+    if len(tables) == 1:
+        return tables[0]
+    try:
+        out = concat(tables)
+    except RevtoolError as err:
+        raise StepTableError(f"{', '.join(str(p) for p in paths)}: {err}") from err
+    from dataclasses import replace
+
+    merged = dict(out.meta)
+    for key in ("dropped_nan_steps", "replaced_pos_inf", "replaced_neg_inf", "above_range_max", "dropped_partial_steps", "dropped_tiny_steps"):
+        if any(key in t.meta for t in tables):
+            merged[key] = sum(int(t.meta.get(key, 0) or 0) for t in tables)
+    if all("step_end" in t.meta for t in tables):
+        merged["step_end"] = np.concatenate([t.meta["step_end"] for t in tables])
+    merged["per_file"] = [dict(t.meta) for t in tables]
+    return replace(out, meta=merged)
+
+
+__all__ = ["find_topic", "norm_topic", "read_steps", "topic_types"]
