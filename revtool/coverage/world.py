@@ -10,7 +10,7 @@ pushing, the benchmark's internal model, also used by fast tests) and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,6 +32,8 @@ class StepRecord:
     collision: bool = False
     # Robot-centre positions passed during the step (K, 2), first = before, last = after.
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    # World-specific details for the run log (simulator: scan, odometry, stall flags).
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def duration_s(self) -> float:
