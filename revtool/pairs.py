@@ -8,16 +8,17 @@ Which action undoes which, found from a log alone:
    RT-TR (Figs. 4.8-4.10): ``d_rev(s_final, s_init)`` against
    ``d_act(0, p + q) = |p_trans + q_trans| + |p_rot + q_rot|``.
 3. **Thresholds** chosen automatically per set (the thesis picked ε_revT = 10, ε_revR = 100
-   by eye): the *robust noise floor* of ``d_rev`` where ``p + q`` is closest to zero,
+   by eye): the *robust noise floor* of ``d_rev`` at ``p + q = 0``. Take the near-zero bin
+   B: the ``floor_fraction`` (5 %, at least 20, at most 2000) pairs of the set with the
+   smallest d_act(0, p + q); fit a Theil-Sen line ``d_rev = floor + slope · d_act`` to B, so
+   the floor is d_rev extrapolated to an exact reversal (sensing and actuation noise) and
+   the residual motion inside B does not inflate it; then
 
-       ε = median(B) + k · 1.4826 · MAD(B),  B = d_rev of the ``floor_fraction`` (5 %, at
-       least ``floor_min`` = 20) pairs of the set with the smallest d_act(0, p + q), k = 3.
+       ε = floor + k · 1.4826 · MAD(residuals of B),   k = 3.
 
-   The pairs in B are (nearly) perfect reversals, so B measures what "returned to the start"
-   looks like in this log: sensing and actuation noise plus the residual motion. A pair is
-   *identified* when its ``d_rev`` is below ε. The rule picks B by rank of ``d_act`` and
-   takes a median and a MAD of ``d_rev``, so multiplying the readings by c multiplies ε by
-   exactly c, and the action units do not matter.
+   A pair is *identified* when its ``d_rev`` is below ε. Multiplying the readings by c
+   multiplies floor, residuals and ε by exactly c; a change of action units rescales only
+   the slope, so ε does not depend on them either.
 4. **Rule inference**: Spearman ρ of ``d_rev`` on ``d_act(0, p + q)`` with a Fisher-z
    confidence interval (standard error sqrt(1.06 / (n - 3)), Fieller et al. 1957); for the
    identified pairs, the least-squares line ``q = slope · p + intercept`` of the non-zero
@@ -254,9 +255,17 @@ class Threshold:
 
 
 def noise_floor_threshold(
-    d_act: np.ndarray, d_rev: np.ndarray, *, fraction: float = 0.05, minimum: int = 20, k: float = 3.0
-) -> Threshold:
-    """ε = median + k·1.4826·MAD of d_rev over the pairs with the smallest d_act (see module doc)."""
+    d_act: np.ndarray, d_rev: np.ndarray, *, fraction: float = 0.05, minimum: int = 20, maximum: int = 2000,
+    k: float = 3.0,
+) -> Threshold:  # fmt: skip
+    """ε = floor + k·spread from the near-zero bin (module docstring, step 3).
+
+    The bin: the ``fraction`` of pairs with the smallest d_act (at least ``minimum``, at most
+    ``maximum``). A Theil-Sen line ``d_rev = floor + slope·d_act`` through the bin extrapolates
+    d_rev to p + q = 0 (floor, clipped at 0), so the residual motion inside the bin does not
+    inflate the floor; spread = 1.4826·MAD of the residuals. Where the bin's d_act are all
+    equal the line is undefined and floor/spread are the bin's median/MAD.
+    """
     d_act = np.asarray(d_act, dtype=np.float64)
     d_rev = np.asarray(d_rev, dtype=np.float64)
     ok = np.isfinite(d_act) & np.isfinite(d_rev)
@@ -264,12 +273,18 @@ def noise_floor_threshold(
     n = len(d_act)
     if n == 0:
         return Threshold(float("nan"), "noise-floor")
-    m = min(n, max(int(minimum), math.ceil(fraction * n)))
+    m = min(n, max(int(minimum), min(int(maximum), math.ceil(fraction * n))))
     order = np.argsort(d_act, kind="stable")[:m]
-    b = d_rev[order]
-    med = float(np.median(b))
-    spread = float(1.4826 * np.median(np.abs(b - med)))
-    return Threshold(med + k * spread, "noise-floor", med, spread, m, float(d_act[order].max()))
+    x, y = d_act[order], d_rev[order]
+    if m >= 3 and np.ptp(x) > 0:
+        ts = stats.theilslopes(y, x, method="joint")
+        resid = y - (ts.intercept + ts.slope * x)
+        floor = max(float(ts.intercept), 0.0)
+        spread = float(1.4826 * np.median(np.abs(resid - np.median(resid))))
+    else:
+        floor = float(np.median(y))
+        spread = float(1.4826 * np.median(np.abs(y - floor)))
+    return Threshold(floor + k * spread, "noise-floor", floor, spread, m, float(x.max()))
 
 
 @dataclass(frozen=True)

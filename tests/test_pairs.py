@@ -271,6 +271,17 @@ def test_state_distance_matches_a_naive_loop(metric):
     assert n_nan == 0
 
 
+def test_noise_floor_extrapolates_to_zero_sum():
+    rng = np.random.default_rng(5)
+    x = rng.random(4000)
+    y = 4.0 + 100 * x + rng.normal(0, 0.5, 4000)  # floor 4, noise sd 0.5, residual motion 100/unit
+    t = noise_floor_threshold(x, y)
+    assert t.floor == pytest.approx(4.0, abs=0.3)
+    assert t.spread == pytest.approx(0.5, rel=0.2)
+    assert t.value == pytest.approx(4.0 + 3 * 0.5, abs=0.6)
+    assert t.n_bin == 200
+
+
 def test_state_distance_inf_and_nan():
     a = np.array([[1.0, np.inf, 2.0], [np.nan, np.nan, np.nan]])
     b = np.array([[1.0, np.inf, 5.0], [1.0, 1.0, 1.0]])
@@ -307,12 +318,12 @@ def test_spearman_ci_brackets_rho_and_detects_independence():
     c=st.floats(1e-3, 1e6),
     n=st.integers(5, 400),
 )
-def test_noise_floor_threshold_is_scale_invariant_and_rank_based(seed, c, n):
+def test_noise_floor_threshold_is_scale_invariant(seed, c, n):
     rng = np.random.default_rng(seed)
     x = rng.random(n)
     y = 5 * x + rng.random(n)
     t = noise_floor_threshold(x, y)
     assert noise_floor_threshold(x, c * y).value == pytest.approx(c * t.value, rel=1e-9)
-    # only the order of d_act matters: a monotone transform of it changes nothing
-    assert noise_floor_threshold(np.exp(3 * x), y).value == t.value
-    assert t.value >= t.floor >= y.min()
+    # the action units do not matter (they rescale only the Theil-Sen slope)
+    assert noise_floor_threshold(c * x, y).value == pytest.approx(t.value, rel=1e-9, abs=1e-12)
+    assert t.value >= t.floor >= 0
