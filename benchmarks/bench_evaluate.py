@@ -32,7 +32,7 @@ KHEPERA = ActionSet(
 
 
 def box_ranges(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, w: float, h: float, radius: float, rmax: float) -> np.ndarray:
-    """(N, 8) ranges (m, from the body's edge) of 8 evenly spaced rays to the walls of a w × h box."""
+    """(N, 8) ranges (m, from the body's edge) of 8 evenly spaced rays to the walls of a w × h box; +inf past rmax."""
     ang = yaw[:, None] + np.arange(8) * (2 * math.pi / 8)
     c, s = np.cos(ang), np.sin(ang)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -78,6 +78,7 @@ def synthetic_khepera(n: int, seed: int = 0, noise_mm: float = 1.0) -> StepTable
     xs[n], ys[n], yaws[n] = x, y, yaw
     ranges = box_ranges(xs, ys, yaws, w, h, radius, rmax) * 1000.0
     ranges = ranges + np.where(np.isfinite(ranges), rng.normal(0, noise_mm, ranges.shape), 0.0)
+    ranges = np.where(np.isfinite(ranges), ranges, rmax * 1000.0)  # no return -> range_max, as revtool.logs does
     return StepTable(
         state_before=ranges[:-1], state_after=ranges[1:], action_id=aid, action_vec=vecs[aid], collision=coll,
         collision_known=np.ones(n, bool), t=np.arange(n, dtype=np.int64) * 10**9, episode=np.zeros(n, np.int64),

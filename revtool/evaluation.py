@@ -52,9 +52,9 @@ NO_PREDICTION = -1
 # Thesis result bands, drawn faintly on the plots: (x0, x1 or None = end, low, high, label).
 THESIS_BANDS: dict[str, tuple[tuple[float, float | None, float, float, str], ...]] = {
     # §4.1.1 / App. B §4.1: "start at 20-40% and gradually reach 70-90% after 3900 steps".
-    "simulated": ((0, 500, 0.20, 0.40, "thesis: start 20–40 %"), (3900, None, 0.70, 0.90, "thesis: 70–90 % after 3900")),
+    "simulated": ((0, 500, 0.20, 0.40, "thesis: 20–40 %"), (3900, None, 0.70, 0.90, "thesis: 70–90 %")),
     # SPEC §6 / App. B §4.3: pre-loaded experience, 65-70 % from the start, ~80 % after 900 steps.
-    "preloaded": ((0, 300, 0.65, 0.70, "thesis: pre-loaded start 65–70 %"), (900, None, 0.75, 0.85, "thesis: ~80 % after 900")),
+    "preloaded": ((0, 300, 0.65, 0.70, "thesis: 65–70 %"), (900, None, 0.75, 0.85, "thesis: ~80 %")),
 }
 
 
@@ -233,9 +233,15 @@ def _reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any)
 
     from revtool import reversibility
 
-    params = replace(rev_params, predictor=REVERSIBILITY_METHODS[name])
+    predictor = REVERSIBILITY_METHODS[name]
+    params = replace(rev_params, predictor=predictor)
+    info: dict[str, Any] = {}
+    if predictor != "faithful" and (params.eps_orig != "auto" or params.eps_rev != "auto"):
+        # The noise-aware distance is in noise units: thresholds given for the faithful
+        # predictor's distance mean nothing there, so this predictor derives its own.
+        params = replace(params, eps_orig="auto", eps_rev="auto")
+        info["note"] = "given ε apply to the faithful predictor; this one derives its thresholds (auto)"
     res = reversibility.online_assess(table, params, prior=prior)
-    info = {}
     for key in ("eps_orig", "eps_rev", "thresholds"):
         val = getattr(res, key, None)
         if val is not None:

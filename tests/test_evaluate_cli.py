@@ -128,3 +128,76 @@ def test_help_has_examples(cli):
     code, out, _ = cli("evaluate", "--help")
     assert code == 0
     assert "Examples" in out and "--train" in out and "--predictions" in out
+
+
+def pairs_log(path):
+    """The hand-made `pairs` run of test_evaluation (every prediction known), as MCAP."""
+    from test_evaluation import PAIRS_ACTIONS, PAIRS_COLLISION, PAIRS_STATES
+
+    return write_log(path, np.asarray(PAIRS_STATES, float)[:, None], PAIRS_ACTIONS, collisions=PAIRS_COLLISION,
+                     action_set=KH, scale=1.0, completed=[0.0 if c else 1.0 for c in PAIRS_COLLISION])
+
+
+def test_reversibility_vs_qlearning_by_hand(cli, tmp_path):
+    from test_evaluation import Q_PRED, REV_PRED
+
+    log = pairs_log(tmp_path / "pairs.mcap")
+    pred = tmp_path / "pred.csv"
+    code, out, err = cli("evaluate", str(log), "--methods", "reversibility,qlearning", "--eps-orig", "5", "--eps-rev", "1",
+                         "--distance", "euclidean", "--window", "6", "--predictions", str(pred), "--json", "-q")
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["methods"]["reversibility"]["window_rates"] == [0.0, pytest.approx(2 / 6)]
+    assert s["methods"]["qlearning"]["window_rates"] == [pytest.approx(2 / 6), pytest.approx(4 / 6)]
+    assert s["methods"]["reversibility"]["first_step_at_70"] is None
+    assert s["reversibility"]["reversibility"]["eps_orig"] == 5.0
+    rows = list(csv.DictReader(pred.open()))
+    assert [int(r["reversibility_prediction"]) for r in rows] == REV_PRED
+    assert [int(r["qlearning_prediction"]) for r in rows] == Q_PRED
+    assert rows[9]["reversibility_v_rev"] == "10" and rows[3]["reversibility_v_rev"] == ""
+
+
+def test_model_preloads_reversibility(cli, tmp_path):
+    from revtool.logs import read_steps
+    from revtool.reversibility import ReversibilityModel, ReversibilityParams
+
+    log = pairs_log(tmp_path / "pairs.mcap")
+    model = ReversibilityModel.fit(read_steps([log]), ReversibilityParams(eps_orig=5.0, eps_rev=1.0)).save(tmp_path / "m.rmodel")
+    code, out, err = cli("evaluate", str(log), "--model", str(model), "--methods", "reversibility", "--window", "6", "--json", "-q")
+    assert code == 0, err
+    # pre-loaded: step 3 (F at 30) now sees the (30,F,..,20) reversibility -> collision (right)
+    s = json.loads(out)["methods"]["reversibility"]
+    assert s["per_action"]["F"]["rate"] == 1.0
+    code, _, err = cli("evaluate", str(log), "--model", str(model), "--train", str(log))
+    one_error_line(code, err, expect=2)
+
+
+def test_model_predictions_on_a_real_bag(cli, real_data, tmp_path):
+    from revtool.reversibility import ReversibilityModel, ReversibilityParams
+    from revtool.steptable import Action, ActionSet, StepTable
+
+    topics = tmp_path / "topics.toml"
+    topics.write_text(
+        'odom_topic = "/odom"\nchannels = "0:180:20"\nscale = 1000.0\n[snap]\n'
+        'actions = [{name = "F", vec = [0.15, 0.0]}, {name = "B", vec = [-0.15, 0.0]}, {name = "L", vec = [0.0, 0.7]}, {name = "R", vec = [0.0, -0.7]}]\n'
+        'reverse = {F = "B", B = "F", L = "R", R = "L"}\n'
+    )
+    aset = ActionSet(tuple(Action(n, v) for n, v in (("F", (0.15, 0)), ("B", (-0.15, 0)), ("L", (0, 0.7)), ("R", (0, -0.7)))),
+                     {"F": "B", "B": "F", "L": "R", "R": "L"})
+    rng = np.random.default_rng(0)
+    n = 300
+    aid = np.tile([0, 1, 2, 1, 0, 3], n // 6)
+    sb = rng.uniform(1000, 8000, (n, 9))
+    train = StepTable(sb, sb + rng.normal(0, 50, sb.shape), aid, aset.vectors()[aid], np.zeros(n, bool), np.ones(n, bool),
+                      np.arange(n), np.zeros(n), tuple(f"beam{i}" for i in range(0, 180, 20)), 1000.0, aset)
+    model = ReversibilityModel.fit(train, ReversibilityParams()).save(tmp_path / "m.rmodel")
+    bag = real_data / "aces3_utaustin_300s_db3"
+    pred = tmp_path / "pred.csv"
+    code, out, err = cli("evaluate", str(bag), "--topic-map", str(topics), "--model", str(model), "--predictions", str(pred),
+                         "--methods", "reversibility", "--json", "-q")
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["scored"] is False and s["steps"] >= 1
+    rows = list(csv.DictReader(pred.open()))
+    assert len(rows) == s["steps"] and all(r["collision"] == "" for r in rows)
+    assert "reversibility_correct" not in rows[0]

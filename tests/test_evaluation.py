@@ -141,3 +141,48 @@ def test_plots_are_pngs(tmp_path):
 def test_action_set_names_in_summary():
     e = ev.evaluate(_wall_log(4), methods=["qlearning"])
     assert e.action_names == KHEPERA.names
+
+
+# Boundary states of a `pairs`-like run on one channel (F, B, L repeated; collisions at
+# steps 3 and 9 where F stalls): with eps_orig = 5, eps_rev = 1 (Euclidean) every
+# prediction of both methods is known by hand (see the comments).
+PAIRS_STATES = [10, 20, 10, 30, 30, 20, 10, 20, 10, 30, 30, 20, 10]
+PAIRS_ACTIONS = ["F", "B", "L"] * 4
+PAIRS_COLLISION = [i in (3, 9) for i in range(12)]
+# reversibility: only F has reversibilities; step 6 (F at 10) selects (10,F,..,10) d_rev 0
+# -> free (right); step 9 (F at 30) selects (30,F,..,20) d_rev 10 -> collision (right);
+# step 3 (F at 30): the only reversibility starts at 10 (d_orig 20) -> none.
+REV_PRED = [-1, -1, -1, -1, -1, -1, 0, -1, -1, 1, -1, -1]
+# Q-learning (one tile): F's Q flips sign after each outcome and is always one step late.
+Q_PRED = [-1, -1, -1, 0, 0, 0, 1, 0, 0, 0, 0, 0]
+
+
+def pairs_table():
+    s = np.asarray(PAIRS_STATES, float)[:, None]
+    from revtool.steptable import StepTable
+
+    aid = np.array([KHEPERA.index(a) for a in PAIRS_ACTIONS])
+    n = len(aid)
+    return StepTable(s[:-1], s[1:], aid, KHEPERA.vectors()[aid], PAIRS_COLLISION, np.ones(n, bool), np.arange(n),
+                     np.zeros(n), ("s0",), 1.0, KHEPERA, completed=np.where(PAIRS_COLLISION, 0.0, 1.0))
+
+
+def test_reversibility_and_qlearning_by_hand():
+    from revtool.reversibility import ReversibilityParams
+
+    t = pairs_table()
+    e = ev.evaluate(t, methods=["reversibility", "qlearning"], window=6,
+                    rev_params=ReversibilityParams(eps_orig=5.0, eps_rev=1.0, distance="euclidean"))
+    assert e.runs["reversibility"].prediction.tolist() == REV_PRED
+    assert e.runs["qlearning"].prediction.tolist() == Q_PRED
+    v = e.runs["reversibility"].value
+    assert v[6] == 0.0 and v[9] == 10.0 and np.isnan(v[3])
+    assert e.hits("reversibility").tolist() == [i in (6, 9) for i in range(12)]
+    assert e.hits("qlearning").tolist() == [False] * 4 + [True, True, False, True, True, False, True, True]
+    s = e.summary()["methods"]
+    assert s["reversibility"]["window_rates"] == [0.0, pytest.approx(2 / 6)]
+    assert s["qlearning"]["window_rates"] == [pytest.approx(2 / 6), pytest.approx(4 / 6)]
+    assert s["reversibility"]["no_prediction"] == 10
+    assert s["reversibility"]["per_action"]["F"] == {"steps": 4, "collisions": 2, "rate": 0.5, "no_prediction": 2}
+    assert s["reversibility"]["confusion"]["collision/collision"] == 1
+    assert s["reversibility"]["confusion"]["free/free"] == 1

@@ -215,7 +215,7 @@ def command(
         if rev_needed:
             from revtool.reversibility import ReversibilityModel
 
-            prior_rev = ReversibilityModel(rev_params).fit(train_table)
+            prior_rev = ReversibilityModel.fit(train_table, rev_params)
         if "qlearning" in names:
             prior_q = fit_qtable(train_table, q_params)
         notes.append(f"pre-loaded with {len(train_table)} steps of {len(train)} --train log(s)")
@@ -287,10 +287,10 @@ def _render(summary: dict[str, Any], *, quiet: bool) -> None:
     t = Table(title=f"{summary['steps']} steps, {summary['collisions']} collisions, window {summary['window']}")
     for col in ("method", "final window", "mean", "first at 70 %", "no prediction"):
         t.add_column(col, justify="left" if col == "method" else "right")
-    for m in summary["methods"].values():
+    for name, m in summary["methods"].items():
         fw = m["final_window_rate"]
         t.add_row(
-            m["label"],
+            name,
             "—" if fw is None else f"{fw * 100:.0f} %",
             "—" if m["mean_rate"] is None else f"{m['mean_rate'] * 100:.1f} %",
             "never" if m["first_step_at_70"] is None else str(m["first_step_at_70"]),
