@@ -212,7 +212,7 @@ def _plots(result: PairsResult, folder: Path) -> list[str]:
             a2.set_xlabel(unit[0])
             a2.set_ylabel(unit[1])
             a2.set_title(r.words if r.rule else "no rule", fontsize=9)
-            fig.suptitle(f"Consecutive pairs {name} (cf. thesis Fig. {4.8 + code / 10:.1f})".replace("4.1.0", "4.10"), fontsize=11)
+            fig.suptitle(f"Consecutive pairs {name} (cf. thesis Fig. {('4.8', '4.9', '4.10')[code]})", fontsize=11)
             fig.tight_layout()
             fig.savefig(folder / fname, dpi=110)
             plt.close(fig)
@@ -246,14 +246,20 @@ def _print_summary(result: PairsResult, output: Path, *, quiet: bool) -> None:
     sm = result.summary
     if result.mode == "continuous":
         tab = Table(title=f"reverse-action pairs ({sm['pairs_analysed']} pairs, d_rev = {result.distance})")
-        for col in ("set", "pairs", "ε (auto)", "ε paper", "identified", "Spearman ρ [CI]", "rule"):
+        for col in ("set", "pairs", "ε", "paper ε", "ident.", "ρ", "95% CI", "slope", "R²", "rule"):
             tab.add_column(col)
         for name, r in result.sets.items():
-            dep = r.dependence
+            dep, fit = r.dependence, r.fit
             tab.add_row(
-                name, str(r.n), f"{r.threshold.value:.4g} ({r.threshold.method})", f"{r.threshold.paper:.4g}", str(r.n_identified),
-                f"{dep.rho:.3f} [{dep.lo:.3f}, {dep.hi:.3f}]", r.words,
+                name, str(r.n), f"{r.threshold.value:.4g}", f"{r.threshold.paper:.4g}", str(r.n_identified),
+                f"{dep.rho:.2f}", f"{dep.lo:.2f}..{dep.hi:.2f}", "-" if fit is None else f"{fit.slope:.3f}",
+                "-" if fit is None else f"{fit.r2:.2f}", "yes" if r.rule else "no",
             )  # fmt: skip
+        out_console.print(tab)
+        for name, r in result.sets.items():
+            out_console.print(f"{name}: {r.words}" + ("" if r.rule else f" ({r.reason})"))
+        info(f"wrote {output}/", quiet=quiet)
+        return
     else:
         tab = Table(title=f"reverse actions ({sm['pairs_analysed']} pairs, d_rev = {result.distance})")
         for col in ("action", "reverse", "score", "runner-up", "note"):
