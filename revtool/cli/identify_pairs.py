@@ -241,23 +241,26 @@ def _plots(result: PairsResult, folder: Path) -> list[str]:
 
 
 def _print_summary(result: PairsResult, output: Path, *, quiet: bool) -> None:
+    from rich import box
     from rich.table import Table
 
     sm = result.summary
     if result.mode == "continuous":
-        tab = Table(title=f"reverse-action pairs ({sm['pairs_analysed']} pairs, d_rev = {result.distance})")
-        for col in ("set", "pairs", "ε", "paper ε", "ident.", "ρ", "95% CI", "slope", "R²", "rule"):
+        tab = Table(title=f"reverse-action pairs ({sm['pairs_analysed']} pairs, d_rev = {result.distance})", box=box.SIMPLE)
+        for col in ("set", "pairs", "ε", "paper ε", "identified", "Spearman ρ", "slope", "R²", "rule"):
             tab.add_column(col)
         for name, r in result.sets.items():
             dep, fit = r.dependence, r.fit
             tab.add_row(
                 name, str(r.n), f"{r.threshold.value:.4g}", f"{r.threshold.paper:.4g}", str(r.n_identified),
-                f"{dep.rho:.2f}", f"{dep.lo:.2f}..{dep.hi:.2f}", "-" if fit is None else f"{fit.slope:.3f}",
+                f"{dep.rho:.2f}", "-" if fit is None else f"{fit.slope:.3f}",
                 "-" if fit is None else f"{fit.r2:.2f}", "yes" if r.rule else "no",
             )  # fmt: skip
         out_console.print(tab)
         for name, r in result.sets.items():
-            out_console.print(f"{name}: {r.words}" + ("" if r.rule else f" ({r.reason})"))
+            dep = r.dependence
+            ci = f"ρ = {dep.rho:.3f}, {PairParams().confidence:.0%} CI [{dep.lo:.3f}, {dep.hi:.3f}]"
+            out_console.print(f"{name}: {r.words}" + (f" ({ci})" if r.rule else f" ({r.reason})"))
         info(f"wrote {output}/", quiet=quiet)
         return
     else:
