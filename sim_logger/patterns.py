@@ -1,0 +1,212 @@
+"""Movement patterns (SPEC §4): which action the robot takes next.
+
+A pattern is an iterator factory: ``make_pattern(name, scenario, rng, model=...)`` returns
+an object with ``next_action() -> str | tuple[float, float]`` (an action label of the
+scenario, or a continuous vector ``[m_trans, m_rot]``). Patterns draw from their own
+generator, so changing the noise settings does not change the action sequence.
+
+- ``pairs`` (Fig. 4.2): a random action, its reverse, a random action; repeat.
+- ``model-pairs`` (App. A §III.a): the forward action of an arbitrary reversibility of a
+  given model, its reverse, a random action; repeat. The model is either a revtool model
+  file (a zip of ``manifest.json`` + ``arrays.npz``, read here directly because sim_logger
+  never imports revtool) or a callable ``chooser(rng) -> action label``. From a file the
+  forward actions are the array ``a_fwd`` (action ids into the manifest's action list,
+  one per reversibility; also accepted: ``fwd_action``, ``action_fwd``); the reverse of a
+  forward action is the manifest's ``reverse`` table (``actions.reverse`` also accepted),
+  else the scenario's.
+- ``continuous`` (§4.1.2): translation or rotation with equal probability,
+  ``m_trans ~ U[-trans_max, trans_max]`` or ``m_rot ~ U[-rot_max, rot_max]`` (scenario
+  ``[patterns.continuous]``, default 1 m and 1.57 rad).
+- ``random`` (data acquisition for §4.2): a uniformly random action every step.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim_logger.errors import PatternError
+from sim_logger.scenario import Scenario
+
+PATTERNS = ("pairs", "model-pairs", "continuous", "random")
+
+Action = str | tuple[float, float]
+Chooser = Callable[[np.random.Generator], str]
+
+
+class Pattern:
+    """Base class: ``next_action()`` yields the next action; ``name`` is the pattern id."""
+
+    name = ""
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        self.scenario = scenario
+        self.rng = rng
+        self.names = scenario.action_names
+
+    def random_action(self) -> str:
+        return self.names[int(self.rng.integers(len(self.names)))]
+
+    def next_action(self) -> Action:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reverse_of(self, name: str, table: dict[str, str] | None = None) -> str:
+        rev = table if table is not None else self.scenario.reverse
+        if name not in rev:
+            raise PatternError(f"pattern {self.name}: action {name!r} has no reverse in scenario {self.scenario.id}")
+        return rev[name]
+
+
+class Pairs(Pattern):
+    """Fig. 4.2: random action, its reverse, random action."""
+
+    name = "pairs"
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        super().__init__(scenario, rng)
+        missing = [a for a in self.names if a not in scenario.reverse]
+        if missing:
+            raise PatternError(f"pattern pairs: actions {missing} of {scenario.id} have no reverse")
+        self._i = 0
+        self._last = ""
+
+    def next_action(self) -> str:
+        phase = self._i % 3
+        self._i += 1
+        if phase == 1:
+            self._last = self.reverse_of(self._last)
+        else:
+            self._last = self.random_action()
+        return self._last
+
+
+class ModelPairs(Pattern):
+    """App. A: forward action of an arbitrary reversibility of a model, its reverse, a random action."""
+
+    name = "model-pairs"
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator, model: str | Path | Chooser | None) -> None:
+        super().__init__(scenario, rng)
+        if model is None:
+            raise PatternError("pattern model-pairs: needs a model (--model FILE: a revtool reversibility model)")
+        self._reverse: dict[str, str] = dict(scenario.reverse)
+        if callable(model):
+            self._choose: Chooser = model
+        else:
+            fwd, reverse = read_model_forward_actions(Path(model))
+            bad = sorted(set(fwd) - set(self.names))
+            if bad:
+                raise PatternError(f"{model}: model actions {bad} are not actions of {scenario.id} ({', '.join(self.names)})")
+            if reverse:
+                self._reverse.update({k: v for k, v in reverse.items() if k in self.names and v in self.names})
+            self._fwd = fwd
+            self._choose = lambda r: self._fwd[int(r.integers(len(self._fwd)))]
+        self._i = 0
+        self._last = ""
+
+    def next_action(self) -> str:
+        phase = self._i % 3
+        self._i += 1
+        if phase == 0:
+            a = self._choose(self.rng)
+            if a not in self.names:
+                raise PatternError(f"pattern model-pairs: chooser returned {a!r}, not an action of {self.scenario.id}")
+            self._last = a
+        elif phase == 1:
+            self._last = self.reverse_of(self._last, self._reverse)
+        else:
+            self._last = self.random_action()
+        return self._last
+
+
+def read_model_forward_actions(path: Path) -> tuple[list[str], dict[str, str]]:
+    """Forward action labels of every reversibility in a revtool model file, and its reverse table.
+
+    Format (revtool/modelfile.py): a zip holding ``manifest.json`` and ``arrays.npz``
+    (loaded with ``allow_pickle=False``). The action names come from
+    ``manifest["actions"]`` (a list of names or of ``{"name": ...}``, or
+    ``{"actions": [...], "reverse": {...}}`` as ActionSet.to_dict writes).
+    """
+    if not path.is_file():
+        raise PatternError(f"{path}: no such model file")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            manifest = json.loads(zf.read("manifest.json").decode("utf-8"))
+            npz = zf.read("arrays.npz")
+        with np.load(io.BytesIO(npz), allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError, UnicodeDecodeError, EOFError) as err:
+        raise PatternError(f"{path}: not a readable revtool model file ({type(err).__name__}: {err})") from err
+    if not isinstance(manifest, dict):
+        raise PatternError(f"{path}: manifest.json is not an object")
+    names, reverse = _manifest_actions(manifest, path)
+    key = next((k for k in ("a_fwd", "fwd_action", "action_fwd") if k in arrays), None)
+    if key is None:
+        raise PatternError(f"{path}: model has no forward-action array (expected 'a_fwd'; arrays: {sorted(arrays)})")
+    ids = np.asarray(arrays[key]).reshape(-1)
+    if ids.size == 0:
+        raise PatternError(f"{path}: model holds no reversibilities")
+    if not np.issubdtype(ids.dtype, np.integer) or ids.min() < 0 or ids.max() >= len(names):
+        raise PatternError(f"{path}: {key}: action ids must be integers in 0..{len(names) - 1}")
+    return [names[int(i)] for i in ids], reverse
+
+
+def _manifest_actions(manifest: dict[str, Any], path: Path) -> tuple[list[str], dict[str, str]]:
+    acts: Any = manifest.get("actions")
+    reverse: Any = manifest.get("reverse", {})
+    if isinstance(acts, dict):
+        reverse = acts.get("reverse", reverse)
+        acts = acts.get("actions")
+    if not isinstance(acts, list) or not acts:
+        raise PatternError(f"{path}: manifest has no 'actions' list")
+    names = [a["name"] if isinstance(a, dict) and "name" in a else a for a in acts]
+    if not all(isinstance(n, str) for n in names):
+        raise PatternError(f"{path}: manifest 'actions' must be names or {{'name': ...}} entries")
+    if not isinstance(reverse, dict):
+        reverse = {}
+    return names, {str(k): str(v) for k, v in reverse.items()}
+
+
+class Continuous(Pattern):
+    """§4.1.2: translation or rotation with equal probability, uniform magnitude."""
+
+    name = "continuous"
+
+    def next_action(self) -> tuple[float, float]:
+        trans_max, rot_max = self.scenario.continuous
+        if self.rng.random() < 0.5:
+            return (float(self.rng.uniform(-trans_max, trans_max)), 0.0)
+        return (0.0, float(self.rng.uniform(-rot_max, rot_max)))
+
+
+class Random(Pattern):
+    """A uniformly random discrete action every step."""
+
+    name = "random"
+
+    def next_action(self) -> str:
+        return self.random_action()
+
+
+def make_pattern(name: str, scenario: Scenario, rng: np.random.Generator, *, model: str | Path | Chooser | None = None
+                 ) -> Pattern:
+    """The pattern ``name`` (one of :data:`PATTERNS`) for ``scenario``."""
+    if name == "pairs":
+        return Pairs(scenario, rng)
+    if name == "model-pairs":
+        return ModelPairs(scenario, rng, model)
+    if name == "continuous":
+        return Continuous(scenario, rng)
+    if name == "random":
+        return Random(scenario, rng)
+    raise PatternError(f"unknown pattern {name!r} (valid: {', '.join(PATTERNS)})")
+
+
+__all__ = ["PATTERNS", "Continuous", "ModelPairs", "Pairs", "Pattern", "Random", "make_pattern",
+           "read_model_forward_actions"]

@@ -1,0 +1,256 @@
+"""One simulated run: scenario + pattern + steps + seed -> one MCAP log (SPEC §3, §4).
+
+``run("khepera-triangle-v1", "pairs", 5200, seed=1, out_path="k.mcap")`` executes the
+pattern in a fresh :class:`sim_logger.world.World` and writes every topic of
+docs/ARCHITECTURE.md "Log schema" through :class:`sim_logger.mcap_log.RunLogWriter`:
+
+- ``/revtool/run`` (and MCAP metadata ``revtool/run_info``): the run info JSON;
+- at each step boundary (N steps -> N+1 boundaries): ``/scan``, ``/odom`` (wheel
+  odometry, odom frame starting at 0), ``/ground_truth`` (simulator pose), ``/tf``
+  (odom -> base_link) and, in the coverage room, ``/revtool/object``;
+- per step ``/revtool/action`` (log time = step end) and ``/cmd_vel`` at each change of
+  the velocity command during the motion.
+
+Seeding: the world's noise generator is ``SeedSequence(seed)`` and the pattern's is its
+first spawned child, so the same seed gives the same bytes in any process, and changing
+the noise does not change the action sequence.
+
+A file is written to ``<out_path>.part`` and renamed onto ``out_path`` only when complete;
+an error or interrupt (KeyboardInterrupt included) removes the ``.part`` file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from sim_logger.errors import SimError
+from sim_logger.mcap_log import RunLogWriter
+from sim_logger.patterns import Chooser, make_pattern
+from sim_logger.scenario import Scenario, load_scenario
+from sim_logger.world import REWARD_DEFINITIONS, World
+
+VERSION = "0.1.0"
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What one run wrote (``seconds`` is wall time, not in the file)."""
+
+    path: str
+    scenario: str
+    pattern: str
+    seed: int
+    steps: int
+    collisions: int
+    stalls: int
+    physics_steps: int
+    sim_seconds: float
+    seconds: float
+    sha256: str
+    scan_beams: int
+    scan_finite_fraction: float  # fraction of readings with a return (not +inf)
+    scan_mean: float  # over finite readings, metres
+    scan_min: float
+    scan_max: float
+    object_displacement: float  # total path of the movable object (coverage room), metres
+
+    @property
+    def collision_rate(self) -> float:
+        return self.collisions / self.steps if self.steps else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["collision_rate"] = self.collision_rate
+        return d
+
+
+def run_info(scenario: Scenario, pattern: str, steps: int, seed: int, model: Any = None) -> dict[str, Any]:
+    """The run info JSON of docs/ARCHITECTURE.md for a run."""
+    sc = scenario
+    se = sc.sensors
+    info: dict[str, Any] = {
+        "format": "revtool-run",
+        "version": 1,
+        "scenario": sc.id,
+        "scenario_description": sc.description,
+        "seed": int(seed),
+        "pattern": pattern,
+        "steps": int(steps),
+        "episodes": 1,
+        "sim_logger_version": VERSION,
+        "robot": sc.robot.name,
+        "actions": [{"name": a.name, "vec": [a.trans, a.rot]} for a in sc.actions],
+        "reverse": dict(sc.reverse),
+        "state": {
+            "topic": "/scan",
+            "channels": [f"s{i}" for i in range(len(se.angles))],
+            "angles_deg": [round(math.degrees(a), 9) for a in se.angles],
+            "scale": se.scale,
+            "unit": se.unit,
+            "range_min": se.range_min,
+            "range_max": se.range_max,
+        },
+        "reward": "appB",
+        "reward_definitions": REWARD_DEFINITIONS,
+        "collision": "ground truth: an obstacle (wall, furniture, movable object) resisted the commanded "
+                     "motion during the step; for evaluation only",
+        "noise": sc.noise.to_dict(),
+        "physics": {"engine": "pymunk", "dt": sc.physics.dt, "stall_fraction": sc.physics.stall_fraction,
+                    "timeout_factor": sc.physics.timeout_factor},
+    }
+    if sc.object is not None:
+        info["object"] = {"topic": "/revtool/object", "radius": sc.object.radius, "mass": sc.object.mass,
+                          "friction_coefficient": sc.object.friction_coefficient}
+    if sc.area is not None:
+        info["area"] = asdict(sc.area)
+    if model is not None:
+        if callable(model):
+            info["model"] = {"chooser": getattr(model, "__name__", "callable")}
+        else:
+            p = Path(model)
+            info["model"] = {"file": p.name, "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+    return info
+
+
+def _validate(steps: int, seed: int) -> None:
+    if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps <= 0:
+        raise SimError(f"steps: must be a positive integer, got {steps!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise SimError(f"seed: must be a non-negative integer, got {seed!r}")
+
+
+def run(
+    scenario: Scenario | str | Path,
+    pattern: str,
+    steps: int,
+    seed: int,
+    out_path: str | Path | IO[bytes],
+    *,
+    model: str | Path | Chooser | None = None,
+    noise: dict[str, float] | None = None,
+    force: bool = False,
+    on_progress: Callable[[int, int], None] | None = None,
+    progress_every: int = 100,
+) -> RunSummary:
+    """Simulate ``steps`` actions of ``pattern`` and write one MCAP log to ``out_path``.
+
+    ``out_path`` is a file path (written atomically via ``<out_path>.part``; an existing
+    file is an error unless ``force``) or a binary stream. ``noise`` overrides scenario noise
+    keys (as in the scenario's ``[noise]`` table). ``model`` feeds ``model-pairs``.
+    """
+    t_wall = time.perf_counter()
+    sc = load_scenario(scenario)
+    if noise:
+        sc = sc.with_noise(**noise)
+    _validate(steps, seed)
+    world = World(sc, seed=int(seed))
+    pattern_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed)).spawn(1)[0]))
+    pat = make_pattern(pattern, sc, pattern_rng, model=model)
+    info = run_info(sc, pattern, int(steps), int(seed), model)
+
+    final: Path | None = None
+    if isinstance(out_path, str | Path):
+        final = Path(out_path)
+        if final.exists() and not force:
+            raise SimError(f"{final}: already exists (use --force to overwrite)")
+        if final.is_dir():
+            raise SimError(f"{final}: is a directory")
+        if not final.parent.is_dir():
+            raise SimError(f"{final.parent}: no such directory")
+        target: Path | IO[bytes] = final.with_name(final.name + ".part")
+    else:
+        target = out_path
+
+    se = sc.sensors
+    scan_kw = {"angle_min": se.angle_min, "angle_increment": se.angle_increment,
+               "range_min": se.range_min, "range_max": se.range_max}
+    collisions = stalls = physics_steps = 0
+    n_finite = 0
+    sum_finite = 0.0
+    smin, smax = math.inf, -math.inf
+    obj_path = 0.0
+
+    def boundary(log: RunLogWriter, t: int, ranges: np.ndarray) -> None:
+        nonlocal n_finite, sum_finite, smin, smax
+        log.scan(t, ranges, **scan_kw)
+        ox, oy, oyaw = world.odom_pose
+        log.odom(t, ox, oy, oyaw)
+        gx, gy, gyaw = world.pose
+        log.odom(t, gx, gy, gyaw, topic="/ground_truth")
+        log.tf(t, ox, oy, oyaw)
+        obj = world.object_position
+        if obj is not None:
+            log.object(t, obj[0], obj[1])
+        fin = ranges[np.isfinite(ranges)]
+        if fin.size:
+            n_finite += fin.size
+            sum_finite += float(fin.sum())
+            smin = min(smin, float(fin.min()))
+            smax = max(smax, float(fin.max()))
+
+    try:
+        with RunLogWriter(target, info, scan_frame=se.frame_id) as log:
+            boundary(log, 0, world.scan())
+            for i in range(int(steps)):
+                r = world.execute(pat.next_action())
+                for t, v, w in r.cmd_vel:
+                    log.cmd_vel(t, v, w)
+                log.action(
+                    r.t_start_ns, r.t_end_ns, episode=0, step=i, action=r.action, action_id=r.action_id,
+                    action_vec=r.command, achieved_delta=r.achieved_delta, odom_delta=r.odom_delta,
+                    collision=r.collision, stalled=r.stalled, completed=r.completed, reward=r.reward,
+                )
+                boundary(log, r.t_end_ns, world.scan())
+                collisions += r.collision
+                stalls += r.stalled
+                physics_steps += r.physics_steps
+                obj_path += r.object_displacement
+                if on_progress is not None and ((i + 1) % progress_every == 0 or i + 1 == steps):
+                    on_progress(i + 1, int(steps))
+        if final is not None:
+            assert isinstance(target, Path)
+            if final.exists() and not force:
+                raise SimError(f"{final}: already exists (use --force to overwrite)")
+            os.replace(target, final)
+    except BaseException:
+        if isinstance(target, Path):
+            target.unlink(missing_ok=True)
+        raise
+    digest = hashlib.sha256(final.read_bytes()).hexdigest() if final is not None else ""
+    total = int(steps + 1) * len(se.angles)
+    return RunSummary(
+        path=str(final) if final is not None else "",
+        scenario=sc.id,
+        pattern=pattern,
+        seed=int(seed),
+        steps=int(steps),
+        collisions=int(collisions),
+        stalls=int(stalls),
+        physics_steps=int(physics_steps),
+        sim_seconds=world.t_ns / 1e9,
+        seconds=time.perf_counter() - t_wall,
+        sha256=digest,
+        scan_beams=len(se.angles),
+        scan_finite_fraction=n_finite / total if total else 0.0,
+        scan_mean=sum_finite / n_finite if n_finite else math.nan,
+        scan_min=smin if n_finite else math.nan,
+        scan_max=smax if n_finite else math.nan,
+        object_displacement=obj_path,
+    )
+
+
+def default_filename(scenario_id: str, pattern: str, seed: int) -> str:
+    """``<scenario>-<pattern>-s<seed>.mcap``: the name of a run inside an output directory."""
+    return f"{scenario_id}-{pattern}-s{seed}.mcap"
+
+
+__all__ = ["VERSION", "RunSummary", "default_filename", "run", "run_info"]
