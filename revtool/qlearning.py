@@ -16,12 +16,12 @@ Rewards, computed from the step table's ground truth (``collision``), ``complete
 ``action_vec`` (the reversibility model never sees any of these):
 
 - ``appB`` (App. B §4.2: "a negative reward signal proportional to the size of unfinished
-  movement"): ``r = +1`` for a collision-free step (the completed motion, as a fraction of
-  the commanded one) and ``r = -(1 - completed)`` on a collision, ``-1`` where ``completed``
-  is unknown. A collision whose motion nevertheless completed gets ``-0.001`` so that it
-  never reads as "no outcome". For discrete actions the motion length is a constant factor
-  per (tile, action) cell, so it cannot change ``sign(Q)`` under the appB update; it is
-  left out.
+  movement"): ``r = completed`` (the achieved fraction of the commanded motion, 1 where
+  unknown) for a collision-free step and ``r = -max(1 - completed, 0.05)`` on a collision
+  (``-1`` where ``completed`` is unknown) — the same definition sim_logger logs as the
+  step's reward, so ``--reward appB`` and ``--reward logged`` agree on simulator logs. For
+  discrete actions the motion length is a constant factor per (tile, action) cell, so it
+  cannot change ``sign(Q)`` under the appB update; it is left out.
 - ``appA`` (App. A eq. for r): ``(|w1| + |w2|) / 100`` without collision, ``-5`` with one,
   where ``w1, w2`` are the commanded left/right wheel displacements in wheel-decoder units,
   derived from ``[m_trans, m_rot]`` with a wheel base (default Khepera II, 53 mm) and a
@@ -52,6 +52,7 @@ VARIANTS = ("appA", "appB")
 REWARDS = ("appA", "appB", "logged")
 DEFAULT_ALPHA = {"appA": 0.1, "appB": 0.01}
 KIND = "qtable"
+APPB_MIN_PENALTY = 0.05  # as sim_logger's logged appB reward: every collision is penalised
 
 # Tile indices reserved for non-finite readings (far outside any real tile index).
 _POS_INF_TILE = np.int64(2**52)
@@ -170,9 +171,9 @@ def rewards(table: StepTable, params: QParams) -> np.ndarray:
     coll = table.collision
     if params.reward == "appB":
         comp = np.clip(table.completed, 0.0, 1.0)
-        penalty = np.where(np.isfinite(comp), 1.0 - comp, 1.0)
-        penalty = np.maximum(penalty, 1e-3)  # a completed collision still counts as a collision
-        return np.where(coll, -penalty, 1.0)
+        known = np.isfinite(comp)
+        penalty = np.maximum(np.where(known, 1.0 - comp, 1.0), APPB_MIN_PENALTY)
+        return np.where(coll, -penalty, np.where(known, comp, 1.0))
     if params.reward == "appA":
         m_trans, m_rot = table.action_vec[:, 0], table.action_vec[:, 1]
         half = 0.5 * params.wheel_base * m_rot

@@ -92,7 +92,7 @@ def test_appa_rotation_reward_uses_wheel_base():
 def test_appb_reward_proportional_to_unfinished_part():
     t = make_table([[1.0]] * 4, ["F"] * 4, [True, True, True, False], completed=[0.25, np.nan, 1.0, 0.9])
     r = ql.rewards(t, ql.QParams(reward="appB"))
-    assert r.tolist() == pytest.approx([-0.75, -1.0, -0.001, 1.0])
+    assert r.tolist() == pytest.approx([-0.75, -1.0, -0.05, 0.9])
 
 
 def test_logged_reward_needs_values():

@@ -1,0 +1,382 @@
+"""Reproduce thesis Figs. 4.4 / 4.5 and App. B test 3 on the embedded simulator (issue 5).
+
+For every seed it collects logs with ``revtool collect`` (sim_logger), evaluates them with
+revtool.evaluation (the reversibility model, faithful and noise-aware, vs Q-learning)
+and writes, into ``--out``:
+
+- ``reproduce.md``: a Markdown table mean ± sd over the seeds next to the thesis numbers,
+  the tile-size sweep of the Q-learning baseline, and the run settings;
+- ``fig4_4.png``, ``fig4_5.png``, ``appB_test3.png``: per-window success rate (mean ± sd
+  over seeds) of every method, thesis bands drawn faintly; ``tile_sweep.png``;
+- ``results.json``: every number in the tables, per seed.
+
+Experiments (thesis §4.1.1, App. B §3):
+
+- ``fig4_4``: Khepera II in the right-triangle box, ``pairs`` pattern, 5200 steps;
+- ``fig4_5``: Scitos G5 in the 970 × 1500 mm box, ``pairs``, 5200 steps;
+- ``appB_test3``: pre-loaded experience — both methods pre-loaded with the first 4000
+  steps of a Scitos box run, scored on a 1000-step run of a noisier copy of the scenario
+  (the thesis' "real" run had real sensor and actuator noise; the copy multiplies the
+  scenario's noise by ``--noise-factor``).
+
+The simulator is not tuned to the thesis numbers; docs/evaluate.md discusses what
+differs and why.
+
+    .venv/bin/python benchmarks/reproduce_thesis.py --out benchmarks/out/reproduce
+    .venv/bin/python benchmarks/reproduce_thesis.py --seeds 2 --steps 1200 --out /tmp/quick   # smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool import evaluation as ev
+from revtool.logs import read_steps
+from revtool.qlearning import QParams, fit_qtable
+from revtool.reversibility import ReversibilityModel, ReversibilityParams
+
+THESIS = {
+    "fig4_4": "start 20–40 %, 70–90 % after 3900 steps; Q-learning ≈ 10 points above reversibility",
+    "fig4_5": "start 20–40 %, 70–90 % after 3900 steps; Q-learning ≈ 5 points above reversibility",
+    "appB_test3": "pre-loaded: 65–70 % (App. B text: 70–75 %) from the start, ~80 % (80–90 %) after 900 steps",
+}
+SCENARIOS = {"fig4_4": "khepera-triangle-v1", "fig4_5": "scitos-box-v1", "appB_test3": "scitos-box-v1"}
+TITLES = {
+    "fig4_4": "Fig. 4.4 — Khepera II, triangle box, pairs",
+    "fig4_5": "Fig. 4.5 — Scitos G5, 970 × 1500 mm box, pairs",
+    "appB_test3": "App. B test 3 — pre-loaded with 4000 steps, noisier run",
+}
+THESIS_EPS = ReversibilityParams(eps_orig=11000.0, eps_rev=10000.0, distance="sqeuclidean")
+TILES = (168.0, 84.0, 42.0, 21.0, 10.0, 5.0)
+ROW_ORDER = ("reversibility", "reversibility-thesis-eps", "reversibility-improved", "qlearning", "qlearning-best-tile")
+ROW_LABELS = {
+    "reversibility": "reversibility, faithful (auto ε)",
+    "reversibility-thesis-eps": "reversibility, faithful (thesis ε 11000/10000, sq. Euclidean)",
+    "reversibility-improved": "reversibility, noise-aware (§6.2)",
+    "qlearning": "Q-learning, tile 168 (thesis)",
+    "qlearning-best-tile": "Q-learning, best tile of the sweep",
+}
+COLORS = {"reversibility": "tab:blue", "reversibility-thesis-eps": "tab:cyan", "reversibility-improved": "tab:green",
+          "qlearning": "tab:red", "qlearning-best-tile": "tab:orange"}
+
+
+# ----------------------------------------------------------------------------- collecting
+
+
+def revtool_exe() -> str:
+    exe = Path(sys.executable).with_name("revtool")
+    return str(exe) if exe.exists() else "revtool"
+
+
+def noisy_scenario(out: Path, base: str, factor: float) -> Path:
+    """A copy of a built-in scenario with every [noise] std multiplied by ``factor``."""
+    from importlib import resources
+
+    text = resources.files("sim_logger").joinpath("scenarios", f"{base}.toml").read_text(encoding="utf-8")
+    new_id = re.sub(r"-v(\d+)$", r"-noisy-v\1", base)
+    text = re.sub(r'^id\s*=\s*"[^"]*"', f'id = "{new_id}"', text, count=1, flags=re.M)
+    lines, in_noise = [], False
+    for line in text.splitlines():
+        if line.strip().startswith("["):
+            in_noise = line.strip().startswith("[noise]")
+        m = re.match(r"^(\s*\w+_std(?:_deg)?\s*=\s*)([0-9.eE+-]+)(.*)$", line) if in_noise else None
+        if m:
+            line = f"{m.group(1)}{float(m.group(2)) * factor:.6g}{m.group(3)}"
+        lines.append(line)
+    path = out / "scenarios" / f"{new_id}.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def collect(scenario: str | Path, steps: int, seed: int, path: Path) -> float:
+    """Run ``revtool collect`` (pairs pattern) unless the log exists; return seconds spent."""
+    if path.exists():
+        return 0.0
+    path.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    cmd = [revtool_exe(), "collect", "--scenario", str(scenario), "--pattern", "pairs", "--steps", str(steps),
+           "--seed", str(seed), "-o", str(path), "--quiet"]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        raise SystemExit(f"collect failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
+    return time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------- evaluating
+
+
+def window_metrics(rates: np.ndarray, ends: np.ndarray, *, preloaded: bool) -> dict[str, float | None]:
+    rates, ends = np.asarray(rates), np.asarray(ends)
+    if preloaded:
+        near = (ends > 800) & (ends <= 1000)  # "~80 % after 900 steps"
+        later = rates[near] if near.any() else rates[-2:]
+    else:
+        late = ends > 3900  # "70-90 % after 3900 steps"
+        later = rates[late] if late.any() else rates[-max(1, len(rates) // 4):]
+    hit = np.flatnonzero(rates >= 0.7)
+    return {
+        "start": float(rates[0]),
+        "later": float(later.mean()),
+        "final": float(rates[-1]),
+        "last10": float(rates[-10:].mean()),
+        "first70": float(ends[hit[0]]) if hit.size else None,
+    }
+
+
+def run_methods(table: Any, *, prior_table: Any = None, tile_best: float | None = None, window: int = 100) -> dict[str, Any]:
+    """Every row of the report on one test table (optionally pre-loaded from prior_table)."""
+    out: dict[str, Any] = {}
+    auto = ReversibilityParams()
+    prior_auto = ReversibilityModel.fit(prior_table, auto) if prior_table is not None else None
+    prior_q = fit_qtable(prior_table, QParams()) if prior_table is not None else None
+    res = ev.evaluate(table, methods=["reversibility", "reversibility-improved", "qlearning"], rev_params=auto,
+                      q_params=QParams(), prior_rev=prior_auto, prior_q=prior_q, window=window)
+    for name in res.runs:
+        out[name] = res
+    prior_thesis = ReversibilityModel.fit(prior_table, THESIS_EPS) if prior_table is not None else None
+    out["reversibility-thesis-eps"] = ev.evaluate(table, methods=["reversibility"], rev_params=THESIS_EPS,
+                                                  prior_rev=prior_thesis, window=window)
+    if tile_best is not None:
+        qp = QParams(tile=tile_best)
+        prior_qb = fit_qtable(prior_table, qp) if prior_table is not None else None
+        out["qlearning-best-tile"] = ev.evaluate(table, methods=["qlearning"], q_params=qp, prior_q=prior_qb, window=window)
+    return out
+
+
+def summarize_runs(evals: dict[str, Any], *, preloaded: bool) -> dict[str, Any]:
+    rows = {}
+    for row, e in evals.items():
+        method = "reversibility" if row == "reversibility-thesis-eps" else ("qlearning" if row == "qlearning-best-tile" else row)
+        rates = e.rates(method)
+        m = window_metrics(rates, e.ends, preloaded=preloaded)
+        pred = e.runs[method].prediction
+        m["no_prediction"] = float(np.mean(pred == -1))
+        m["mean"] = float(e.hits(method).mean())
+        m["curve"] = rates.tolist()
+        rows[row] = m
+    first = next(iter(evals.values()))
+    return {"rows": rows, "ends": first.ends.tolist(), "collision_rate": float(first.collision.mean()), "steps": first.steps}
+
+
+def tile_sweep(table: Any, tiles: tuple[float, ...] = TILES, window: int = 100) -> dict[str, dict[str, float]]:
+    out = {}
+    for tile in tiles:
+        e = ev.evaluate(table, methods=["qlearning"], q_params=QParams(tile=tile), window=window)
+        rates = e.rates("qlearning")
+        out[f"{tile:g}"] = {"last10": float(rates[-10:].mean()), "mean": float(e.hits("qlearning").mean()),
+                            "cells": int(e.info["qlearning"]["cells"])}
+    return out
+
+
+def channel_span(table: Any) -> dict[str, float]:
+    x = table.state_before
+    return {"min": float(np.min(x)), "max": float(np.max(x)), "median_span": float(np.median(x.max(0) - x.min(0)))}
+
+
+# ----------------------------------------------------------------------------- reporting
+
+
+def ms(values: list[float | None], pct: bool = True) -> str:
+    v = np.array([x for x in values if x is not None], dtype=float)
+    missing = len(values) - len(v)
+    if not len(v):
+        return "never"
+    f = 100.0 if pct else 1.0
+    s = f"{v.mean() * f:.0f} ± {v.std(ddof=1) * f:.0f}" if len(v) > 1 else f"{v.mean() * f:.0f}"
+    if pct:
+        s += " %"
+    if missing:
+        s += f" ({missing} never)"
+    return s
+
+
+def report_table(name: str, per_seed: list[dict[str, Any]], *, preloaded: bool) -> str:
+    later = "≈ 900 steps (windows 800–1000)" if preloaded else "after 3900 steps"
+    lines = [
+        f"**{TITLES[name]}** — thesis: {THESIS[name]}. {len(per_seed)} seeds, "
+        f"collisions {ms([s['collision_rate'] for s in per_seed])} of {per_seed[0]['steps']} steps.",
+        "",
+        f"| method | first window | {later} | last 10 windows | final window | first window ≥ 70 % (step) | no prediction |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in ROW_ORDER:
+        if row not in per_seed[0]["rows"]:
+            continue
+        vals = [s["rows"][row] for s in per_seed]
+        lines.append(
+            f"| {ROW_LABELS[row]} | {ms([v['start'] for v in vals])} | {ms([v['later'] for v in vals])} | "
+            f"{ms([v['last10'] for v in vals])} | {ms([v['final'] for v in vals])} | "
+            f"{ms([v['first70'] for v in vals], pct=False)} | {ms([v['no_prediction'] for v in vals])} |"
+        )
+    gaps = [s["rows"]["qlearning"]["last10"] - s["rows"]["reversibility"]["last10"] for s in per_seed]
+    lines += ["", f"Q-learning (tile 168) minus reversibility (faithful, auto ε), last 10 windows: "
+              f"{np.mean(gaps) * 100:+.1f} ± {np.std(gaps, ddof=1) * 100 if len(gaps) > 1 else 0:.1f} points."]
+    if "qlearning-best-tile" in per_seed[0]["rows"]:
+        gb = [s["rows"]["qlearning-best-tile"]["last10"] - s["rows"]["reversibility"]["last10"] for s in per_seed]
+        lines.append(f"Q-learning (best tile) minus reversibility (faithful, auto ε): {np.mean(gb) * 100:+.1f} ± "
+                     f"{np.std(gb, ddof=1) * 100 if len(gb) > 1 else 0:.1f} points.")
+    return "\n".join(lines)
+
+
+def plot_curves(name: str, per_seed: list[dict[str, Any]], path: Path, *, preloaded: bool) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    ends = np.asarray(per_seed[0]["ends"])
+    fig, ax = plt.subplots(figsize=(8, 4.2), dpi=110)
+    xmax = float(ends[-1])
+    for x0, x1, lo, hi, label in ev.THESIS_BANDS["preloaded" if preloaded else "simulated"]:
+        right = xmax if x1 is None else min(float(x1), xmax)
+        if right > x0:
+            ax.fill_between([x0, right], lo * 100, hi * 100, color="0.5", alpha=0.12, linewidth=0)
+            ax.text(x0 + 0.01 * xmax, hi * 100 + 1, label, fontsize=6.5, color="0.45")
+    for row in ROW_ORDER:
+        if row not in per_seed[0]["rows"] or row == "reversibility-thesis-eps":
+            continue
+        curves = np.array([s["rows"][row]["curve"] for s in per_seed]) * 100
+        mean, sd = curves.mean(0), curves.std(0)
+        ax.plot(ends, mean, color=COLORS[row], lw=1.5, label=ROW_LABELS[row])
+        ax.fill_between(ends, mean - sd, mean + sd, color=COLORS[row], alpha=0.15, linewidth=0)
+    ax.set_ylim(0, 100)
+    ax.set_xlim(0, xmax)
+    ax.set_xlabel("step")
+    ax.set_ylabel("correct predictions per 100 steps (%)")
+    ax.set_title(f"{TITLES[name]} ({len(per_seed)} seeds, mean ± sd)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=7.5)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_sweep(sweeps: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=110)
+    for name, runs in sweeps.items():
+        tiles = [float(t) for t in runs[0]]
+        vals = np.array([[r[t]["last10"] for t in runs[0]] for r in runs]) * 100
+        ax.errorbar(tiles, vals.mean(0), yerr=vals.std(0), marker="o", capsize=3, label=TITLES[name].split(" — ")[0])
+    ax.set_xscale("log")
+    ax.set_xlabel("Q-learning tile size (×1000 readings, mm)")
+    ax.set_ylabel("success rate, last 10 windows (%)")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Tile-size sweep of the Q-learning baseline", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/out/reproduce"))
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=5200)
+    ap.add_argument("--train-steps", type=int, default=4000)
+    ap.add_argument("--test-steps", type=int, default=1000)
+    ap.add_argument("--noise-factor", type=float, default=3.0)
+    ap.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)))
+    args = ap.parse_args()
+    out: Path = args.out
+    logs = out / "logs"
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = list(range(1, args.seeds + 1))
+    noisy = noisy_scenario(out, SCENARIOS["appB_test3"], args.noise_factor)
+
+    jobs = []
+    for s in seeds:
+        jobs.append((SCENARIOS["fig4_4"], args.steps, s, logs / f"khepera_s{s}.mcap"))
+        jobs.append((SCENARIOS["fig4_5"], args.steps, s, logs / f"scitos_s{s}.mcap"))
+        jobs.append((noisy, args.test_steps, 1000 + s, logs / f"scitos_noisy_s{s}.mcap"))
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(args.workers) as pool:
+        spent = list(pool.map(lambda j: collect(*j), jobs))
+    print(f"collected {len(jobs)} logs in {time.perf_counter() - t0:.0f} s wall ({sum(spent):.0f} s of collect time)", flush=True)
+
+    results: dict[str, Any] = {"settings": vars(args) | {"out": str(out), "noisy_scenario": str(noisy)}, "experiments": {}}
+    sweeps: dict[str, list[dict[str, Any]]] = {"fig4_4": [], "fig4_5": []}
+    tables: dict[str, list[Any]] = {"fig4_4": [], "fig4_5": []}
+    spans: dict[str, Any] = {}
+    for s in seeds:
+        tables["fig4_4"].append(read_steps([logs / f"khepera_s{s}.mcap"]))
+        tables["fig4_5"].append(read_steps([logs / f"scitos_s{s}.mcap"]))
+    for name in ("fig4_4", "fig4_5"):
+        for t in tables[name]:
+            sweeps[name].append(tile_sweep(t))
+        spans[name] = channel_span(tables[name][0])
+    best = {}
+    for name, runs in sweeps.items():
+        means = {t: np.mean([r[t]["last10"] for r in runs]) for t in runs[0]}
+        best[name] = float(max(means, key=lambda k: means[k]))
+    best["appB_test3"] = best["fig4_5"]
+
+    for name in ("fig4_4", "fig4_5"):
+        per_seed = []
+        for t in tables[name]:
+            per_seed.append(summarize_runs(run_methods(t, tile_best=best[name]), preloaded=False))
+        results["experiments"][name] = per_seed
+        print(f"{name}: done", flush=True)
+    per_seed = []
+    for i, s in enumerate(seeds):
+        train = tables["fig4_5"][i]
+        train = train.select(np.arange(min(args.train_steps, len(train))))
+        test = read_steps([logs / f"scitos_noisy_s{s}.mcap"])
+        per_seed.append(summarize_runs(run_methods(test, prior_table=train, tile_best=best["appB_test3"]), preloaded=True))
+    results["experiments"]["appB_test3"] = per_seed
+    results["tile_sweep"] = sweeps
+    results["best_tile"] = best
+    results["reading_span"] = spans
+
+    md = [f"# Reproduction of thesis Figs. 4.4/4.5 and App. B test 3 ({len(seeds)} seeds)", ""]
+    for name, per in results["experiments"].items():
+        png = out / f"{name}.png"
+        plot_curves(name, per, png, preloaded=name == "appB_test3")
+        md += [report_table(name, per, preloaded=name == "appB_test3"), "", f"![{name}]({png.name})", ""]
+    plot_sweep(sweeps, out / "tile_sweep.png")
+    md += ["**Tile-size sweep** (Q-learning alone, success rate over the last 10 windows, mean ± sd over seeds; "
+           "cells = distinct (tile, action) pairs visited):", "",
+           "| tile | " + " | ".join(TITLES[n].split(" — ")[0] for n in sweeps) + " |", "|---|" + "---|" * len(sweeps)]
+    for tile in sweeps["fig4_4"][0]:
+        cells = []
+        for n in sweeps:
+            v = [r[tile]["last10"] for r in sweeps[n]]
+            c = int(np.mean([r[tile]["cells"] for r in sweeps[n]]))
+            cells.append(f"{ms(v)} ({c} cells)")
+        md.append(f"| {tile} | " + " | ".join(cells) + " |")
+    md += ["", f"Best tile (highest mean): Khepera {best['fig4_4']:g}, Scitos {best['fig4_5']:g}. Reading ranges (×1000): "
+           + "; ".join(f"{TITLES[n].split(' — ')[0]}: {v['min']:.0f}–{v['max']:.0f}, median channel span {v['median_span']:.0f}"
+                       for n, v in spans.items()),
+           "", "![tile sweep](tile_sweep.png)", "",
+           f"Settings: {args.steps} steps per simulated run; test 3 pre-loaded with the first {args.train_steps} steps of each "
+           f"Scitos run, scored on {args.test_steps} steps of `{noisy.stem}` (noise × {args.noise_factor:g}); window 100; "
+           "auto thresholds unless marked; App. B update (α = 0.01) and reward."]
+    (out / "reproduce.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=lambda o: None if isinstance(o, float) and math.isnan(o) else str(o)))
+    print(f"wrote {out / 'reproduce.md'}")
+
+
+if __name__ == "__main__":
+    main()
