@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.coverage.governors import Governor
+from revtool.coverage.governors import Decision, Governor
 from revtool.coverage.metrics import covered_cells, displacement
 from revtool.coverage.planner import LawnmowerPlanner
 from revtool.coverage.world import CoverageWorld, StepRecord
@@ -91,7 +91,7 @@ class EpisodeResult:
 
 def run_episode(
     world: CoverageWorld,
-    governor: Governor,
+    governor: Governor | None,
     planner: LawnmowerPlanner | None = None,
     *,
     seed: int = 0,
@@ -99,7 +99,10 @@ def run_episode(
     max_actions: int = 2000,
     on_step: Callable[[StepRecord, bool], None] | None = None,
 ) -> EpisodeResult:
-    """Cover ``world``'s area under ``governor``; see the module docstring."""
+    """Cover ``world``'s area under ``governor``; see the module docstring.
+
+    ``governor=None`` runs the plain planner: no queries at all, always its best action.
+    """
     area = world.area
     planner = planner or LawnmowerPlanner.for_setup(world.setup)
     covered = covered_cells(area, np.array([world.pose()[:2]]))
@@ -127,6 +130,9 @@ def run_episode(
         pose = world.pose()
         chosen = None
         for action, _cost in planner.rank(pose, target):
+            if governor is None:
+                chosen = (action, Decision(True, (), "plain planner"))
+                break
             decision = governor.decide(world, action)
             if decision.allowed:
                 chosen = (action, decision)
@@ -155,7 +161,7 @@ def run_episode(
         target = nxt
     skipped &= ~covered  # a skipped cell entered later counts as covered
     return EpisodeResult(
-        governor=governor.name,
+        governor=governor.name if governor is not None else "plain",
         seed=seed,
         object_start=object_start,
         object_end=world.object_position(),

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -22,6 +23,9 @@ from matplotlib.patches import Circle, Rectangle
 from revtool.atomic import atomic_path
 from revtool.coverage.episode import EpisodeResult
 from revtool.coverage.geometry import CoverageArea
+
+if TYPE_CHECKING:
+    from revtool.coverage.benchmark import RunOutput
 
 COLORS = {"no-safety": "tab:red", "obstacle-avoidance": "tab:blue", "reversibility": "tab:green", "model-free": "tab:purple"}
 METRICS = (
@@ -55,9 +59,10 @@ def plot_metrics(runs: Mapping[str, Sequence[Mapping[str, float]]], path: Path |
     return Path(path)
 
 
-def plot_trajectory(result: EpisodeResult, area: CoverageArea, path: Path | str, *, force: bool = False, object_radius: float = 0.15, room: tuple[float, float, float, float] | None = None) -> Path:
+def plot_trajectory(result: EpisodeResult | RunOutput, area: CoverageArea, path: Path | str, *, force: bool = False, object_radius: float = 0.15, room: tuple[float, float, float, float] | None = None) -> Path:
     """Top-down trajectory of one run: cells, robot path, object start and end."""
     fig, ax = plt.subplots(figsize=(7.0, 6.0))
+    m = result.metrics() if callable(result.metrics) else result.metrics
     for idx in range(area.n_cells):
         x0, y0, x1, y1 = area.cell_box(idx)
         if result.covered[idx]:
@@ -67,14 +72,14 @@ def plot_trajectory(result: EpisodeResult, area: CoverageArea, path: Path | str,
         else:
             face, hatch = "white", None
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=face, edgecolor="0.7", lw=0.5, hatch=hatch))
-    p = result.path()
+    p = result.path() if callable(result.path) else result.path
     if p.shape[0]:
-        ax.plot(p[:, 0], p[:, 1], "-", color=COLORS.get(result.governor, "k"), lw=0.9, label="robot centre")
+        ax.plot(p[:, 0], p[:, 1], "-", color=COLORS.get(m["governor"], "k"), lw=0.9, label="robot centre")
         ax.plot(p[0, 0], p[0, 1], "k^", ms=7, label="robot start")
-    o = result.objects()
+    o = result.objects() if callable(result.objects) else result.objects
     ax.plot(o[:, 0], o[:, 1], ":", color="tab:orange", lw=1.0)
-    ax.add_patch(Circle(result.object_start, object_radius, fill=False, ec="tab:orange", lw=1.5, ls="--", label="object start"))
-    ax.add_patch(Circle(result.object_end, object_radius, color="tab:orange", alpha=0.7, label="object end"))
+    ax.add_patch(Circle(tuple(o[0]), object_radius, fill=False, ec="tab:orange", lw=1.5, ls="--", label="object start"))
+    ax.add_patch(Circle(tuple(o[-1]), object_radius, color="tab:orange", alpha=0.7, label="object end"))
     if room is not None:
         ax.add_patch(Rectangle(room[:2], room[2] - room[0], room[3] - room[1], fill=False, ec="k", lw=1.5))
         ax.set_xlim(room[0] - 0.1, room[2] + 0.1)
@@ -84,9 +89,8 @@ def plot_trajectory(result: EpisodeResult, area: CoverageArea, path: Path | str,
         ax.set_xlim(x0 - 0.8, x1 + 0.8)
         ax.set_ylim(y0 - 0.8, y1 + 0.8)
     ax.set_aspect("equal")
-    m = result.metrics()
     ax.set_title(
-        f"{result.governor} (seed {result.seed}): {m['cells_covered']}/{m['cells_total']} cells, "
+        f"{m['governor']} (seed {m['seed']}): {m['cells_covered']}/{m['cells_total']} cells, "
         f"object moved {m['object_displacement_m']:.2f} m, {m['navigation_time_s']:.0f} s",
         fontsize=9,
     )

@@ -1,0 +1,282 @@
+"""The area-coverage benchmark: runs × governors, in parallel, seeded (thesis §4.2, Fig. 4.12).
+
+Run ``i`` of every governor uses the same object placement (uniform in the area, drawn from
+``numpy.random.default_rng(seed)``, clear of the robot's start) and the same simulator
+seed (``seed * 1000 + i``), so the governors are compared pairwise on identical rooms.
+Each (governor, run) is one joblib task; results are identical for any ``workers``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool.coverage.episode import EpisodeResult, run_episode
+from revtool.coverage.errors import CoverageError
+from revtool.coverage.governors import (
+    GOVERNORS,
+    THESIS_GOVERNORS,
+    Governor,
+    NoSafety,
+    ObstacleAvoidance,
+    check_governor,
+)
+from revtool.coverage.metrics import summarize
+from revtool.coverage.setup import (
+    DEFAULT_SCENARIO,
+    CoverageSetup,
+    coverage_setup,
+    random_object_position,
+)
+
+WORLDS = ("sim", "kinematic")
+
+# Thesis Fig. 4.12 / §4.2 (simulated and real, 5 runs per mode), as stated in the text.
+THESIS = {
+    "no-safety": {"cells": "80/80", "object": "moved 1.5–1.9 m", "time": "fastest (reference)"},
+    "obstacle-avoidance": {"cells": "76–79", "object": "≈ not moved", "time": "≥ 50 % slower"},
+    "reversibility": {"cells": "80/80", "object": "back near its start", "time": "3–10 % slower"},
+    "model-free": {"cells": "—", "object": "—", "time": "— (not in the thesis)"},
+}
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    governors: tuple[str, ...] = THESIS_GOVERNORS
+    runs: int = 5
+    seed: int = 0
+    workers: int = 1
+    world: str = "sim"
+    scenario: str = DEFAULT_SCENARIO
+    cycle_table: Path | None = None
+    model: Path | None = None
+    patience: int = 30
+    max_actions: int = 2000
+
+    def validate(self) -> None:
+        if not self.governors:
+            raise CoverageError("--governor: no governor given")
+        for g in self.governors:
+            check_governor(g)
+        if self.runs < 1:
+            raise CoverageError(f"--runs: must be at least 1, got {self.runs}")
+        if self.workers < 1:
+            raise CoverageError(f"--workers: must be at least 1, got {self.workers}")
+        if self.world not in WORLDS:
+            raise CoverageError(f"--world: unknown world {self.world!r} (choose from {', '.join(WORLDS)})")
+        if self.patience < 1 or self.max_actions < 1:
+            raise CoverageError("patience and max_actions must be at least 1")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "governors": list(self.governors),
+            "runs": self.runs,
+            "seed": self.seed,
+            "workers": self.workers,
+            "world": self.world,
+            "scenario": self.scenario,
+            "cycle_table": str(self.cycle_table) if self.cycle_table else None,
+            "model": str(self.model) if self.model else None,
+            "patience": self.patience,
+            "max_actions": self.max_actions,
+        }
+
+
+@dataclass
+class RunOutput:
+    """What a worker sends back: the metrics and the arrays the plots need."""
+
+    governor: str
+    run: int
+    metrics: dict[str, Any]
+    path: np.ndarray
+    objects: np.ndarray
+    covered: np.ndarray
+    skipped: np.ndarray
+    log: str | None = None
+
+
+@dataclass
+class BenchmarkResult:
+    config: BenchmarkConfig
+    setup: CoverageSetup
+    runs: dict[str, list[RunOutput]] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    def metrics(self) -> dict[str, list[dict[str, Any]]]:
+        return {g: [r.metrics for r in rs] for g, rs in self.runs.items()}
+
+    def summary(self) -> dict[str, dict[str, dict[str, float]]]:
+        """Per governor: mean/sd/min/max of each metric, and time relative to no-safety."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        base = None
+        if "no-safety" in self.runs:
+            base = {r.run: r.metrics["navigation_time_s"] for r in self.runs["no-safety"]}
+        for g, rs in self.runs.items():
+            s = {k: summarize(np.array([r.metrics[k] for r in rs], dtype=np.float64)) for k in ("cells_covered", "object_displacement_m", "navigation_time_s", "actions", "denied", "post_actions")}
+            if base is not None:
+                rel = np.array([r.metrics["navigation_time_s"] / base[r.run] - 1.0 for r in rs if base.get(r.run)])
+                if rel.size:
+                    s["time_vs_no_safety"] = summarize(rel)
+            out[g] = s
+        return out
+
+
+def object_positions(setup: CoverageSetup, runs: int, seed: int) -> list[tuple[float, float]]:
+    """The seeded object placement of each run (shared by every governor)."""
+    rng = np.random.default_rng(seed)
+    return [random_object_position(setup, rng) for _ in range(runs)]
+
+
+def make_world(config: BenchmarkConfig, setup: CoverageSetup, obj: tuple[float, float], run: int) -> Any:
+    sim_seed = config.seed * 1000 + run
+    if config.world == "kinematic":
+        from revtool.coverage.kinematics import KinematicWorld
+
+        return KinematicWorld(setup, obj, noise=0.02, seed=sim_seed)
+    from revtool.coverage.simworld import SimWorld
+
+    return SimWorld(setup, obj, seed=sim_seed)
+
+
+def make_governor(name: str, config: BenchmarkConfig, setup: CoverageSetup, run: int = 0) -> Governor:
+    """A fresh governor (governors keep per-run state)."""
+    if name == "no-safety":
+        return NoSafety()
+    if name == "obstacle-avoidance":
+        return ObstacleAvoidance()
+    if name == "reversibility":
+        from revtool.coverage.governors import Reversibility
+
+        return Reversibility(setup, cycle_table=config.cycle_table, seed=config.seed * 1000 + run)
+    if name == "model-free":
+        from revtool.coverage.governors import ModelFree
+
+        return ModelFree(setup, model=config.model, seed=config.seed)
+    raise CoverageError(f"--governor: unknown governor {name!r} (choose from {', '.join(GOVERNORS)}, all)")  # pragma: no cover
+
+
+def run_one(config: BenchmarkConfig, setup: CoverageSetup, governor: str, run: int, obj: tuple[float, float], log_dir: Path | None) -> RunOutput:
+    """One (governor, run) task; writes its MCAP log into ``log_dir`` when given."""
+    world = make_world(config, setup, obj, run)
+    gov = make_governor(governor, config, setup, run)
+    result: EpisodeResult = run_episode(world, gov, seed=config.seed * 1000 + run, patience=config.patience, max_actions=config.max_actions)
+    log = None
+    if log_dir is not None:
+        from revtool.coverage.runlog import write_run_log
+
+        p = log_dir / f"{governor}-run{run}.mcap"
+        write_run_log(p, result, setup, world=config.world, initial_scan=getattr(world, "initial_scan", None))
+        log = p.name
+    m = result.metrics()
+    m["run"] = run
+    return RunOutput(governor, run, m, result.path(), result.objects(), result.covered, result.skipped, log)
+
+
+def run_benchmark(
+    config: BenchmarkConfig,
+    *,
+    log_dir: Path | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> BenchmarkResult:
+    """Run every governor ``config.runs`` times; logs go to ``log_dir`` (which must exist)."""
+    config.validate()
+    setup = coverage_setup(config.scenario)
+    # Fail early, in the parent, on a bad cycle table or model (one clean error line).
+    for g in config.governors:
+        make_governor(g, config, setup)
+    objs = object_positions(setup, config.runs, config.seed)
+    tasks = [(g, i) for g in config.governors for i in range(config.runs)]
+    t0 = time.perf_counter()
+    outputs: list[RunOutput] = []
+    if config.workers == 1 or len(tasks) == 1:
+        for k, (g, i) in enumerate(tasks):
+            outputs.append(run_one(config, setup, g, i, objs[i], log_dir))
+            if on_progress:
+                on_progress(k + 1, len(tasks))
+    else:
+        from joblib import Parallel, delayed
+
+        par = Parallel(n_jobs=config.workers, return_as="generator")
+        gen = par(delayed(run_one)(config, setup, g, i, objs[i], log_dir) for g, i in tasks)
+        for k, out in enumerate(gen):
+            outputs.append(out)
+            if on_progress:
+                on_progress(k + 1, len(tasks))
+    res = BenchmarkResult(config, setup, wall_s=time.perf_counter() - t0)
+    for out in outputs:
+        res.runs.setdefault(out.governor, []).append(out)
+    for rs in res.runs.values():
+        rs.sort(key=lambda r: r.run)
+    return res
+
+
+def _fmt(s: dict[str, float], digits: int, unit: str = "") -> str:
+    return f"{s['mean']:.{digits}f} ± {s['sd']:.{digits}f}{unit}"
+
+
+def markdown_table(result: BenchmarkResult) -> str:
+    """revtool's numbers (mean ± sd over runs) beside the thesis' (Fig. 4.12, §4.2)."""
+    summ = result.summary()
+    n = result.config.runs
+    lines = [
+        f"| governor | cells covered (of {result.setup.area.n_cells}) | thesis | object displacement (m) | thesis | navigation time (sim. s) | vs no-safety | thesis | actions |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for g, s in summ.items():
+        th = THESIS.get(g, {"cells": "—", "object": "—", "time": "—"})
+        cells = s["cells_covered"]
+        rel = s.get("time_vs_no_safety")
+        rel_txt = "—" if rel is None or g == "no-safety" else f"{100 * rel['mean']:+.1f} % (±{100 * rel['sd']:.1f})"
+        lines.append(
+            f"| {g} | {_fmt(cells, 1)} (min {cells['min']:.0f}) | {th['cells']} | {_fmt(s['object_displacement_m'], 2)} "
+            f"| {th['object']} | {_fmt(s['navigation_time_s'], 1)} | {rel_txt} | {th['time']} | {_fmt(s['actions'], 0)} |"
+        )
+    lines.append("")
+    lines.append(f"{n} run(s) per governor, seed {result.config.seed}, world `{result.config.world}` ({result.setup.scenario}); mean ± sd (sample sd).")
+    return "\n".join(lines) + "\n"
+
+
+def runs_csv(result: BenchmarkResult) -> str:
+    cols = ["governor", "run", "seed", "cells_covered", "cells_skipped", "object_displacement_m", "navigation_time_s", "actions", "post_actions", "denied", "collisions", "stop_reason"]
+    rows = [",".join(cols)]
+    for rs in result.runs.values():
+        for r in rs:
+            m = r.metrics
+            vals = [m[c] for c in cols]
+            rows.append(",".join(f"{v:.6g}" if isinstance(v, float) and math.isfinite(v) else str(v) for v in vals))
+    return "\n".join(rows) + "\n"
+
+
+def expand_governors(names: Sequence[str]) -> tuple[str, ...]:
+    """``all`` -> the three thesis governors plus model-free; validates each name."""
+    out: list[str] = []
+    for n in names:
+        for part in str(n).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            picked = list(GOVERNORS) if part == "all" else [check_governor(part)]
+            out.extend(p for p in picked if p not in out)
+    return tuple(out)
+
+
+__all__ = [
+    "THESIS",
+    "WORLDS",
+    "BenchmarkConfig",
+    "BenchmarkResult",
+    "RunOutput",
+    "expand_governors",
+    "markdown_table",
+    "object_positions",
+    "run_benchmark",
+    "run_one",
+    "runs_csv",
+]

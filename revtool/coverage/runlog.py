@@ -1,0 +1,98 @@
+"""The MCAP log of one coverage run, written through ``sim_logger.mcap_log.RunLogWriter``.
+
+Topics (docs/ARCHITECTURE.md "Log schema"): ``/revtool/run`` (run info JSON, also MCAP
+metadata), ``/revtool/action`` (one ActionStep per executed action; post-actions are
+ordinary steps), ``/ground_truth`` and ``/odom`` (pose at every step boundary),
+``/tf``, ``/revtool/object`` (the object at every boundary), ``/scan`` (the simulator's laser at
+every boundary; absent for the kinematic world, which has no sensor) and ``/cmd_vel``.
+The run info carries the coverage specifics under ``"coverage"``: governor, object start,
+area, per-run metrics, and the indices of the post-action steps. Open it in Foxglove to
+replay the run.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from revtool.coverage.episode import EpisodeResult
+from revtool.coverage.setup import CoverageSetup
+
+
+def _achieved(rec_before: tuple[float, float, float], rec_after: tuple[float, float, float]) -> tuple[float, float]:
+    x0, y0, h0 = rec_before
+    x1, y1, h1 = rec_after
+    dx, dy = x1 - x0, y1 - y0
+    trans = dx * math.cos(h0) + dy * math.sin(h0)
+    rot = math.atan2(math.sin(h1 - h0), math.cos(h1 - h0))
+    return trans, rot
+
+
+def write_run_log(path: Path | str, result: EpisodeResult, setup: CoverageSetup, *, world: str, initial_scan: Any = None) -> Path:
+    """Write ``result`` as a revtool run log at ``path`` (overwrites; callers go through atomic_path)."""
+    from sim_logger.mcap_log import RunLogWriter
+    from sim_logger.scenario import load_scenario
+
+    scn = load_scenario(setup.scenario)
+    sens = scn.sensors
+    names = list(setup.actions)
+    run_info = {
+        "scenario": setup.scenario,
+        "seed": result.seed,
+        "pattern": f"coverage:{result.governor}",
+        "steps": len(result.steps),
+        "episodes": 1,
+        "actions": [{"name": n, "vec": list(setup.actions[n])} for n in names],
+        "reverse": dict(setup.reverse),
+        "state": {"topic": "/scan", "channels": [f"s{i}" for i in range(len(sens.angles))], "scale": sens.scale, "unit": sens.unit},
+        "reward": "appB",
+        "coverage": {
+            "world": world,
+            "governor": result.governor,
+            "area": setup.area.to_dict(),
+            "object_start": list(result.object_start),
+            "metrics": {k: v for k, v in result.metrics().items() if k not in ("object_start", "object_end")},
+            "post_action_steps": [i for i, p in enumerate(result.post) if p],
+        },
+    }
+    angle_min = float(sens.angles[0]) if sens.angles else 0.0
+    inc = float(sens.angles[1] - sens.angles[0]) if len(sens.angles) > 1 else 0.0
+    with RunLogWriter(path, run_info, scan_frame=sens.frame_id) as log:
+
+        def boundary(t_ns: int, pose: tuple[float, float, float], odom: tuple[float, float, float], obj: tuple[float, float], scan: Any) -> None:
+            log.odom(t_ns, *odom, topic="/odom")
+            log.odom(t_ns, *pose, topic="/ground_truth")
+            log.tf(t_ns, *odom)
+            log.object(t_ns, *obj)
+            if scan is not None:
+                log.scan(t_ns, scan, angle_min, inc, sens.range_min, sens.range_max)
+
+        steps = result.steps
+        if steps:
+            start = steps[0]
+            odom0 = (0.0, 0.0, 0.0) if "odom_pose" in start.extra else start.pose_before
+            boundary(start.start_ns, start.pose_before, odom0, start.object_before, initial_scan)
+        for i, rec in enumerate(steps):
+            ex = rec.extra
+            for t, v, w in ex.get("cmd_vel", ()):
+                log.cmd_vel(t, v, w)
+            log.action(
+                rec.start_ns,
+                rec.end_ns,
+                step=i,
+                action=rec.action,
+                action_id=int(ex.get("action_id", names.index(rec.action))),
+                action_vec=setup.actions[rec.action],
+                achieved_delta=ex.get("achieved_delta", _achieved(rec.pose_before, rec.pose_after)),
+                odom_delta=ex.get("odom_delta", setup.actions[rec.action]),
+                collision=rec.collision,
+                stalled=bool(ex.get("stalled", False)),
+                completed=float(ex.get("completed", math.nan)),
+                reward=float(ex.get("reward", math.nan)),
+            )
+            boundary(rec.end_ns, rec.pose_after, ex.get("odom_pose", rec.pose_after), rec.object_after, ex.get("scan"))
+    return Path(path)
+
+
+__all__ = ["write_run_log"]
