@@ -111,16 +111,23 @@ class PairParams:
 # --------------------------------------------------------------------------- distances
 
 
-def _finite_cap(table: StepTable) -> float:
-    """The largest finite reading of the table (stands in for +inf = no return)."""
+def _finite_cap(table: StepTable) -> tuple[float, bool]:
+    """(largest finite reading, whether every reading is finite); the cap stands in for +inf."""
     cap = -np.inf
+    finite = True
     for arr in (table.state_before, table.state_after):
         for lo in range(0, len(arr), _CHUNK):
             block = arr[lo : lo + _CHUNK]
+            if not block.size:
+                continue
+            if np.isfinite(block).all():
+                cap = max(cap, float(block.max()))
+                continue
+            finite = False
             fin = block[np.isfinite(block)]
             if fin.size:
                 cap = max(cap, float(fin.max()))
-    return cap if np.isfinite(cap) else 0.0
+    return (cap if np.isfinite(cap) else 0.0), finite
 
 
 def _prepare(block: np.ndarray, cap: float) -> np.ndarray:
@@ -132,6 +139,13 @@ def _prepare(block: np.ndarray, cap: float) -> np.ndarray:
     return out
 
 
+def _rows(arr: np.ndarray, rows: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """``arr[rows]`` as a view when the rows are consecutive, else gathered into ``buf``."""
+    if len(rows) and rows[-1] - rows[0] == len(rows) - 1 and (len(rows) < 2 or (np.diff(rows) == 1).all()):
+        return arr[rows[0] : rows[-1] + 1]
+    return np.take(arr, rows, axis=0, out=buf[: len(rows)])
+
+
 def state_distance(
     a: np.ndarray,
     b: np.ndarray,
@@ -140,35 +154,49 @@ def state_distance(
     metric: str = "manhattan",
     *,
     cap: float | None = None,
+    finite: bool | None = None,
     on_progress: ProgressCallback | None = None,
 ) -> tuple[np.ndarray, int]:
     """``d(a[rows_a[k]], b[rows_b[k]])`` for every k, in chunks; returns (distances, NaN cells).
 
     +inf readings are replaced by ``cap`` (default: the largest finite reading of a and b);
     NaN cells are left out of the sum (and counted). A row of only NaN gives NaN.
+    ``finite=True`` promises that a and b hold no inf/NaN (skips those checks).
     """
     if metric not in DISTANCES:
         raise PairsError(f"unknown distance {metric!r} (choose from {', '.join(DISTANCES)})")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
     rows_a = np.asarray(rows_a, dtype=np.int64)
     rows_b = np.asarray(rows_b, dtype=np.int64)
     n = len(rows_a)
     out = np.empty(n, dtype=np.float64)
-    if cap is None:
-        fa, fb = a[np.isfinite(a)], b[np.isfinite(b)]
-        cap = float(max(fa.max() if fa.size else 0.0, fb.max() if fb.size else 0.0))
+    if cap is None or finite is None:
+        fa, fb = np.isfinite(a), np.isfinite(b)
+        finite = bool(fa.all() and fb.all())
+        if cap is None:
+            va, vb = a[fa], b[fb]
+            cap = float(max(va.max() if va.size else 0.0, vb.max() if vb.size else 0.0))
+    width = a.shape[1]
+    buf_a = np.empty((min(n, _CHUNK), width))
+    buf_b = np.empty((min(n, _CHUNK), width))
+    diff_buf = np.empty((min(n, _CHUNK), width))
     n_nan = 0
     for lo in range(0, n, _CHUNK):
         hi = min(n, lo + _CHUNK)
-        xa = _prepare(a[rows_a[lo:hi]], cap)
-        xb = _prepare(b[rows_b[lo:hi]], cap)
-        diff = np.abs(xa - xb)
-        bad = np.isnan(diff)
-        if bad.any():
-            n_nan += int(bad.sum())
-            allbad = bad.all(axis=1)
-            diff[bad] = 0.0
+        xa = _rows(a, rows_a[lo:hi], buf_a)
+        xb = _rows(b, rows_b[lo:hi], buf_b)
+        allbad = None
+        if finite:
+            diff = np.subtract(xa, xb, out=diff_buf[: hi - lo])
+            np.abs(diff, out=diff)
         else:
-            allbad = None
+            diff = np.abs(_prepare(xa, cap) - _prepare(xb, cap))
+            bad = np.isnan(diff)
+            if bad.any():
+                n_nan += int(bad.sum())
+                allbad = bad.all(axis=1)
+                diff[bad] = 0.0
         if metric == "manhattan":
             d = diff.sum(axis=1)
         elif metric == "euclidean":
@@ -456,9 +484,9 @@ def _check_table(table: StepTable, source: str) -> None:
         )
 
 
-def _single_actions(table: StepTable, kinds: np.ndarray, params: PairParams, cap: float) -> SingleResult:
+def _single_actions(table: StepTable, kinds: np.ndarray, params: PairParams, cap: float, finite: bool) -> SingleResult:
     steps = np.flatnonzero(kinds != KIND_NONE)
-    d, _ = state_distance(table.state_after, table.state_before, steps, steps, params.distance, cap=cap)
+    d, _ = state_distance(table.state_after, table.state_before, steps, steps, params.distance, cap=cap, finite=finite)
     kind = kinds[steps]
     comp = nonzero_component(table.action_vec[steps], kind)
     summary: dict[str, Any] = {}
@@ -558,15 +586,15 @@ def analyse_continuous(
             f"{source}: no consecutive pairs of pure translations/rotations (steps with both m_trans and "
             f"m_rot non-zero are left out; see --trans-tol/--rot-tol)"
         )
-    cap = _finite_cap(table)
-    single = _single_actions(table, kinds, params, cap)
+    cap, finite = _finite_cap(table)
+    single = _single_actions(table, kinds, params, cap, finite)
     total = len(idx)
 
     def prog(done: int, tot: int) -> None:
         if on_progress is not None:
             on_progress(done, tot)
 
-    d_rev, n_nan = state_distance(table.state_after, table.state_before, idx + 1, idx, params.distance, cap=cap, on_progress=prog)
+    d_rev, n_nan = state_distance(table.state_after, table.state_before, idx + 1, idx, params.distance, cap=cap, finite=finite, on_progress=prog)
     p = vec[idx]
     q = vec[idx + 1]
     s = p + q
@@ -644,10 +672,10 @@ def analyse_discrete(table: StepTable, params: PairParams | None = None, *, sour
     idx = idx[(table.action_id[idx] >= 0) & (table.action_id[idx + 1] >= 0)]
     if len(idx) == 0:
         raise PairsError(f"{source}: no consecutive action pairs (every episode has a single step)")
-    cap = _finite_cap(table)
+    cap, finite = _finite_cap(table)
     steps = np.flatnonzero(table.action_id >= 0)
-    d1, _ = state_distance(table.state_after, table.state_before, steps, steps, params.distance, cap=cap)
-    d_rev, n_nan = state_distance(table.state_after, table.state_before, idx + 1, idx, params.distance, cap=cap)
+    d1, _ = state_distance(table.state_after, table.state_before, steps, steps, params.distance, cap=cap, finite=finite)
+    d_rev, n_nan = state_distance(table.state_after, table.state_before, idx + 1, idx, params.distance, cap=cap, finite=finite)
     a_p, a_q = table.action_id[idx], table.action_id[idx + 1]
     floor = np.full(na, np.nan)
     for a in range(na):
