@@ -19,10 +19,12 @@ the safety module's query (§3.2, Fig. 3.1) seen from the coverage task:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 from revtool.coverage.errors import CoverageError
 from revtool.coverage.kinematics import KinematicModel
+from revtool.coverage.setup import CoverageSetup
 from revtool.coverage.world import CoverageWorld
 
 GOVERNORS = ("no-safety", "obstacle-avoidance", "reversibility", "model-free")
@@ -79,6 +81,46 @@ class ObstacleAvoidance:
         return Decision(True, (), "obstacle-avoidance: object not touched")
 
 
+class Reversibility:
+    """The world-model-based safety module decides (§4.2 "reversibility" mode).
+
+    An empty rule set, so every query goes to the RMM sub-module: an action is allowed iff
+    reversible (C(s, a) ≥ C_rev); an allowed action that moves the object is followed by the
+    undo path of its best cycle. For an action that does not touch the object (the kinematic
+    model sees no contact) there is nothing to undo, and the post-action is dropped — the
+    planner's own next steps are the "undo" of plain driving.
+    """
+
+    name = "reversibility"
+
+    def __init__(self, setup: CoverageSetup, *, cycle_table: Path | None = None, seed: int = 0, clearance: float = 0.0) -> None:
+        if cycle_table is not None and not Path(cycle_table).is_file():
+            raise CoverageError(f"{cycle_table}: cycle table not found (--cycle-table; make one with `revtool cycles`)")
+        try:
+            from revtool.safety import SafetyModule
+
+            from revtool.rmm import RMM, CycleTable, OutcomeModel, RMMParams, State, load_geometry
+        except ImportError as err:  # the world-model package is another module of revtool
+            raise CoverageError(f"--governor reversibility: the world-model module is not available ({err})") from err
+        table = CycleTable.load(Path(cycle_table), scenario=setup.scenario) if cycle_table is not None else None
+        geom = load_geometry(setup.scenario)
+        self.table = table
+        self.rmm = RMM(OutcomeModel.nominal(geom), room=geom.room, table=table, params=RMMParams(seed=seed))
+        self.safety = SafetyModule.from_rules({"sub_module": "rmm"}, sub_module=self.rmm)
+        self._state = State
+        self._contact = KinematicModel(setup.footprint, setup.object_radius + clearance)
+
+    def decide(self, world: CoverageWorld, action: str) -> Decision:
+        pose, obj = world.pose(), world.object_position()
+        d = self.safety.query(self._state(pose, obj), action)
+        if not d.allowed:
+            return Decision(False, (), str(d.reason))
+        post = tuple(d.post_action)
+        if post and not self._contact.object_moves(pose, obj, world.actions[action]):
+            post = ()
+        return Decision(True, post, str(d.reason))
+
+
 def check_governor(name: str) -> str:
     """Validate a governor name (``all`` is expanded by the caller)."""
     if name not in GOVERNORS:
@@ -86,4 +128,13 @@ def check_governor(name: str) -> str:
     return name
 
 
-__all__ = ["GOVERNORS", "THESIS_GOVERNORS", "Decision", "Governor", "NoSafety", "ObstacleAvoidance", "check_governor"]
+__all__ = [
+    "GOVERNORS",
+    "THESIS_GOVERNORS",
+    "Decision",
+    "Governor",
+    "NoSafety",
+    "ObstacleAvoidance",
+    "Reversibility",
+    "check_governor",
+]
