@@ -19,4 +19,8 @@ class PatternError(SimError):
     exit_code = 2
 
 
-__all__ = ["PatternError", "ScenarioError", "SimError"]
+class RecipeError(SimError):
+    """Unknown or malformed dataset recipe (the message names the file and field)."""
+
+
+__all__ = ["PatternError", "RecipeError", "ScenarioError", "SimError"]

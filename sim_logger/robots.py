@@ -31,8 +31,11 @@ CAT_ROBOT = 0b001
 CAT_WORLD = 0b010
 CAT_OBJECT = 0b100
 
-# Headroom of the joints over what a full-speed start within one step needs.
+# Headroom of the joints over what a full-speed start within one step needs. The pivot
+# (wheels' grip against sideways shoves) is much stronger than the drive torque, so a body
+# part sweeping into a wall stalls the turn instead of shoving the robot aside.
 FORCE_HEADROOM = 1.5
+GRIP_HEADROOM = 1.5
 
 
 @dataclass
@@ -64,7 +67,7 @@ def build_robot(space: pymunk.Space, spec: RobotSpec, pose: tuple[float, float, 
     control.angle = body.angle
     pivot = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
     pivot.max_bias = 0.0  # velocity control only: no position correction
-    pivot.max_force = FORCE_HEADROOM * spec.mass * spec.max_speed / dt
+    pivot.max_force = GRIP_HEADROOM * spec.mass * spec.max_speed / dt
     gear = pymunk.GearJoint(control, body, 0.0, 1.0)
     gear.max_bias = 0.0
     gear.max_force = FORCE_HEADROOM * moment * spec.max_turn_rate / dt

@@ -248,9 +248,21 @@ def run(
     )
 
 
+def run_bytes(scenario: Scenario | str | Path, pattern: str, steps: int, seed: int, **kwargs: Any
+              ) -> tuple[RunSummary, bytes]:
+    """Like :func:`run`, but return the log's bytes instead of writing a file (for remote workers)."""
+    import dataclasses
+    import io
+
+    buf = io.BytesIO()
+    summary = run(scenario, pattern, steps, seed, buf, **kwargs)
+    data = buf.getvalue()
+    return dataclasses.replace(summary, sha256=hashlib.sha256(data).hexdigest()), data
+
+
 def default_filename(scenario_id: str, pattern: str, seed: int) -> str:
     """``<scenario>-<pattern>-s<seed>.mcap``: the name of a run inside an output directory."""
     return f"{scenario_id}-{pattern}-s{seed}.mcap"
 
 
-__all__ = ["VERSION", "RunSummary", "default_filename", "run", "run_info"]
+__all__ = ["VERSION", "RunSummary", "default_filename", "run", "run_bytes", "run_info"]

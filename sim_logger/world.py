@@ -141,6 +141,9 @@ class World:
         space = pymunk.Space()
         space.iterations = ph.iterations
         space.collision_slop = ph.collision_slop
+        # Resolve 90 % of an overlap per time step (pymunk's default is 10 % per 1/60 s):
+        # with large time steps a stalled body would otherwise rest inside the wall.
+        space.collision_bias = 0.1 ** (1.0 / self.dt)
         space.gravity = (0.0, 0.0)
         self.space = space
         self._add_walls()

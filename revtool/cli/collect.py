@@ -1,10 +1,328 @@
-"""`revtool collect` (being built; see its issue)."""
+"""`revtool collect`: run a simulator scenario with a movement pattern, write MCAP log(s)."""
 
 from __future__ import annotations
 
-from revtool.errors import UsageError
+import contextlib
+import os
+import signal
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from revtool.atomic import check_writable
+from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info, progress_bar
+from revtool.errors import OutputExistsError, RevtoolError, UsageError
+
+CHECKOUT_RECIPES = Path(__file__).resolve().parents[2] / "datasets" / "recipes"
 
 
-def command() -> None:
-    """Not built yet."""
-    raise UsageError("revtool collect: not built yet")
+@dataclass(frozen=True)
+class Job:
+    """One run: what to simulate and where its file goes."""
+
+    scenario: str
+    pattern: str
+    steps: int
+    seed: int
+    path: Path
+    noise: dict[str, float] = field(default_factory=dict)
+    model: str | None = None
+
+
+def recipe_dirs() -> list[Path]:
+    """Where ``--recipe NAME`` is looked up: ./datasets/recipes, then the checkout's."""
+    dirs = [Path.cwd() / "datasets" / "recipes", CHECKOUT_RECIPES]
+    out: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in [o.resolve() for o in out]:
+            out.append(d)
+    return out
+
+
+def available_recipes() -> list[str]:
+    return sorted({p.stem for d in recipe_dirs() for p in d.glob("*.toml")})
+
+
+def resolve_recipe(name: str) -> Path:
+    """A recipe file from a name (``fig4.4-khepera-pairs``) or a path."""
+    p = Path(name)
+    if name.endswith(".toml") or p.exists():
+        if not p.is_file():
+            raise RevtoolError(f"{p}: no such recipe file")
+        return p
+    for d in recipe_dirs():
+        cand = d / f"{name}.toml"
+        if cand.is_file():
+            return cand
+    avail = available_recipes()
+    where = ", ".join(str(d) for d in recipe_dirs()) or "no datasets/recipes folder found"
+    raise RevtoolError(
+        f"unknown recipe {name!r} (available: {', '.join(avail) if avail else 'none'}; searched {where}; "
+        "or give a path to a recipe .toml)"
+    )
+
+
+def plan_jobs(
+    output: Path,
+    *,
+    scenario: str | None,
+    pattern: str,
+    steps: int | None,
+    seed: int | None,
+    runs: int | None,
+    recipe: str | None,
+    model: Path | None,
+) -> list[Job]:
+    """The runs to make and their output paths (see the command's help for the naming)."""
+    from sim_logger import load_scenario
+    from sim_logger.patterns import PATTERNS
+    from sim_logger.recipes import load_recipe
+
+    if runs is not None and runs < 1:
+        raise UsageError(f"--runs: must be >= 1, got {runs}")
+    if steps is not None and steps < 1:
+        raise UsageError(f"--steps: must be a positive integer, got {steps}")
+    if seed is not None and seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {seed}")
+    jobs: list[Job] = []
+    if recipe is not None:
+        if scenario is not None:
+            raise UsageError("--recipe and --scenario are exclusive (the recipe names its scenario)")
+        if output.suffix == ".mcap":
+            raise UsageError(f"-o {output}: with --recipe, -o is a directory")
+        rec = load_recipe(resolve_recipe(recipe))
+        for part in rec.parts:
+            load_scenario(part.scenario)  # fail early, naming the file/field
+            n_runs = runs if runs is not None else part.runs
+            s0 = seed if seed is not None else part.seed
+            for r in range(n_runs):
+                jobs.append(Job(part.scenario, part.pattern, steps if steps is not None else part.steps, s0 + r,
+                                output / part.filename(s0 + r), dict(part.noise),
+                                str(model) if model is not None else part.model))
+    else:
+        if scenario is None:
+            raise UsageError("--scenario (or --recipe) is required")
+        if steps is None:
+            raise UsageError("--steps is required (or use --recipe)")
+        sc = load_scenario(scenario)
+        if pattern not in PATTERNS:
+            from sim_logger.errors import PatternError
+
+            raise PatternError(f"unknown pattern {pattern!r} (valid: {', '.join(PATTERNS)})")
+        n_runs = runs if runs is not None else 1
+        s0 = seed if seed is not None else 0
+        single = n_runs == 1 and output.suffix == ".mcap" and not output.is_dir()
+        for r in range(n_runs):
+            path = output if single else output / f"{sc.id}-{pattern}-s{s0 + r}.mcap"
+            jobs.append(Job(scenario, pattern, steps, s0 + r, path, {}, str(model) if model is not None else None))
+    if any(j.pattern == "model-pairs" and j.model is None for j in jobs):
+        raise UsageError("--pattern model-pairs needs --model FILE (a revtool reversibility model)")
+    paths = [j.path for j in jobs]
+    if len(set(paths)) != len(paths):
+        raise UsageError("two runs would write the same file; give each part a distinct name or seed")
+    return jobs
+
+
+def _prepare_outputs(jobs: list[Job], force: bool) -> None:
+    for j in jobs:
+        check_writable(j.path, force=force)
+    for d in sorted({j.path.parent for j in jobs}):
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise RevtoolError(f"{d}: cannot create the output directory (a file is in the way)") from None
+        except OSError as err:
+            raise RevtoolError(f"{d}: cannot create the output directory ({err.strerror})") from err
+        if not os.access(d, os.W_OK):
+            raise RevtoolError(f"{d}: output directory is not writable")
+
+
+def _part_path(p: Path) -> Path:
+    return p.with_name(p.name + ".part")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM behaves like Ctrl-C, so completed runs stay and partial files go."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _run_local(jobs: list[Job], workers: int, force: bool, quiet: bool) -> Iterator[dict[str, Any]]:
+    from sim_logger.run import run
+
+    if workers <= 1 or len(jobs) == 1:
+        for k, j in enumerate(jobs):
+            with progress_bar(f"run {k + 1}/{len(jobs)} {j.path.name}", quiet=quiet, total=j.steps) as cb:
+                s = run(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
+                        force=force, on_progress=cb)
+            yield s.to_dict()
+        return
+    from joblib import Parallel, delayed
+
+    par = Parallel(n_jobs=min(workers, len(jobs)), return_as="generator_unordered")
+    calls = (delayed(run)(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
+                          force=force) for j in jobs)
+    for s in par(calls):
+        yield s.to_dict()
+
+
+def _run_dask(jobs: list[Job], scheduler: str, force: bool) -> Iterator[dict[str, Any]]:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise UsageError("--executor dask needs dask.distributed (pip install 'revtool[dask]')") from None
+    from sim_logger.run import run_bytes
+
+    try:
+        client = Client(scheduler, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise RevtoolError(f"--scheduler {scheduler}: cannot connect ({err})") from err
+    try:
+        futures = {client.submit(run_bytes, j.scenario, j.pattern, j.steps, j.seed, model=j.model,
+                                 noise=j.noise or None, pure=False): j for j in jobs}
+        for fut in as_completed(futures):
+            j = futures[fut]
+            summary, data = fut.result()
+            # The workers return bytes; this machine writes them (no shared filesystem needed).
+            tmp = _part_path(j.path)
+            tmp.write_bytes(data)
+            if j.path.exists() and not force:
+                tmp.unlink()
+                raise OutputExistsError(f"{j.path}: already exists (use --force to overwrite)")
+            os.replace(tmp, j.path)
+            d = summary.to_dict()
+            d["path"] = str(j.path)
+            yield d
+    finally:
+        client.close()
+
+
+def collect(jobs: list[Job], *, workers: int = 1, executor: str = "local", scheduler: str | None = None,
+            force: bool = False, quiet: bool = True, on_run: Any = None) -> list[dict[str, Any]]:
+    """Make every job's file; return the run summaries (in completion order).
+
+    Interrupted (Ctrl-C or SIGTERM): completed files stay, ``.part`` files of the others are
+    removed, and KeyboardInterrupt propagates.
+    """
+    _prepare_outputs(jobs, force)
+    done: list[dict[str, Any]] = []
+    try:
+        with _sigterm_as_interrupt():
+            it = _run_dask(jobs, scheduler or "", force) if executor == "dask" else _run_local(jobs, workers, force, quiet)
+            for d in it:
+                done.append(d)
+                if on_run is not None:
+                    on_run(d)
+    except BaseException:
+        finished = {d["path"] for d in done}
+        for j in jobs:
+            if str(j.path) not in finished:
+                _part_path(j.path).unlink(missing_ok=True)
+        raise
+    return done
+
+
+def command(
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output .mcap file (one run) or directory.", show_default=False)],
+    scenario: Annotated[str | None, typer.Option("--scenario", help="Scenario id (e.g. khepera-triangle-v1) or a scenario .toml file.", show_default=False)] = None,
+    pattern: Annotated[str, typer.Option("--pattern", help="Movement pattern: pairs, model-pairs, continuous, random.")] = "pairs",
+    steps: Annotated[int | None, typer.Option("--steps", help="Actions per run.", show_default=False)] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of run 0; run r uses seed + r. [default: 0, or the recipe's]", show_default=False)] = None,
+    runs: Annotated[int | None, typer.Option("--runs", help="Number of runs. [default: 1, or the recipe's]", show_default=False)] = None,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Parallel local worker processes (joblib).")] = 1,
+    recipe: Annotated[str | None, typer.Option("--recipe", help="A dataset recipe: name in datasets/recipes/ or a .toml path.", show_default=False)] = None,
+    model: Annotated[Path | None, typer.Option("--model", help="Reversibility model file for --pattern model-pairs.", show_default=False)] = None,
+    executor: Annotated[str, typer.Option("--executor", help="local (joblib) or dask (dask.distributed cluster).")] = "local",
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address, e.g. tcp://host:8786.", show_default=False)] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+    json_: JsonOpt = False,
+) -> None:
+    """Run a simulator scenario with a movement pattern and write MCAP log(s).
+
+    One run and -o ending in .mcap writes that file; otherwise -o is a directory and run r
+    (seed S+r) writes DIR/<scenario>-<pattern>-s<S+r>.mcap (recipe parts with a name:
+    DIR/<part>-<scenario>-<pattern>-s<seed>.mcap). Files are written as <file>.part and
+    renamed when complete; existing files are kept unless --force. Ctrl-C or SIGTERM keeps
+    the completed runs and leaves no partial file at a final path.
+
+    Scenarios: khepera-triangle-v1, scitos-box-v1, scitos-room-v1, coverage-room-v1
+    (or your own .toml). Recipes (datasets/recipes): fig4.4-khepera-pairs,
+    fig4.5-scitos-pairs, fig4.7-scitos-continuous, appB-test3-preload, coverage-acquisition.
+
+    Examples:
+
+      revtool collect --scenario khepera-triangle-v1 --pattern pairs --steps 5200 --seed 1 -o runs/k.mcap
+
+      revtool collect --scenario scitos-room-v1 --pattern continuous --steps 10000 --runs 4 --workers 4 -o runs/
+
+      revtool collect --recipe fig4.4-khepera-pairs -o runs/
+
+      revtool collect --recipe coverage-acquisition --executor dask --scheduler tcp://10.0.0.5:8786 -o runs/
+    """
+    if executor not in ("local", "dask"):
+        raise UsageError(f"--executor: must be 'local' or 'dask', got {executor!r}")
+    if executor == "dask" and not scheduler:
+        raise UsageError("--executor dask needs --scheduler ADDRESS")
+    if scheduler and executor != "dask":
+        raise UsageError("--scheduler is only used with --executor dask")
+    if workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {workers}")
+    jobs = plan_jobs(output, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=recipe,
+                     model=model)
+    t0 = time.perf_counter()
+
+    def on_run(d: dict[str, Any]) -> None:
+        info(f"wrote {d['path']}: {d['steps']} steps, {d['collisions']} collisions "
+             f"({100 * d['collision_rate']:.1f} %), {d['seconds']:.1f} s", quiet=quiet)
+
+    if len(jobs) > 1 and (workers > 1 or executor == "dask"):
+        with progress_bar(f"{len(jobs)} runs", quiet=quiet, total=len(jobs)) as cb:
+            count = [0]
+
+            def on_run_bar(d: dict[str, Any]) -> None:
+                count[0] += 1
+                cb(count[0], len(jobs))
+                on_run(d)
+
+            done = collect(jobs, workers=workers, executor=executor, scheduler=scheduler, force=force, quiet=True,
+                           on_run=on_run_bar)
+    else:
+        done = collect(jobs, workers=workers, executor=executor, scheduler=scheduler, force=force, quiet=quiet,
+                       on_run=on_run)
+    order = {str(j.path): k for k, j in enumerate(jobs)}
+    done.sort(key=lambda d: order.get(d["path"], 0))
+    total_steps = sum(d["steps"] for d in done)
+    total_coll = sum(d["collisions"] for d in done)
+    summary = {
+        "files": [d["path"] for d in done],
+        "runs": len(done),
+        "steps": total_steps,
+        "collisions": total_coll,
+        "collision_rate": total_coll / total_steps if total_steps else 0.0,
+        "seconds": time.perf_counter() - t0,
+        "executor": executor,
+        "workers": workers,
+        "per_run": done,
+    }
+    if json_:
+        emit_json(summary)
+    else:
+        info(f"{len(done)} run(s), {total_steps} steps, {total_coll} collisions "
+             f"({100 * summary['collision_rate']:.1f} %) in {summary['seconds']:.1f} s", quiet=quiet)
