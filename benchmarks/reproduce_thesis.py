@@ -1,6 +1,6 @@
 """Reproduce thesis Figs. 4.4 / 4.5 and App. B test 3 on the embedded simulator (issue 5).
 
-For every seed it collects logs with ``revtool collect`` (sim_logger), evaluates them with
+For every seed it simulates logs with ``sim_logger.run`` (as ``revtool collect`` does), evaluates them with
 revtool.evaluation (the reversibility model, faithful and noise-aware, vs Q-learning)
 and writes, into ``--out``:
 
@@ -16,8 +16,8 @@ Experiments (thesis §4.1.1, App. B §3):
 - ``fig4_5``: Scitos G5 in the 970 × 1500 mm box, ``pairs``, 5200 steps;
 - ``appB_test3``: pre-loaded experience — both methods pre-loaded with the first 4000
   steps of a Scitos box run, scored on a 1000-step run of a noisier copy of the scenario
-  (the thesis' "real" run had real sensor and actuator noise; the copy multiplies the
-  scenario's noise by ``--noise-factor``).
+  (the thesis' "real" run had real sensor and actuator noise; the test run multiplies
+  every noise value of the scenario by ``--noise-factor``).
 
 The simulator is not tuned to the thesis numbers; docs/evaluate.md discusses what
 differs and why.
@@ -32,11 +32,8 @@ import argparse
 import json
 import math
 import os
-import re
-import subprocess
-import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -59,60 +56,45 @@ TITLES = {
     "appB_test3": "App. B test 3 — pre-loaded with 4000 steps, noisier run",
 }
 THESIS_EPS = ReversibilityParams(eps_orig=11000.0, eps_rev=10000.0, distance="sqeuclidean")
-TILES = (168.0, 84.0, 42.0, 21.0, 10.0, 5.0)
-ROW_ORDER = ("reversibility", "reversibility-thesis-eps", "reversibility-improved", "qlearning", "qlearning-best-tile")
+TILES = (1344.0, 672.0, 336.0, 168.0, 84.0, 42.0, 21.0, 10.0)
+ROW_ORDER = ("reversibility", "reversibility-thesis-eps", "reversibility-improved", "qlearning", "qlearning-best-tile",
+             "always-free")
 ROW_LABELS = {
     "reversibility": "reversibility, faithful (auto ε)",
     "reversibility-thesis-eps": "reversibility, faithful (thesis ε 11000/10000, sq. Euclidean)",
     "reversibility-improved": "reversibility, noise-aware (§6.2)",
     "qlearning": "Q-learning, tile 168 (thesis)",
     "qlearning-best-tile": "Q-learning, best tile of the sweep",
+    "always-free": "reference: always predict 'no collision'",
 }
 COLORS = {"reversibility": "tab:blue", "reversibility-thesis-eps": "tab:cyan", "reversibility-improved": "tab:green",
-          "qlearning": "tab:red", "qlearning-best-tile": "tab:orange"}
+          "qlearning": "tab:red", "qlearning-best-tile": "tab:orange", "always-free": "0.35"}
 
 
 # ----------------------------------------------------------------------------- collecting
 
 
-def revtool_exe() -> str:
-    exe = Path(sys.executable).with_name("revtool")
-    return str(exe) if exe.exists() else "revtool"
+def noisier(scenario: str, factor: float) -> dict[str, float]:
+    """The scenario's [noise] values multiplied by ``factor`` (a noise override for sim_logger.run)."""
+    from sim_logger.scenario import load_scenario
+
+    return {k: float(v) * factor for k, v in load_scenario(scenario).noise.to_dict().items()}
 
 
-def noisy_scenario(out: Path, base: str, factor: float) -> Path:
-    """A copy of a built-in scenario with every [noise] std multiplied by ``factor``."""
-    from importlib import resources
+def collect(scenario: str, steps: int, seed: int, path: Path, noise: dict[str, float] | None = None) -> float:
+    """Simulate a ``pairs`` run with sim_logger unless the log exists; return seconds spent."""
+    from sim_logger.run import run
 
-    text = resources.files("sim_logger").joinpath("scenarios", f"{base}.toml").read_text(encoding="utf-8")
-    new_id = re.sub(r"-v(\d+)$", r"-noisy-v\1", base)
-    text = re.sub(r'^id\s*=\s*"[^"]*"', f'id = "{new_id}"', text, count=1, flags=re.M)
-    lines, in_noise = [], False
-    for line in text.splitlines():
-        if line.strip().startswith("["):
-            in_noise = line.strip().startswith("[noise]")
-        m = re.match(r"^(\s*\w+_std(?:_deg)?\s*=\s*)([0-9.eE+-]+)(.*)$", line) if in_noise else None
-        if m:
-            line = f"{m.group(1)}{float(m.group(2)) * factor:.6g}{m.group(3)}"
-        lines.append(line)
-    path = out / "scenarios" / f"{new_id}.toml"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
-def collect(scenario: str | Path, steps: int, seed: int, path: Path) -> float:
-    """Run ``revtool collect`` (pairs pattern) unless the log exists; return seconds spent."""
     if path.exists():
         return 0.0
     path.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    cmd = [revtool_exe(), "collect", "--scenario", str(scenario), "--pattern", "pairs", "--steps", str(steps),
-           "--seed", str(seed), "-o", str(path), "--quiet"]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        raise SystemExit(f"collect failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
+    run(scenario, "pairs", steps, seed, path, noise=noise)
     return time.perf_counter() - t0
+
+
+def _collect_job(job: tuple[str, int, int, Path, dict[str, float] | None]) -> float:
+    return collect(*job)
 
 
 # ----------------------------------------------------------------------------- evaluating
@@ -168,6 +150,11 @@ def summarize_runs(evals: dict[str, Any], *, preloaded: bool) -> dict[str, Any]:
         m["curve"] = rates.tolist()
         rows[row] = m
     first = next(iter(evals.values()))
+    # What the success rate would be for a predictor that never predicts a collision.
+    free = ~first.collision
+    rates = ev.window_rates(free, first.window)
+    rows["always-free"] = {**window_metrics(rates, first.ends, preloaded=preloaded), "no_prediction": 0.0,
+                           "mean": float(free.mean()), "curve": rates.tolist()}
     return {"rows": rows, "ends": first.ends.tolist(), "collision_rate": float(first.collision.mean()), "steps": first.steps}
 
 
@@ -250,6 +237,9 @@ def plot_curves(name: str, per_seed: list[dict[str, Any]], path: Path, *, preloa
             continue
         curves = np.array([s["rows"][row]["curve"] for s in per_seed]) * 100
         mean, sd = curves.mean(0), curves.std(0)
+        if row == "always-free":
+            ax.plot(ends, mean, color=COLORS[row], lw=1.0, ls="--", label=ROW_LABELS[row])
+            continue
         ax.plot(ends, mean, color=COLORS[row], lw=1.5, label=ROW_LABELS[row])
         ax.fill_between(ends, mean - sd, mean + sd, color=COLORS[row], alpha=0.15, linewidth=0)
     ax.set_ylim(0, 100)
@@ -304,19 +294,19 @@ def main() -> None:
     logs = out / "logs"
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(1, args.seeds + 1))
-    noisy = noisy_scenario(out, SCENARIOS["appB_test3"], args.noise_factor)
+    noise = noisier(SCENARIOS["appB_test3"], args.noise_factor)
 
     jobs = []
     for s in seeds:
-        jobs.append((SCENARIOS["fig4_4"], args.steps, s, logs / f"khepera_s{s}.mcap"))
-        jobs.append((SCENARIOS["fig4_5"], args.steps, s, logs / f"scitos_s{s}.mcap"))
-        jobs.append((noisy, args.test_steps, 1000 + s, logs / f"scitos_noisy_s{s}.mcap"))
+        jobs.append((SCENARIOS["fig4_4"], args.steps, s, logs / f"khepera_s{s}.mcap", None))
+        jobs.append((SCENARIOS["fig4_5"], args.steps, s, logs / f"scitos_s{s}.mcap", None))
+        jobs.append((SCENARIOS["appB_test3"], args.test_steps, 1000 + s, logs / f"scitos_noisy_s{s}.mcap", noise))
     t0 = time.perf_counter()
-    with ThreadPoolExecutor(args.workers) as pool:
-        spent = list(pool.map(lambda j: collect(*j), jobs))
+    with ProcessPoolExecutor(args.workers) as pool:
+        spent = list(pool.map(_collect_job, jobs))
     print(f"collected {len(jobs)} logs in {time.perf_counter() - t0:.0f} s wall ({sum(spent):.0f} s of collect time)", flush=True)
 
-    results: dict[str, Any] = {"settings": vars(args) | {"out": str(out), "noisy_scenario": str(noisy)}, "experiments": {}}
+    results: dict[str, Any] = {"settings": vars(args) | {"out": str(out), "test3_noise": noise}, "experiments": {}}
     sweeps: dict[str, list[dict[str, Any]]] = {"fig4_4": [], "fig4_5": []}
     tables: dict[str, list[Any]] = {"fig4_4": [], "fig4_5": []}
     spans: dict[str, Any] = {}
@@ -371,7 +361,8 @@ def main() -> None:
                        for n, v in spans.items()),
            "", "![tile sweep](tile_sweep.png)", "",
            f"Settings: {args.steps} steps per simulated run; test 3 pre-loaded with the first {args.train_steps} steps of each "
-           f"Scitos run, scored on {args.test_steps} steps of `{noisy.stem}` (noise × {args.noise_factor:g}); window 100; "
+           f"Scitos run, scored on {args.test_steps} steps of a Scitos box run with the scenario's noise × {args.noise_factor:g} "
+           f"({', '.join(f'{k} {v:g}' for k, v in noise.items() if v)}); window 100; "
            "auto thresholds unless marked; App. B update (α = 0.01) and reward."]
     (out / "reproduce.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     (out / "results.json").write_text(json.dumps(results, indent=1, default=lambda o: None if isinstance(o, float) and math.isnan(o) else str(o)))

@@ -285,8 +285,8 @@ def _render(summary: dict[str, Any], *, quiet: bool) -> None:
     from rich.table import Table
 
     t = Table(title=f"{summary['steps']} steps, {summary['collisions']} collisions, window {summary['window']}")
-    for col in ("method", "final window", "mean", "first at 70 %", "no prediction"):
-        t.add_column(col, justify="left" if col == "method" else "right")
+    for col in ("method", "final window", "mean", "≥70 % at", "no pred."):
+        t.add_column(col, justify="left" if col == "method" else "right", no_wrap=True)
     for name, m in summary["methods"].items():
         fw = m["final_window_rate"]
         t.add_row(
