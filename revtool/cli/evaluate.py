@@ -297,6 +297,20 @@ def _render(summary: dict[str, Any], *, quiet: bool) -> None:
             str(m["no_prediction"]),
         )
     out_console.print(t)
+    methods = summary["methods"]
+    actions = list(next(iter(methods.values()))["per_action"]) if methods else []
+    if actions:
+        pa = Table(title="success rate per action (all steps)")
+        pa.add_column("action", no_wrap=True)
+        pa.add_column("steps", justify="right")
+        pa.add_column("coll.", justify="right")
+        for name in methods:
+            pa.add_column(name, justify="right", no_wrap=True)
+        for a in actions:
+            first = next(iter(methods.values()))["per_action"][a]
+            pa.add_row(a, str(first["steps"]), str(first["collisions"]),
+                       *(f"{m['per_action'][a]['rate'] * 100:.1f} %" for m in methods.values()))
+        out_console.print(pa)
     for key in ("predictions", "qtable"):
         if summary.get(key):
             info(f"wrote {summary[key]}", quiet=quiet)
