@@ -1,10 +1,40 @@
-"""`revtool export` (being built; see its issue)."""
+"""`revtool export MODEL --format json|npz -o PATH`: portable forms of a model file (SPEC §8)."""
 
 from __future__ import annotations
 
-from revtool.errors import UsageError
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info
 
 
-def command() -> None:
-    """Not built yet."""
-    raise UsageError("revtool export: not built yet")
+def command(
+    model: Annotated[Path, typer.Argument(help="Model file (reversibility model, Q table, cycle table).", show_default=False)],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="json or npz.")] = "json",
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="File to write (default: MODEL with the format's suffix).", show_default=False)] = None,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Export a model file as JSON or npz for a C++/ROS node (schema: docs/export.md).
+
+    Works for every revtool model-file kind; the manifest is kept whole and every array
+    is written (npz: plain arrays plus a uint8 ``__manifest__`` holding JSON). Python
+    robots can read all forms with ``revtool.runtime.load(path).assess(state, action)``.
+
+    Examples:
+
+      revtool export k.rmodel --format json -o k.json
+
+      revtool export k.rmodel --format npz -o k.npz --json
+    """
+    from revtool.reversibility.export import export_model
+
+    out = output if output is not None else model.with_suffix(f".{fmt}")
+    summary = export_model(model, fmt, out, force=force)
+    if json_out:
+        emit_json(summary)
+    else:
+        info(f"wrote {out} ({summary['kind']}, {fmt}, {summary['bytes']} bytes)", quiet=quiet)

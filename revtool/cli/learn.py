@@ -1,10 +1,100 @@
-"""`revtool learn` (being built; see its issue)."""
+"""`revtool learn LOG... -o MODEL`: build the world-model-free reversibility model (SPEC §5)."""
 
 from __future__ import annotations
 
-from revtool.errors import UsageError
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from revtool.atomic import check_writable
+from revtool.cli.common import (
+    ChannelsOpt,
+    CmdVelTopicOpt,
+    ForceOpt,
+    JsonOpt,
+    LogsArg,
+    OdomTopicOpt,
+    QuietOpt,
+    RosDistroOpt,
+    ScanTopicOpt,
+    TopicMapOpt,
+    emit_json,
+    info,
+    progress_bar,
+)
+from revtool.reversibility.learn import learn_model
+from revtool.reversibility.params import ReversibilityParams
 
 
-def command() -> None:
-    """Not built yet."""
-    raise UsageError("revtool learn: not built yet")
+def _eps(name: str, value: str) -> float | str:
+    if value == "auto":
+        return value
+    try:
+        x = float(value)
+    except ValueError:
+        raise typer.BadParameter(f"expected 'auto' or a positive number, got {value!r}", param_hint=name) from None
+    if not np.isfinite(x) or x <= 0:
+        raise typer.BadParameter(f"expected 'auto' or a positive number, got {value!r}", param_hint=name)
+    return x
+
+
+def command(
+    logs: LogsArg,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Model file to write.", show_default=False)],
+    pairs: Annotated[Path | None, typer.Option("--pairs", help="Reverse-pair table (from identify-pairs); default: the log's own pairs.", show_default=False)] = None,
+    eps_orig: Annotated[str, typer.Option("--eps-orig", help="ε_orig: 'auto' or a number (units of --distance).")] = "auto",
+    eps_rev: Annotated[str, typer.Option("--eps-rev", help="ε_rev: 'auto' or a number (units of --distance).")] = "auto",
+    distance: Annotated[str, typer.Option("--distance", help="d_orig = d_rev: euclidean, sqeuclidean, manhattan, scaled.")] = "euclidean",
+    scale: Annotated[float | None, typer.Option("--scale", help="Rescale states to metres x SCALE (the paper: 1000).", show_default=False)] = None,
+    predictor: Annotated[str, typer.Option("--predictor", help="faithful (thesis) or noise-aware (§6.2).")] = "faithful",
+    exact: Annotated[bool, typer.Option("--exact", help="Compute every v_rev as the full sum (slower; decisions are exact anyway).")] = False,
+    topic_map: TopicMapOpt = None,
+    scan_topic: ScanTopicOpt = None,
+    odom_topic: OdomTopicOpt = None,
+    cmd_vel_topic: CmdVelTopicOpt = None,
+    channels: ChannelsOpt = None,
+    ros_distro: RosDistroOpt = "humble",
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Learn a reversibility model from logs and save it.
+
+    Every pair of consecutive steps where the second undoes the first becomes a
+    reversibility (s_init, a_fwd, s_interim, a_rev, s_final). The model file keeps them
+    with the distance and the thresholds (auto: chosen from the log, reported), and the
+    online success of the model over the log itself (predicting each step only from
+    reversibilities completed before it).
+
+    Examples:
+
+      revtool learn runs/k.mcap -o k.rmodel
+
+      revtool learn runs/k.mcap -o paper.rmodel --eps-orig 11000 --eps-rev 10000 --distance sqeuclidean --scale 1000
+
+      revtool learn bag_dir --topic-map topics.toml --pairs pairs.json -o real.rmodel --json
+    """
+    from revtool.cli.inspect import topic_map_from_options
+
+    params = ReversibilityParams(eps_orig=_eps("--eps-orig", eps_orig), eps_rev=_eps("--eps-rev", eps_rev),
+                                 distance=distance, predictor=predictor, exact=exact, scale=scale)
+    check_writable(output, force=force)
+    tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro)
+    with progress_bar("learning", quiet=quiet) as bar:
+        model, summary = learn_model(logs, params, topic_map=tmap, pairs=pairs, on_progress=bar)
+    model.save(output, force=force)
+    summary = {"output": str(output), **summary}
+    if json_out:
+        emit_json(summary)
+        return
+    per = summary["metrics"]["reversibilities_per_action"]
+    info(f"{summary['metrics']['reversibilities']} reversibilities from {summary['metrics']['steps']} steps "
+         f"({', '.join(f'{k} {v}' for k, v in per.items())})", quiet=False)
+    info(f"eps_orig {model.eps_orig:.6g} ({summary['thresholds']['eps_orig']['method']}), "
+         f"eps_rev {model.eps_rev:.6g} ({summary['thresholds']['eps_rev']['method']}), distance {model.dist.name}", quiet=False)
+    on = summary["online"]
+    info(f"online over the log: {on['predictions']} predictions, {on['predicted_irreversible']} irreversible"
+         + (f", success rate {on['success_rate']:.3f}" if on.get("success_rate") is not None else ""), quiet=False)
+    info(f"wrote {output}", quiet=quiet)

@@ -138,7 +138,7 @@ class ReversibilityModel:
             raise ModelError(f"action ids must be in -1..{len(self.action_set.actions) - 1}")
         times = np.full(len(a), FAR_FUTURE, dtype=np.int64)
         ex = self.params.exact if exact is None else exact
-        v, pred, nsel, _ = run_engine(self.memory(), s, a, times, self.resolved, self.params, exact=ex,
+        v, pred, nsel, _, _ = run_engine(self.memory(), s, a, times, self.resolved, self.params, exact=ex,
                                       on_progress=on_progress)
         return v, pred, nsel
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from revtool.errors import ModelError
 from revtool.reversibility import memory as mem
+from revtool.reversibility.fast import fast_assess
 from revtool.reversibility.naive import Memory, naive_assess
 from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
 from revtool.reversibility.prepare import prepare
@@ -31,6 +32,7 @@ class OnlineResult:
     v_rev: np.ndarray  # (N,) float64, NaN = no prediction
     prediction: np.ndarray  # (N,) int8: -1 no prediction, 0 reversible, 1 irreversible (collision)
     n_selected: np.ndarray  # (N,) int64 reversibilities with d_orig < eps_orig
+    n_selected_exact: np.ndarray | None = None  # (N,) bool: n_selected exact there, else a lower bound
     eps_orig: float = float("nan")
     eps_rev: float = float("nan")
     thresholds: dict[str, Any] = field(default_factory=dict)
@@ -44,15 +46,18 @@ class OnlineResult:
 
 def run_engine(memory: Memory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, resolved: Resolved,
                params: ReversibilityParams, *, exact: bool = False,
-               on_progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-    """Assess queries against ``memory`` with the method in ``params``."""
+               on_progress: Callable[[int, int], None] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """Assess queries against ``memory`` with the method in ``params``.
+
+    Returns ``(v_rev, prediction, n_selected, n_selected_exact, stats)``.
+    """
     if params.method == "naive":
         v, pred, nsel = naive_assess(memory, states, actions, times, resolved.dist, resolved.eps_orig,
                                      resolved.eps_rev, resolved.power, on_progress)
-        return v, pred, nsel, {"method": "naive"}
-    v, pred, nsel = naive_assess(memory, states, actions, times, resolved.dist, resolved.eps_orig,
-                                 resolved.eps_rev, resolved.power, on_progress)
-    return v, pred, nsel, {"method": "naive"}
+        return v, pred, nsel, np.ones(len(v), dtype=bool), {"method": "naive"}
+    return fast_assess(memory, states, actions, times, resolved.dist, resolved.eps_orig, resolved.eps_rev,
+                       resolved.power, k=int(params.k), exact=exact, on_progress=on_progress)
 
 
 def _prior_memory(prior: ReversibilityModel, names: tuple[str, ...], n_channels: int, scale: float) -> mem.Reversibilities:
@@ -92,10 +97,10 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
     memory = Memory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
     times = np.arange(len(table), dtype=np.int64)
-    v, pred, nsel, stats = run_engine(memory, prep.before, table.action_id, times, resolved, params,
+    v, pred, nsel, nx, stats = run_engine(memory, prep.before, table.action_id, times, resolved, params,
                                       exact=params.exact, on_progress=on_progress)
     stats = {**stats, "reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))}
-    return OnlineResult(v, pred, nsel, resolved.eps_orig, resolved.eps_rev, resolved.thresholds, stats)
+    return OnlineResult(v, pred, nsel, nx, resolved.eps_orig, resolved.eps_rev, resolved.thresholds, stats)
 
 
 __all__ = ["OnlineResult", "online_assess", "run_engine"]

@@ -1,0 +1,65 @@
+"""``export_model``: a model file of any kind to portable JSON or npz (revtool export).
+
+Generic over revtool.modelfile kinds ("reversibility", "qtable", "cycle-table", ...):
+the manifest is copied as is and every array is written. Schema in docs/export.md.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool import modelfile
+from revtool.atomic import write_bytes
+from revtool.errors import UsageError
+from revtool.runtime import EXPORT_FORMAT, EXPORT_VERSION, MANIFEST_ARRAY
+
+FORMATS = ("json", "npz")
+
+
+def _encode(arr: np.ndarray) -> dict[str, Any]:
+    a = np.asarray(arr)
+    flat: list[Any]
+    if a.dtype.kind == "f":
+        flat = [None if np.isnan(x) else ("inf" if x == np.inf else ("-inf" if x == -np.inf else float(x)))
+                for x in a.reshape(-1).tolist()]
+    elif a.dtype.kind == "b":
+        flat = [bool(x) for x in a.reshape(-1).tolist()]
+    elif a.dtype.kind in "iu":
+        flat = [int(x) for x in a.reshape(-1).tolist()]
+    else:
+        flat = [str(x) for x in a.reshape(-1).tolist()]
+    return {"dtype": a.dtype.str.lstrip("<>|=") if a.dtype.kind != "U" else a.dtype.str, "shape": list(a.shape), "data": flat}
+
+
+def export_document(model_path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    manifest, arrays = modelfile.load(model_path)
+    head = {"format": EXPORT_FORMAT, "version": EXPORT_VERSION, "kind": manifest.get("kind"),
+            "source": {"path": Path(model_path).name, "sha256": modelfile.sha256_file(model_path)},
+            "manifest": manifest}
+    return head, arrays
+
+
+def export_model(model_path: Path | str, fmt: str, output: Path | str, *, force: bool = False) -> dict[str, Any]:
+    """Write ``model_path`` as ``fmt`` to ``output``; return a summary."""
+    if fmt not in FORMATS:
+        raise UsageError(f"--format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    head, arrays = export_document(model_path)
+    if fmt == "json":
+        doc = {**head, "arrays": {n: _encode(a) for n, a in arrays.items()}}
+        data = (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8")
+    else:
+        buf = io.BytesIO()
+        np.savez(buf, **{MANIFEST_ARRAY: np.frombuffer(json.dumps(head, allow_nan=False).encode("utf-8"), dtype=np.uint8)},
+                 **{n: np.asarray(a) for n, a in arrays.items()})
+        data = buf.getvalue()
+    write_bytes(output, data, force=force)
+    return {"output": str(output), "format": fmt, "kind": head["kind"], "bytes": len(data),
+            "arrays": {n: list(np.shape(a)) for n, a in arrays.items()}}
+
+
+__all__ = ["FORMATS", "export_document", "export_model"]

@@ -1,0 +1,249 @@
+"""The fast exact online pass: k-nearest prefix + certified tail bound (SPEC §11).
+
+Per forward action, queries are taken in time order. The memory of that action is
+indexed by k-d trees over growing prefixes (sizes ×1.25, so the total build cost is
+O(M log M)); a query at time t with m available reversibilities uses the smallest tree
+covering the first m entries and discards returned entries that are not yet available
+(≤ 20 % of that tree).
+
+For a query, the tree's k-th screening distance gives β, a certified lower bound on the
+exact distance of every entry not returned (rounding of the screening and of the
+canonical formula covered, see ``Distance.screen_tolerance``). Returned, available
+entries with exact ``d_orig < min(β, ε_orig)`` are exactly the first ``kp`` ranks of the
+naive ordering (ties by memory order). Then:
+
+- if ``ε_orig ≤ β`` the selection is complete: ``v_rev`` is the full weighted sum
+  (recomputed by the canonical :func:`~.naive.weighted_vrev` when it is within rounding of
+  ε_rev, or always with ``exact=True``) and ``n_selected`` is exact;
+- otherwise the unknown tail ranks ``kp+1 .. m`` weigh at most
+  ``Wt = Σ_{i=kp+1}^{m} i^-p`` (≤ 1/(2 kp²) for p = 3), their ``d_rev`` lie in
+  ``[lo, hi]`` (min/max of the action's d_rev), so the exact ``v_rev`` lies in
+  ``[min(S/W, (S+lo·Wt)/(W+Wt)), max(S/W, (S+hi·Wt)/(W+Wt))]`` with S, W the prefix sums.
+  If ε_rev lies outside this interval (with a rounding margin) the decision is certain;
+  otherwise the query is retried with 8× more neighbours, and finally against its whole
+  available memory (then exact). The reported ``v_rev`` is S/W, within the certified
+  ``bound = U − L ≤ (hi − lo)·Wt/W`` of the exact value (``stats["max_bound"]``).
+
+Decisions are therefore identical to :mod:`.naive`; ``n_selected`` is exact where
+``n_selected_exact`` is set and a lower bound elsewhere.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from revtool.reversibility.distances import Distance
+from revtool.reversibility.naive import Memory, weighted_vrev
+
+_U = float(np.finfo(np.float64).eps)
+GROWTH = 1.25
+MIN_TREE = 256
+CHUNK_ELEMS = 1 << 22
+
+
+def _workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return os.cpu_count() or 1
+
+
+class _ActionPass:
+    """All queries of one forward action."""
+
+    def __init__(self, X: np.ndarray, dr: np.ndarray, dist: Distance, eps_orig: float, eps_rev: float, power: float,
+                 exact: bool, k: int, h: np.ndarray, coord_max: float, stats: dict[str, Any]) -> None:
+        self.X, self.dr, self.dist = X, dr, dist
+        self.T = dist.transform(X)
+        self.XT = np.ascontiguousarray(X.T)
+        self.eps_orig, self.eps_rev, self.power = eps_orig, eps_rev, power
+        self.exact, self.k = exact, k
+        self.h = h  # h[n] = Σ_{i<=n} i^-p
+        self.lo, self.hi = float(dr.min()), float(dr.max())
+        self.rel, self.abs = dist.screen_tolerance(X.shape[1], coord_max)
+        self.stats = stats
+        self.tree: cKDTree | None = None
+        self.n_tree = 0
+
+    def _tree_for(self, m: int) -> int:
+        """Make sure a tree covers the first m entries; return its size."""
+        M = len(self.X)
+        if self.tree is not None and self.n_tree >= m:
+            return self.n_tree
+        n = self.n_tree or MIN_TREE
+        while n < m:
+            n = max(n + MIN_TREE, math.ceil(n * GROWTH))
+        n = min(n, M)
+        if n > MIN_TREE:
+            self.tree = cKDTree(self.T[:n], balanced_tree=False, compact_nodes=False)
+            self.stats["trees"] += 1
+        self.n_tree = n
+        return n
+
+    def run(self, Q: np.ndarray, m: np.ndarray, out_v: np.ndarray, out_n: np.ndarray, out_nx: np.ndarray,
+            out_p: np.ndarray) -> None:
+        """Assess queries ``Q`` (time-ordered) with ``m`` available entries each."""
+        start = 0
+        nq = len(Q)
+        while start < nq:
+            n_tree = self._tree_for(int(m[start]))
+            stop = int(np.searchsorted(m, n_tree, side="right"))
+            stop = max(stop, start + 1)
+            for a in range(start, stop, 4096):
+                b = min(stop, a + 4096)
+                self._block(np.arange(a, b), Q, m, n_tree, out_v, out_n, out_nx, out_p)
+            start = stop
+
+    def _block(self, rows: np.ndarray, Q: np.ndarray, m: np.ndarray, n_tree: int, out_v, out_n, out_nx, out_p) -> None:
+        kq = n_tree if (self.exact or n_tree <= MIN_TREE) else min(n_tree, self.k + 8)
+        todo = rows
+        while len(todo):
+            if kq >= n_tree:
+                self.stats["brute"] += len(todo)
+                step = max(1, CHUNK_ELEMS // max(n_tree * self.X.shape[1], 1))
+                for a in range(0, len(todo), step):
+                    part = todo[a : a + step]
+                    left = self._level(part, Q, m, n_tree, n_tree, out_v, out_n, out_nx, out_p)
+                    assert len(left) == 0
+                return
+            todo = self._level(todo, Q, m, n_tree, kq, out_v, out_n, out_nx, out_p)
+            if len(todo):
+                self.stats["escalated"] += len(todo)
+            kq = min(n_tree, kq * 8)
+
+    def _level(self, rows: np.ndarray, Q: np.ndarray, m: np.ndarray, n_tree: int, kq: int,
+               out_v, out_n, out_nx, out_p) -> np.ndarray:
+        q = Q[rows]
+        mr = m[rows]
+        nr = len(rows)
+        if kq >= n_tree:  # whole covering prefix: exact distances to every entry
+            ii = np.broadcast_to(np.arange(n_tree), (nr, n_tree))
+            beta = np.full(nr, np.inf)
+        else:
+            dd, ii = self.tree.query(self.dist.transform(q), k=kq, p=self.dist.minkowski_p, workers=_workers())
+            dd = dd.reshape(nr, kq)
+            ii = ii.reshape(nr, kq)
+            r = np.maximum(dd[:, -1] * (1.0 - self.rel) - self.abs, 0.0)
+            beta = self.dist.from_norm(r) * (1.0 - 4 * _U)
+        width = ii.shape[1]
+        # canonical distances (memory - query, channel-ordered sum), as in naive.to_point
+        diff_t = self.XT[:, ii.reshape(-1)]
+        diff_t -= np.ascontiguousarray(q.T)[:, np.repeat(np.arange(nr), width)]
+        d_ex = self.dist._reduce(diff_t).reshape(nr, width)
+        valid = ii < mr[:, None]
+        limit = np.minimum(beta, self.eps_orig)
+        sel = valid & (d_ex < limit[:, None])
+        key = np.where(sel, d_ex, np.inf)
+        order = np.lexsort((ii, key), axis=-1)
+        ii_s = np.take_along_axis(np.asarray(ii), order, axis=1)
+        sel_s = np.take_along_axis(sel, order, axis=1)
+        kp = sel_s.sum(axis=1)
+        w = (np.arange(1, width + 1, dtype=np.float64) ** -self.power)[None, :]
+        dr_s = np.where(sel_s, self.dr[ii_s], 0.0)
+        S = (w * dr_s).sum(axis=1)
+        W = self.h[kp]
+        nsel_lb = (valid & (d_ex < self.eps_orig)).sum(axis=1)
+        complete = beta >= self.eps_orig
+        done = np.zeros(nr, dtype=bool)
+        eta = 4.0 * (mr + width) * _U + 1e-15
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = S / W
+        # complete selections
+        c = complete & (kp == 0)
+        out_v[rows[c]] = np.nan
+        out_n[rows[c]] = 0
+        out_nx[rows[c]] = True
+        out_p[rows[c]] = -1
+        done |= c
+        c = complete & (kp > 0)
+        near = c & (np.abs(v - self.eps_rev) <= eta * np.maximum(np.abs(v), abs(self.eps_rev)))
+        recompute = np.flatnonzero(near | (c & self.exact))
+        for j in recompute:
+            v[j] = weighted_vrev(self.dr[ii_s[j, : kp[j]]], self.power)
+        self.stats["recomputed"] += len(recompute)
+        out_v[rows[c]] = v[c]
+        out_n[rows[c]] = kp[c]
+        out_nx[rows[c]] = True
+        out_p[rows[c]] = np.where(v[c] > self.eps_rev, 1, 0)
+        done |= c
+        # incomplete selections: certified interval
+        inc = ~complete & (kp > 0)
+        if inc.any():
+            Wt = self.h[mr[inc]] - self.h[kp[inc]]
+            base = v[inc]
+            with_lo = (S[inc] + self.lo * Wt) / (W[inc] + Wt)
+            with_hi = (S[inc] + self.hi * Wt) / (W[inc] + Wt)
+            L = np.minimum(base, with_lo)
+            Uu = np.maximum(base, with_hi)
+            marg = eta[inc] * np.maximum(np.maximum(np.abs(L), np.abs(Uu)), abs(self.eps_rev))
+            irr = self.eps_rev < L - marg
+            rvs = self.eps_rev >= Uu + marg
+            ok = irr | rvs
+            idx = np.flatnonzero(inc)[ok]
+            out_v[rows[idx]] = base[ok]
+            out_n[rows[idx]] = nsel_lb[idx]
+            out_nx[rows[idx]] = False
+            out_p[rows[idx]] = np.where(irr[ok], 1, 0)
+            if ok.any():
+                self.stats["max_bound"] = max(self.stats["max_bound"], float(np.max(Uu[ok] - L[ok])))
+            done[idx] = True
+        return rows[~done]
+
+
+def fast_assess(memory: Memory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, dist: Distance,
+                eps_orig: float, eps_rev: float, power: float = 3.0, *, k: int = 16, exact: bool = False,
+                on_progress: Callable[[int, int], None] | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """``(v_rev, prediction, n_selected, n_selected_exact, stats)``; decisions identical to naive."""
+    n = len(actions)
+    out_v = np.full(n, np.nan)
+    out_n = np.zeros(n, dtype=np.int64)
+    out_nx = np.ones(n, dtype=bool)
+    out_p = np.full(n, -1, dtype=np.int8)
+    stats: dict[str, Any] = {"method": "fast", "k": k, "exact": exact, "trees": 0, "brute": 0, "escalated": 0,
+                             "recomputed": 0, "max_bound": 0.0}
+    M = len(memory)
+    h = np.concatenate([[0.0], np.cumsum(np.arange(1, M + 1, dtype=np.float64) ** -float(power))])
+    coord_max = 0.0
+    if M:
+        coord_max = max(float(np.max(np.abs(dist.transform(memory.s_init)))),
+                        float(np.max(np.abs(dist.transform(states)))) if len(states) else 0.0)
+    done = 0
+    acts = np.asarray(actions, dtype=np.int64)
+    for a in np.unique(acts[acts >= 0]):
+        mine = np.flatnonzero(memory.a_fwd == a)
+        js = np.flatnonzero(acts == a)
+        if len(mine) == 0:
+            done += len(js)
+            continue
+        avail = memory.available_from[mine]
+        if np.any(np.diff(avail) < 0):  # availability must follow memory order
+            order = np.argsort(avail, kind="stable")
+            raise ValueError(f"memory availability is not in memory order (first at {order[0]})")
+        m = np.searchsorted(avail, times[js], side="right").astype(np.int64)
+        o = np.argsort(m, kind="stable")
+        js, m = js[o], m[o]
+        has = m > 0
+        js, m = js[has], m[has]
+        if len(js):
+            p = _ActionPass(memory.s_init[mine], memory.d_rev[mine], dist, eps_orig, eps_rev, power, exact, k, h, coord_max,
+                            stats)
+            v = np.empty(len(js))
+            nn = np.empty(len(js), dtype=np.int64)
+            nx = np.empty(len(js), dtype=bool)
+            pp = np.empty(len(js), dtype=np.int8)
+            p.run(states[js], m, v, nn, nx, pp)
+            out_v[js], out_n[js], out_nx[js], out_p[js] = v, nn, nx, pp
+        done += int((acts == a).sum())
+        if on_progress is not None:
+            on_progress(done, n)
+    return out_v, out_p, out_n, out_nx, stats
+
+
+__all__ = ["fast_assess"]

@@ -1,0 +1,74 @@
+"""``learn_model``: read logs, apply a reverse-pair table, fit and assess online (revtool learn)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from revtool import reverse_pairs
+from revtool.errors import PairsError
+from revtool.reversibility.model import ReversibilityModel
+from revtool.reversibility.online import online_assess
+from revtool.reversibility.params import ReversibilityParams
+from revtool.steptable import ActionSet, StepTable
+
+
+def reverse_ids_from_pairs(table: StepTable, path: Path | str) -> np.ndarray:
+    """Reverse ids of the log's action set from a pairs file (discrete mapping or continuous rule)."""
+    rp = reverse_pairs.read(path)
+    aset = table.action_set
+    if aset is None:
+        raise PairsError(f"{path}: the log has no discrete action set to apply reverse pairs to")
+    names = aset.names
+    if rp.kind == "discrete":
+        rp.check_actions(names, str(path))
+        out = np.full(len(names), -1, dtype=np.int64)
+        for a, b in rp.reverse.items():
+            out[names.index(a)] = names.index(b)
+        return out
+    vecs = aset.vectors()
+    out = np.full(len(names), -1, dtype=np.int64)
+    for i in range(len(names)):
+        hits = np.flatnonzero(rp.is_reverse(np.repeat(vecs[i : i + 1], len(names), axis=0), vecs))
+        if len(hits):
+            out[i] = int(hits[np.argmin(np.abs(vecs[hits] + vecs[i]).sum(axis=1))])
+    if np.all(out < 0):
+        raise PairsError(f"{path}: the continuous rule pairs none of the actions {', '.join(names)}")
+    return out
+
+
+def online_summary(table: StepTable, pred: np.ndarray) -> dict[str, Any]:
+    out: dict[str, Any] = {"predictions": int((pred >= 0).sum()), "predicted_irreversible": int((pred == 1).sum())}
+    if table.has_ground_truth:
+        out["success_rate"] = float(np.mean((pred >= 0) & ((pred == 1) == table.collision)))
+    else:
+        out["success_rate"] = None
+    return out
+
+
+def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topic_map: Any = None,
+                pairs: Path | str | None = None, on_progress: Callable[[int, int], None] | None = None
+                ) -> tuple[ReversibilityModel, dict[str, Any]]:
+    """Read ``logs`` (one step table), fit the model, run it online over the log."""
+    from revtool.logs import read_steps
+
+    table = read_steps(list(logs), topic_map, on_progress=on_progress)
+    rev_ids = None
+    if pairs is not None:
+        rev_ids = reverse_ids_from_pairs(table, pairs)
+        names = table.action_set.names if table.action_set else ()
+        table = replace(table, action_set=ActionSet(table.action_set.actions, {
+            names[i]: names[j] for i, j in enumerate(rev_ids) if j >= 0}))
+    model = ReversibilityModel.fit(table, params, reverse_ids=rev_ids)
+    res = online_assess(table, params, reverse_ids=rev_ids, on_progress=on_progress)
+    summary = model.summary()
+    summary["online"] = online_summary(table, res.prediction)
+    summary["sources"] = [{"path": s.path, "sha256": s.sha256, "format": s.format} for s in table.sources]
+    return model, summary
+
+
+__all__ = ["learn_model", "online_summary", "reverse_ids_from_pairs"]
