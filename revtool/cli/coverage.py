@@ -61,7 +61,8 @@ def command(
 
     Writes into OUT: table.md (revtool beside the thesis), summary.json, runs.csv,
     metrics.png (bars per governor, mean ± sd), trajectory-GOVERNOR.png (run 0 of each),
-    logs/GOVERNOR-runI.mcap (one ROS 2 MCAP log per run, replayable in Foxglove).
+    logs/GOVERNOR-runI.mcap (one ROS 2 MCAP log per run, replayable in Foxglove),
+    and model-free.rmodel (the model-free governor's learned model, when it learned one).
 
     Examples:
 
@@ -87,7 +88,7 @@ def command(
         logs.mkdir()
         total = len(config.governors) * config.runs
         with progress_bar("coverage runs", quiet=quiet, total=total) as bar:
-            result = run_benchmark(config, log_dir=logs, on_progress=bar)
+            result = run_benchmark(config, log_dir=logs, model_dir=tmp, on_progress=bar)
         files = _write_outputs(result, tmp)
     summary = _summary(result, out, files)
     if json_out:
@@ -112,6 +113,8 @@ def _write_outputs(result: Any, folder: Path) -> list[str]:
         files.append(name)
     for rs in result.runs.values():
         files += [f"logs/{r.log}" for r in rs if r.log]
+    if result.learned_model is not None:
+        files.append(result.learned_model.name)
     summary = _summary(result, folder, files)
     (folder / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")
     files.append("summary.json")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +108,7 @@ class BenchmarkResult:
     setup: CoverageSetup
     runs: dict[str, list[RunOutput]] = field(default_factory=dict)
     wall_s: float = 0.0
+    learned_model: Path | None = None
 
     def metrics(self) -> dict[str, list[dict[str, Any]]]:
         return {g: [r.metrics for r in rs] for g, rs in self.runs.items()}
@@ -183,11 +184,32 @@ def run_benchmark(
     config: BenchmarkConfig,
     *,
     log_dir: Path | None = None,
+    model_dir: Path | None = None,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> BenchmarkResult:
-    """Run every governor ``config.runs`` times; logs go to ``log_dir`` (which must exist)."""
+    """Run every governor ``config.runs`` times; logs go to ``log_dir`` (which must exist).
+
+    The model-free governor without ``config.model`` learns its model once, here, from
+    :func:`revtool.coverage.acquisition.learn_model_free`; it is saved as
+    ``model_dir/model-free.rmodel`` (or a temporary file) and shared by every run.
+    """
     config.validate()
     setup = coverage_setup(config.scenario)
+    if "model-free" in config.governors and config.model is None:
+        if config.world != "sim":
+            raise CoverageError("--governor model-free: needs a world with a laser scanner (--world sim)")
+        import tempfile
+
+        from revtool.coverage.acquisition import learn_model_free
+
+        model = learn_model_free(setup, seed=config.seed)
+        with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
+            path = (model_dir or Path(tmp)) / "model-free.rmodel"
+            model.save(path, force=True)
+            res = run_benchmark(replace(config, model=path), log_dir=log_dir, on_progress=on_progress)
+        res.config = replace(res.config, model=None)
+        res.learned_model = path if model_dir is not None else None
+        return res
     # Fail early, in the parent, on a bad cycle table or model (one clean error line).
     for g in config.governors:
         make_governor(g, config, setup)

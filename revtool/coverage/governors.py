@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+import numpy as np
+
 from revtool.coverage.errors import CoverageError
 from revtool.coverage.kinematics import KinematicModel
 from revtool.coverage.setup import CoverageSetup
@@ -121,6 +123,47 @@ class Reversibility:
         return Decision(True, post, str(d.reason))
 
 
+class ModelFree:
+    """The world-model-free reversibility model decides (beyond the thesis).
+
+    The state is the laser scan at the current step boundary (the channels and scale the
+    model was learned with); an action is denied when the model predicts it irreversible
+    (``v_rev > ε_rev``); no prediction (nothing similar experienced) allows it. There is no
+    post-action: the model's undo path is the reverse action ``−a``, which would cancel
+    every lawnmower step — the model knows whether an action can be undone, not how to
+    push an object back.
+    """
+
+    name = "model-free"
+
+    def __init__(self, setup: CoverageSetup, *, model: Path | None = None, seed: int = 0) -> None:
+        from revtool.reversibility import ReversibilityModel
+
+        if model is not None:
+            if not Path(model).is_file():
+                raise CoverageError(f"{model}: reversibility model not found (--model; make one with `revtool learn`)")
+            self.model = ReversibilityModel.load(model)
+        else:
+            from revtool.coverage.acquisition import learn_model_free
+
+            self.model = learn_model_free(setup, seed=seed)
+        missing = [a for a in setup.actions if a not in self.model.action_set.names]
+        if missing:
+            raise CoverageError(f"{model}: model's actions {list(self.model.action_set.names)} lack {missing} of {setup.scenario}")
+
+    def decide(self, world: CoverageWorld, action: str) -> Decision:
+        scan_fn = getattr(world, "latest_scan", None)
+        if scan_fn is None:
+            raise CoverageError("--governor model-free: needs a world with a laser scanner (--world sim)")
+        scan = np.asarray(scan_fn(), dtype=np.float64)
+        if scan.shape[0] != self.model.n_channels:
+            raise CoverageError(f"--model: the model has {self.model.n_channels} channels, the scan {scan.shape[0]} beams")
+        a = self.model.assess(scan * self.model.scale, action)
+        if a.prediction == 1:
+            return Decision(False, (), f"model-free: {action} predicted irreversible (v_rev {a.irreversibility:.3g})")
+        return Decision(True, (), "model-free: reversible or no prediction")
+
+
 def check_governor(name: str) -> str:
     """Validate a governor name (``all`` is expanded by the caller)."""
     if name not in GOVERNORS:
@@ -133,6 +176,7 @@ __all__ = [
     "THESIS_GOVERNORS",
     "Decision",
     "Governor",
+    "ModelFree",
     "NoSafety",
     "ObstacleAvoidance",
     "Reversibility",

@@ -19,7 +19,8 @@ from revtool.coverage.world import StepRecord
 class SimWorld:
     """``coverage-room-v1`` (or another coverage scenario) in the physics simulator."""
 
-    def __init__(self, setup: CoverageSetup, object_xy: tuple[float, float], *, seed: int = 0, noise: bool = True) -> None:
+    def __init__(self, setup: CoverageSetup, object_xy: tuple[float, float], *, seed: int = 0, noise: bool = True,
+                 start: tuple[float, float, float] | None = None) -> None:
         from sim_logger.errors import SimError
         from sim_logger.scenario import load_scenario
         from sim_logger.world import World
@@ -35,10 +36,17 @@ class SimWorld:
             if not noise:
                 scn = scn.with_noise(**{k: 0.0 for k in scn.noise.to_dict()})
             self.world = World(scn, seed=seed)
+            if start is not None:
+                self.world.set_pose(*map(float, start))
             self.world.place_object(float(object_xy[0]), float(object_xy[1]))
         except SimError as err:
             raise CoverageError(str(err)) from err
         self.initial_scan = self.world.scan()
+        self._scan = self.initial_scan
+
+    def latest_scan(self) -> np.ndarray:
+        """The laser scan (m) taken at the current step boundary."""
+        return self._scan
 
     def pose(self) -> tuple[float, float, float]:
         return self.world.pose
@@ -54,6 +62,7 @@ class SimWorld:
     def step(self, action: str) -> StepRecord:
         r = self.world.execute(action)
         scan = self.world.scan()
+        self._scan = scan
         ob = r.object_before if r.object_before is not None else self.object_position()
         oa = r.object_after if r.object_after is not None else self.object_position()
         # Translation runs before rotation and the centre is the rotation axis: the centre's
