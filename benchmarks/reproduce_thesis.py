@@ -46,12 +46,14 @@ from revtool.reversibility import ReversibilityModel, ReversibilityParams
 
 THESIS = {
     "fig4_4": "start 20–40 %, 70–90 % after 3900 steps; Q-learning ≈ 10 points above reversibility",
+    "fig4_4_4ch": "as Fig. 4.4",
     "fig4_5": "start 20–40 %, 70–90 % after 3900 steps; Q-learning ≈ 5 points above reversibility",
     "appB_test3": "pre-loaded: 65–70 % (App. B text: 70–75 %) from the start, ~80 % (80–90 %) after 900 steps",
 }
 SCENARIOS = {"fig4_4": "khepera-triangle-v1", "fig4_5": "scitos-box-v1", "appB_test3": "scitos-box-v1"}
 TITLES = {
     "fig4_4": "Fig. 4.4 — Khepera II, triangle box, pairs",
+    "fig4_4_4ch": "Fig. 4.4, 4-reading state — Khepera II, front/left/back/right rays only (§4.1.1: s = (d0..d3))",
     "fig4_5": "Fig. 4.5 — Scitos G5, 970 × 1500 mm box, pairs",
     "appB_test3": "App. B test 3 — pre-loaded with 4000 steps, noisier run",
 }
@@ -135,6 +137,7 @@ def run_methods(table: Any, *, prior_table: Any = None, tile_best: float | None 
         qp = QParams(tile=tile_best)
         prior_qb = fit_qtable(prior_table, qp) if prior_table is not None else None
         out["qlearning-best-tile"] = ev.evaluate(table, methods=["qlearning"], q_params=qp, prior_q=prior_qb, window=window)
+        out["qlearning-best-tile"].info["best_tile"] = tile_best
     return out
 
 
@@ -148,6 +151,8 @@ def summarize_runs(evals: dict[str, Any], *, preloaded: bool) -> dict[str, Any]:
         m["no_prediction"] = float(np.mean(pred == -1))
         m["mean"] = float(e.hits(method).mean())
         m["curve"] = rates.tolist()
+        if "best_tile" in e.info:
+            m["tile"] = e.info["best_tile"]
         rows[row] = m
     first = next(iter(evals.values()))
     # What the success rate would be for a predictor that never predicts a collision.
@@ -203,8 +208,9 @@ def report_table(name: str, per_seed: list[dict[str, Any]], *, preloaded: bool) 
         if row not in per_seed[0]["rows"]:
             continue
         vals = [s["rows"][row] for s in per_seed]
+        label = ROW_LABELS[row] + (f" ({vals[0]['tile']:g})" if "tile" in vals[0] else "")
         lines.append(
-            f"| {ROW_LABELS[row]} | {ms([v['start'] for v in vals])} | {ms([v['later'] for v in vals])} | "
+            f"| {label} | {ms([v['start'] for v in vals])} | {ms([v['later'] for v in vals])} | "
             f"{ms([v['last10'] for v in vals])} | {ms([v['final'] for v in vals])} | "
             f"{ms([v['first70'] for v in vals], pct=False)} | {ms([v['no_prediction'] for v in vals])} |"
         )
@@ -235,6 +241,8 @@ def plot_curves(name: str, per_seed: list[dict[str, Any]], path: Path, *, preloa
     for row in ROW_ORDER:
         if row not in per_seed[0]["rows"] or row == "reversibility-thesis-eps":
             continue
+        if per_seed[0]["rows"][row].get("tile") == 168.0:
+            continue  # the best tile is the thesis' one: the same curve as "qlearning"
         curves = np.array([s["rows"][row]["curve"] for s in per_seed]) * 100
         mean, sd = curves.mean(0), curves.std(0)
         if row == "always-free":
@@ -323,7 +331,10 @@ def main() -> None:
         best[name] = float(max(means, key=lambda k: means[k]))
     best["appB_test3"] = best["fig4_5"]
 
-    for name in ("fig4_4", "fig4_5"):
+    # §4.1.1 uses s = (d0, d1, d2, d3) (front, back, left, right): Khepera's rays at 0/90/180/270°.
+    tables["fig4_4_4ch"] = [t.with_channels([0, 2, 4, 6]) for t in tables["fig4_4"]]
+    best["fig4_4_4ch"] = float(max(TILES, key=lambda tl: np.mean([tile_sweep(t, (tl,))[f"{tl:g}"]["last10"] for t in tables["fig4_4_4ch"]])))
+    for name in ("fig4_4", "fig4_4_4ch", "fig4_5"):
         per_seed = []
         for t in tables[name]:
             per_seed.append(summarize_runs(run_methods(t, tile_best=best[name]), preloaded=False))

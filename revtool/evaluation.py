@@ -228,7 +228,20 @@ def _short(ch: Sequence[str]) -> str:
     return ",".join(ch[:4]) + (",..." if len(ch) > 4 else "")
 
 
-def _reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any) -> tuple[MethodRun, dict[str, Any]]:
+def rescaled(table: StepTable, scale: float | None) -> StepTable:
+    """``table`` with states as metres × ``scale`` (``None``: unchanged; the table's ``scale``
+    says what its readings are: metres × table.scale)."""
+    if scale is None or scale == table.scale:
+        return table
+    from dataclasses import replace
+
+    f = float(scale) / table.scale if table.scale > 0 else 1.0
+    return replace(table, state_before=table.state_before * f, state_after=table.state_after * f, scale=float(scale))
+
+
+def reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any,
+                      reverse_ids: np.ndarray | None = None) -> tuple[MethodRun, dict[str, Any]]:
+    """One reversibility method's online pass (the predictor set by ``name``)."""
     from dataclasses import replace
 
     from revtool import reversibility
@@ -241,7 +254,7 @@ def _reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any)
         # predictor's distance mean nothing there, so this predictor derives its own.
         params = replace(params, eps_orig="auto", eps_rev="auto")
         info["note"] = "given ε apply to the faithful predictor; this one derives its thresholds (auto)"
-    res = reversibility.online_assess(table, params, prior=prior)
+    res = reversibility.online_assess(table, params, prior=prior, reverse_ids=reverse_ids)
     for key in ("eps_orig", "eps_rev", "thresholds"):
         val = getattr(res, key, None)
         if val is not None:
@@ -259,12 +272,17 @@ def evaluate(
     prior_q: QTable | None = None,
     window: int = 100,
     source: str = "log",
+    reverse_ids: np.ndarray | None = None,
+    state_scale: float | None = None,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> Evaluation:
     """Run every method online over ``table`` and score it on the collision ground truth.
 
     ``rev_params`` is a :class:`revtool.reversibility.ReversibilityParams` (its predictor is
-    set per method); ``prior_rev`` / ``prior_q`` pre-load experience from other logs.
+    set per method); ``prior_rev`` / ``prior_q`` pre-load experience from other logs;
+    ``reverse_ids`` overrides the log's reverse pairs (reversibility methods);
+    ``state_scale`` rescales the states of both methods to metres × ``state_scale`` (the
+    Q-learning tile is then in those units).
     """
     names = check_methods(methods)
     _ground_truth(table, source)
@@ -280,7 +298,7 @@ def evaluate(
         if on_progress:
             on_progress(done, total)
         if name == "qlearning":
-            res = online_qlearning(table, q_params, prior=prior_q)
+            res = online_qlearning(rescaled(table, state_scale), q_params, prior=prior_q)
             runs[name] = MethodRun(name, res.prediction, res.q_before, "q")
             q_table = res.table
             info["qlearning"] = {**res.table.params.to_dict(), "cells": len(res.table),
@@ -290,7 +308,11 @@ def evaluate(
                 from revtool.reversibility import ReversibilityParams
 
                 rev_params = ReversibilityParams()
-            run, extra = _reversibility_run(name, table, rev_params, prior_rev)
+            if state_scale is not None:
+                from dataclasses import replace
+
+                rev_params = replace(rev_params, scale=float(state_scale))
+            run, extra = reversibility_run(name, table, rev_params, prior_rev, reverse_ids)
             runs[name] = run
             if extra:
                 info.setdefault("reversibility", {})[name] = extra
@@ -437,6 +459,8 @@ __all__ = [
     "plot_paths",
     "plot_rates",
     "predictions_csv",
+    "rescaled",
+    "reversibility_run",
     "window_ends",
     "window_rates",
     "write_predictions",

@@ -201,3 +201,33 @@ def test_model_predictions_on_a_real_bag(cli, real_data, tmp_path):
     rows = list(csv.DictReader(pred.open()))
     assert len(rows) == s["steps"] and all(r["collision"] == "" for r in rows)
     assert "reversibility_correct" not in rows[0]
+
+
+def test_scale_applies_to_the_tile(cli, tmp_path):
+    # ×1000 log rescaled to metres (--scale 1): a tile of 0.042 m is the same tiling as 42 mm.
+    from test_evaluation import PAIRS_ACTIONS, PAIRS_COLLISION
+
+    states = np.asarray([10, 50, 10, 30, 90, 20, 10, 60, 10, 30, 80, 20, 10], float)[:, None] * 4
+    log = write_log(tmp_path / "p.mcap", states, PAIRS_ACTIONS, collisions=PAIRS_COLLISION, action_set=KH, scale=1000.0)
+    outs = []
+    for extra in (["--tile", "42"], ["--tile", "0.042", "--scale", "1"]):
+        code, out, err = cli("evaluate", str(log), "--methods", "qlearning", "--window", "6", "--json", "-q", *extra)
+        assert code == 0, err
+        outs.append(json.loads(out)["methods"]["qlearning"])
+    assert outs[0] == outs[1]
+    assert outs[0]["window_rates"] != [1.0, 1.0]
+
+
+def test_pairs_file(cli, tmp_path):
+    log = pairs_log(tmp_path / "pairs.mcap")
+    good = tmp_path / "pairs.json"
+    good.write_text(json.dumps({"format": "revtool-reverse-pairs", "version": 1, "kind": "discrete", "reverse": {"L": "F"}}))
+    code, out, err = cli("evaluate", str(log), "--methods", "reversibility", "--pairs", str(good), "--eps-orig", "5",
+                         "--eps-rev", "1", "--window", "6", "--json", "-q")
+    assert code == 0, err
+    # with only L -> F as a reversal, F never has a reversibility: no F prediction at all
+    assert json.loads(out)["methods"]["reversibility"]["per_action"]["F"]["no_prediction"] == 4
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "revtool-reverse-pairs", "version": 1, "kind": "discrete", "reverse": {"F": "X"}}))
+    code, _, err = cli("evaluate", str(log), "--methods", "reversibility", "--pairs", str(bad))
+    assert "X" in one_error_line(code, err)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -68,7 +69,13 @@ AlphaOpt = Annotated[float | None, typer.Option("--alpha", help="Q-learning rate
 EpsOrigOpt = Annotated[str | None, typer.Option("--eps-orig", help="ε_orig: a number (the thesis: 11000) or 'auto' (default: learn's default).", show_default=False)]
 EpsRevOpt = Annotated[str | None, typer.Option("--eps-rev", help="ε_rev: a number (the thesis: 10000) or 'auto' (default: learn's default).", show_default=False)]
 DistanceOpt = Annotated[str | None, typer.Option("--distance", help="Hemimetric for d_orig and d_rev (as in `revtool learn`).", show_default=False)]
-ScaleOpt = Annotated[float | None, typer.Option("--scale", help="Multiply ranges by this (real bags; the thesis used 1000 = mm).", show_default=False)]
+ScaleOpt = Annotated[
+    float | None,
+    typer.Option("--scale", help="Rescale states to metres x SCALE for both methods (as `revtool learn`; the paper: 1000). The --tile is in these units.", show_default=False),
+]
+PairsOpt = Annotated[
+    Path | None, typer.Option("--pairs", help="Reverse-pair table (from identify-pairs); default: the log's own pairs.", show_default=False)
+]
 BandsOpt = Annotated[str, typer.Option("--bands", help="Thesis bands on the plot: auto (pre-loaded with --train/--model), simulated, preloaded, none.")]
 TitleOpt = Annotated[str | None, typer.Option("--title", help="Plot title.", show_default=False)]
 
@@ -93,9 +100,8 @@ def _q_params(prior: QTable | None, path: Path | None, tile: str | None, variant
     base = prior.params
     if "tile" in given and QParams(tile=given["tile"]).tile != base.tile:
         raise EvaluationError(f"{path}: --tile {tile} differs from the Q table's tiling ({base.tile}); its cells would not match")
-    from dataclasses import replace
 
-    return replace(base, **{k: v for k, v in given.items() if k != "tile"})
+    return replace(base, **{k: v for k, v in given.items() if k != "tile"})  # type: ignore[arg-type]
 
 
 def _eps(name: str, text: str | None) -> float | str | None:
@@ -108,8 +114,6 @@ def _eps(name: str, text: str | None) -> float | str | None:
 
 
 def _rev_params(model: Any, eps_orig: str | None, eps_rev: str | None, distance: str | None) -> Any:
-    from dataclasses import replace
-
     from revtool.reversibility import ReversibilityParams
 
     base = model.params if model is not None else ReversibilityParams()
@@ -135,6 +139,7 @@ def command(
     eps_rev: EpsRevOpt = None,
     distance: DistanceOpt = None,
     scale: ScaleOpt = None,
+    pairs: PairsOpt = None,
     bands: BandsOpt = "auto",
     title: TitleOpt = None,
     topic_map: TopicMapOpt = None,
@@ -166,7 +171,8 @@ def command(
 
       revtool evaluate bags/real_run --model model.revtool --predictions pred.csv --topic-map topics.toml
     """
-    from revtool.logs import TopicMap, read_steps
+    from revtool.cli.inspect import topic_map_from_options
+    from revtool.logs import read_steps
 
     names = ev.check_methods(methods or list(ev.METHODS))
     if model is not None and train:
@@ -186,9 +192,9 @@ def command(
     plot_files = ev.plot_paths(plots) if plots is not None else {}
     ev.check_outputs([predictions, save_qtable, *plot_files.values()], force=force)
 
-    tmap = TopicMap.from_toml(topic_map) if topic_map is not None else TopicMap()
-    tmap = tmap.merged(scan_topic=scan_topic, odom_topic=odom_topic, cmd_vel_topic=cmd_vel_topic, channels=channels,
-                       scale=scale, ros_distro=ros_distro if ros_distro != "humble" else None)
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise UsageError(f"--scale: expected a positive number, got {scale}")
+    tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro)
 
     rev_model = None
     if model is not None:
@@ -202,8 +208,17 @@ def command(
         table = read_steps(logs, tmap, on_progress=bar)
     source = str(logs[0]) if len(logs) == 1 else f"{logs[0]} (+{len(logs) - 1} more)"
 
+    reverse_ids = None
+    if pairs is not None:
+        from revtool.reversibility.learn import reverse_ids_from_pairs
+
+        reverse_ids = reverse_ids_from_pairs(table, pairs)
+    if rev_params is not None and scale is not None:
+        rev_params = replace(rev_params, scale=scale)
+
     if not table.has_ground_truth:
-        _predict_only(table, names, rev_model, rev_params, predictions, source, json_out=json_out, quiet=quiet, force=force)
+        _predict_only(table, names, rev_model, rev_params, predictions, source, reverse_ids, json_out=json_out, quiet=quiet,
+                      force=force)
         return
 
     notes = [f"{len(logs)} log(s): {len(table)} steps, {table.n_channels} channels"]
@@ -215,14 +230,15 @@ def command(
         if rev_needed:
             from revtool.reversibility import ReversibilityModel
 
-            prior_rev = ReversibilityModel.fit(train_table, rev_params)
+            prior_rev = ReversibilityModel.fit(train_table, rev_params, reverse_ids=reverse_ids)
         if "qlearning" in names:
-            prior_q = fit_qtable(train_table, q_params)
+            prior_q = fit_qtable(ev.rescaled(train_table, scale), q_params)
         notes.append(f"pre-loaded with {len(train_table)} steps of {len(train)} --train log(s)")
 
     with progress_bar("evaluating", quiet=quiet, total=len(names)) as bar:
         result = ev.evaluate(table, methods=names, rev_params=rev_params, q_params=q_params, prior_rev=prior_rev,
-                             prior_q=prior_q, window=window, source=source, on_progress=bar)
+                             prior_q=prior_q, window=window, source=source, reverse_ids=reverse_ids,
+                             state_scale=scale, on_progress=bar)
     span = _tile_warning(table, result, names)
     summary = result.summary()
     summary["logs"] = [str(p) for p in logs]
@@ -319,7 +335,7 @@ def _render(summary: dict[str, Any], *, quiet: bool) -> None:
 
 
 def _predict_only(table: Any, names: tuple[str, ...], rev_model: Any, rev_params: Any, predictions: Path | None,
-                  source: str, *, json_out: bool, quiet: bool, force: bool) -> None:
+                  source: str, reverse_ids: Any, *, json_out: bool, quiet: bool, force: bool) -> None:
     """Logs without ground truth (real bags): reversibility predictions only, no scores."""
     if rev_model is None or predictions is None:
         known = int(np.count_nonzero(table.collision_known))
@@ -327,17 +343,10 @@ def _predict_only(table: Any, names: tuple[str, ...], rev_model: Any, rev_params
             f"{source}: no ground-truth collisions ({known} of {len(table)} steps known, e.g. a real bag); "
             "scoring and the Q-learning baseline need them — for predictions only, use --model MODEL --predictions FILE"
         )
-    from revtool import reversibility
-
     rev_names = [n for n in names if n in ev.REVERSIBILITY_METHODS]
     if not rev_names:
         raise EvaluationError(f"{source}: no ground truth, and Q-learning needs it; choose a reversibility method")
-    runs = {}
-    from dataclasses import replace
-
-    for name in rev_names:
-        res = reversibility.online_assess(table, replace(rev_params, predictor=ev.REVERSIBILITY_METHODS[name]), prior=rev_model)
-        runs[name] = ev.MethodRun(name, np.asarray(res.prediction, np.int8), np.asarray(res.v_rev, np.float64), "v_rev")
+    runs = {name: ev.reversibility_run(name, table, rev_params, rev_model, reverse_ids)[0] for name in rev_names}
     ev.write_predictions(predictions, table, runs, scored=False, force=force)
     summary = {
         "steps": len(table),
