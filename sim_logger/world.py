@@ -54,6 +54,10 @@ _TOL = 1e-12
 # A solved velocity short of the command by more than this fraction of the top speed means
 # an obstacle resisted the motion (free motion tracks the command exactly).
 RESIST_FRACTION = 0.05
+# At most this many zero-command steps after a motion to settle contacts.
+SETTLE_STEPS = 3
+# An overlap deeper than this many collision slops after a motion means the body hit something.
+OVERLAP_FACTOR = 2.0
 
 Pose = tuple[float, float, float]
 
@@ -231,6 +235,18 @@ class World:
                 self._collided = True
                 return
 
+    def _penetration(self) -> float:
+        """Deepest overlap of the robot with anything it touches (0 when apart)."""
+        depth = [0.0]
+
+        def visit(arb: pymunk.Arbiter) -> None:
+            for p in arb.contact_point_set.points:
+                if -p.distance > depth[0]:
+                    depth[0] = -p.distance
+
+        self.robot.body.each_arbiter(visit)
+        return depth[0]
+
     # -- state ---------------------------------------------------------------------
 
     @property
@@ -402,8 +418,21 @@ class World:
                     break
             else:
                 stalls = 0
-        if timed_out:
-            # The motors stalled (or the command timed out): stop and let the body settle.
+        # Stop, and let contacts push the body out of any overlap the last step left
+        # (free motion ends at rest already: no extra step then).
+        still_v = 1e-6 * spec.max_speed
+        still_w = 1e-6 * spec.max_turn_rate
+        deep = OVERLAP_FACTOR * self.scenario.physics.collision_slop + 1e-9
+        for _ in range(SETTLE_STEPS):
+            # Chipmunk pushes overlaps apart through bias velocities that body.velocity does
+            # not show, so look at the contacts themselves.
+            overlap = self._penetration()
+            if overlap > deep:
+                self._collided = True  # the last step drove the body into something
+            v1 = body.velocity
+            if (overlap <= deep and v1.x * v1.x + v1.y * v1.y <= still_v * still_v
+                    and abs(body.angular_velocity) <= still_w):
+                break
             a0 = body.angle
             p0 = body.position
             c, s = math.cos(a0), math.sin(a0)
