@@ -539,19 +539,20 @@ def _analyse_set(
     dep = spearman_ci(d_act, d_rev, params.confidence)
     fit = fit_line(pc[identified], qc[identified], params.confidence) if identified.sum() >= 3 else None
     reasons = []
+    n_id = int(identified.sum())
     if n < params.min_set:
         reasons.append(f"too few pairs ({n} < {params.min_set})")
-    if not (math.isfinite(dep.lo) and dep.lo >= params.rho_strong):
-        reasons.append(
-            f"dependence of d_rev on d_act(0, p+q) weak (Spearman rho = {dep.rho:.3f}, "
-            f"{params.confidence:.0%} CI [{dep.lo:.3f}, {dep.hi:.3f}], needs lower bound >= {params.rho_strong})"
-        )
-    n_id = int(identified.sum())
-    if n_id < params.min_identified:
-        reasons.append(f"too few identified pairs ({n_id} < {params.min_identified})")
-    if fit is None or fit.r2 < params.r2_min:
-        r2 = "n/a" if fit is None else f"{fit.r2:.3f}"
-        reasons.append(f"q does not follow p linearly among identified pairs (R² = {r2} < {params.r2_min})")
+    else:
+        if not (math.isfinite(dep.lo) and dep.lo >= params.rho_strong):
+            reasons.append(
+                f"dependence of d_rev on d_act(0, p+q) weak (Spearman rho = {dep.rho:.3f}, "
+                f"{params.confidence:.0%} CI [{dep.lo:.3f}, {dep.hi:.3f}], needs lower bound >= {params.rho_strong})"
+            )
+        if n_id < params.min_identified:
+            reasons.append(f"too few identified pairs ({n_id} < {params.min_identified})")
+        elif fit is None or fit.r2 < params.r2_min:
+            r2 = "n/a" if fit is None else f"{fit.r2:.3f}"
+            reasons.append(f"q does not follow p linearly among identified pairs (R² = {r2} < {params.r2_min})")
     rule = not reasons
     words = _rule_words(name, fit) if rule and fit is not None else "no rule"
     return SetResult(name, n, thr, n_id, dep, fit, rule, "; ".join(reasons), words), identified
@@ -569,10 +570,10 @@ def analyse_continuous(
     nz_r = np.abs(vec[:, 1]) > params.rot_tol
     distinct = len(np.unique(np.round(np.concatenate([vec[nz, 0], vec[nz_r, 1] + 1e3]), 9)))
     if distinct < 10:
-        names = ", ".join(table.action_set.names) if table.action_set else "none"
+        what = f"discrete action set: {', '.join(table.action_set.names)}" if table.action_set else f"{len(table)} steps"
         raise PairsError(
-            f"{source}: only {distinct} distinct action values (discrete action set: {names}); continuous "
-            "analysis needs continuous actions (m_trans or m_rot varying) - use --mode discrete"
+            f"{source}: only {distinct} distinct action values ({what}); continuous analysis needs "
+            "continuous actions (m_trans or m_rot varying)" + (" - use --mode discrete" if table.action_set else "")
         )
     kinds = step_kinds(vec, params.trans_tol, params.rot_tol)
     idx = consecutive_pairs(table)

@@ -260,7 +260,7 @@ def _print_summary(result: PairsResult, output: Path, *, quiet: bool) -> None:
         for name, r in result.sets.items():
             dep = r.dependence
             ci = f"ρ = {dep.rho:.3f}, {PairParams().confidence:.0%} CI [{dep.lo:.3f}, {dep.hi:.3f}]"
-            out_console.print(f"{name}: {r.words}" + (f" ({ci})" if r.rule else f" ({r.reason})"))
+            out_console.print(f"{name}: {r.words}" + (f" ({ci})" if r.rule else f" ({r.reason})"), markup=False)
         info(f"wrote {output}/", quiet=quiet)
         return
     else:
