@@ -263,20 +263,32 @@ class Threshold:
 
     value: float
     method: str  # "noise-floor" | "manual"
-    floor: float = float("nan")  # median d_rev of the near-zero bin
-    spread: float = float("nan")  # 1.4826 * MAD of the near-zero bin
+    floor: float = float("nan")  # d_rev at p+q = 0 (Theil-Sen intercept of the near-zero bin)
+    spread: float = float("nan")  # 1.4826 * MAD of the bin's residuals
     n_bin: int = 0
     d_act_max: float = float("nan")  # largest d_act(0, p+q) in the bin
     paper: float = float("nan")  # the thesis' value, converted to this log's reading scale
+    slope: float = float("nan")  # d_rev per unit d_act in the bin (Theil-Sen)
+    auto_value: float = float("nan")  # the automatic value (also kept when overridden)
+
+    @property
+    def tolerance(self) -> float:
+        """The residual |p+q| at which d_rev reaches the threshold on the bin's line."""
+        if not (math.isfinite(self.slope) and self.slope > 0 and math.isfinite(self.value)):
+            return float("nan")
+        return max(self.value - self.floor, 0.0) / self.slope
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "value": self.value,
             "method": self.method,
+            "auto_value": self.auto_value,
             "noise_floor": self.floor,
             "noise_spread": self.spread,
             "n_bin": self.n_bin,
             "bin_d_act_max": self.d_act_max,
+            "bin_slope": self.slope,
+            "action_tolerance": self.tolerance,
             "paper": self.paper,
             "ratio_to_paper": self.value / self.paper if self.paper and math.isfinite(self.paper) else None,
         }
@@ -309,10 +321,13 @@ def noise_floor_threshold(
         resid = y - (ts.intercept + ts.slope * x)
         floor = max(float(ts.intercept), 0.0)
         spread = float(1.4826 * np.median(np.abs(resid - np.median(resid))))
+        slope = float(ts.slope)
     else:
         floor = float(np.median(y))
         spread = float(1.4826 * np.median(np.abs(y - floor)))
-    return Threshold(floor + k * spread, "noise-floor", floor, spread, m, float(x.max()))
+        slope = float("nan")
+    value = floor + k * spread
+    return Threshold(value, "noise-floor", floor, spread, m, float(x.max()), slope=slope, auto_value=value)
 
 
 @dataclass(frozen=True)
@@ -518,13 +533,14 @@ def _rule_words(name: str, fit: LineFit) -> str:
 
 
 def _threshold(d_act: np.ndarray, d_rev: np.ndarray, manual: float | None, paper: float, params: PairParams) -> Threshold:
-    if manual is not None:
-        return Threshold(float(manual), "manual", paper=paper)
     ok = np.isfinite(d_rev)
     if ok.sum() < params.min_set:
-        return Threshold(float("nan"), "noise-floor", paper=paper)
-    auto = noise_floor_threshold(d_act[ok], d_rev[ok], fraction=params.floor_fraction, minimum=params.floor_min, k=params.floor_k)
-    return Threshold(auto.value, auto.method, auto.floor, auto.spread, auto.n_bin, auto.d_act_max, paper)
+        auto = Threshold(float("nan"), "noise-floor")
+    else:
+        auto = noise_floor_threshold(d_act[ok], d_rev[ok], fraction=params.floor_fraction, minimum=params.floor_min, k=params.floor_k)
+    if manual is not None:
+        return replace(auto, value=float(manual), method="manual", paper=paper)
+    return replace(auto, paper=paper)
 
 
 def _analyse_set(
@@ -633,7 +649,8 @@ def analyse_continuous(
     for name, key in (("TT", "translation"), ("RR", "rotation")):
         r = results[name]
         if r.rule and r.fit is not None:
-            rules[key] = LinearRule(r.fit.slope, r.fit.intercept, r.fit.residual_q95)
+            tol = r.threshold.tolerance
+            rules[key] = LinearRule(r.fit.slope, r.fit.intercept, tol if math.isfinite(tol) else r.fit.residual_q95)
     rp = ReversePairs("continuous", rules=rules)
     empty = np.full(total, "", dtype=object)
     pairs = PairTable(idx, table.episode[idx], sets, p, q, empty, empty, d_act, d_rev, identified, informative)

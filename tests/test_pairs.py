@@ -116,6 +116,12 @@ def test_tt_and_rr_rules_are_q_equals_minus_p(result):
         assert key in result.reverse_pairs.rules
         assert abs(result.reverse_pairs.rules[key].slope + 1) < 0.1
     assert "move by -" in result.sets["TT"].words and "rotate by -" in result.sets["RR"].words
+    # the rule's tolerance is the residual |p+q| at which d_rev reaches the threshold
+    for name, key in (("TT", "translation"), ("RR", "rotation")):
+        thr = result.sets[name].threshold
+        tol = result.reverse_pairs.rules[key].tolerance
+        assert tol == pytest.approx((thr.value - thr.floor) / thr.slope)
+        assert 0 < tol < 0.3
 
 
 def test_rt_tr_has_no_rule(result):
@@ -170,6 +176,7 @@ def test_manual_thresholds_override(continuous):
     assert r.sets["TT"].threshold.value == 10.0
     assert r.sets["RR"].threshold.value == 100.0
     assert r.sets["RT-TR"].threshold.value == 100.0
+    assert r.sets["TT"].threshold.auto_value == pytest.approx(identify_pairs(continuous).sets["TT"].threshold.value)
     pt = r.pairs
     tt = (pt.set == 0) & pt.informative
     assert r.sets["TT"].n_identified == int((tt & (pt.d_rev < 10.0)).sum())
