@@ -176,7 +176,9 @@ def test_manual_thresholds_override(continuous):
     assert r.sets["TT"].threshold.value == 10.0
     assert r.sets["RR"].threshold.value == 100.0
     assert r.sets["RT-TR"].threshold.value == 100.0
-    assert r.sets["TT"].threshold.auto_value == pytest.approx(identify_pairs(continuous).sets["TT"].threshold.value)
+    tt_inf = (r.pairs.set == 0) & r.pairs.informative
+    auto = noise_floor_threshold(r.pairs.d_act[tt_inf], r.pairs.d_rev[tt_inf]).value
+    assert r.sets["TT"].threshold.auto_value == pytest.approx(auto)  # reported beside the override
     pt = r.pairs
     tt = (pt.set == 0) & pt.informative
     assert r.sets["TT"].n_identified == int((tt & (pt.d_rev < 10.0)).sum())
