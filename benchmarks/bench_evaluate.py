@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -119,15 +120,38 @@ def main() -> None:
     print(f"Q-learning alone: {len(table) / t_q:,.0f} steps/s, {t_ref * len(table) / t_q:.0f}x the naive per-step reference "
           f"({len(res_q.table)} cells)")
 
+    # The reversibility engine on the same prefix: fast == naive brute force (decisions).
+    from dataclasses import replace
+
+    naive_params = replace(rev_params, method="naive")
     t0 = time.perf_counter()
-    result = ev.evaluate(table, rev_params=rev_params, q_params=qp)
-    summary = result.summary()
-    t_all = time.perf_counter() - t0
-    print(f"full evaluation (reversibility faithful + improved + Q-learning, scoring): {t_all:.1f} s for {len(table)} steps "
-          f"= {len(table) / t_all:,.0f} steps/s; budget ratio (≈60 s) {t_all / 60:.2f}")
-    for name, m in summary["methods"].items():
-        print(f"  {name:24s} final window {m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  "
-              f"no prediction {m['no_prediction']}")
+    ref_rev = ev.evaluate(prefix, methods=["reversibility"], rev_params=naive_params)
+    t_rev_ref = time.perf_counter() - t0
+    fast_rev = ev.evaluate(prefix, methods=["reversibility"], rev_params=rev_params)
+    assert np.array_equal(ref_rev.runs["reversibility"].prediction, fast_rev.runs["reversibility"].prediction), \
+        "fast reversibility predictions differ from the naive reference"
+    print(f"reversibility fast == naive brute force on the first {len(prefix)} steps: OK")
+
+    per_method = {}
+    total = 0.0
+    for name in ev.METHODS:
+        t0 = time.perf_counter()
+        r = ev.evaluate(table, methods=[name], rev_params=rev_params, q_params=qp)
+        per_method[name] = time.perf_counter() - t0
+        total += per_method[name]
+        m = r.summary()["methods"][name]
+        print(f"  {name:24s} {per_method[name]:6.1f} s ({len(table) / per_method[name]:>9,.0f} steps/s)  final window "
+              f"{m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  no prediction {m['no_prediction']}")
+    # The brute force is O(N * M) with M ~ N/3 reversibilities: its cost grows ~ quadratically.
+    naive_full = t_rev_ref * (len(table) / len(prefix)) ** 2
+    print(f"full evaluation (3 methods + scoring): {total:.1f} s for {len(table)} steps = {len(table) / total:,.0f} steps/s; "
+          f"ratio to the ≈60 s budget {total / 60:.2f}")
+    print(f"reversibility speed-up over the naive brute force: {naive_full / per_method['reversibility']:,.0f}x "
+          f"(naive measured on {len(prefix)} steps: {t_rev_ref:.1f} s, extrapolated quadratically to {len(table)} steps)")
+    try:
+        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":
