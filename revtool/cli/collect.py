@@ -92,9 +92,9 @@ def plan_jobs(
     if recipe is not None:
         if scenario is not None:
             raise UsageError("--recipe and --scenario are exclusive (the recipe names its scenario)")
+        rec = load_recipe(resolve_recipe(recipe))
         if output.suffix == ".mcap":
             raise UsageError(f"-o {output}: with --recipe, -o is a directory")
-        rec = load_recipe(resolve_recipe(recipe))
         for part in rec.parts:
             load_scenario(part.scenario)  # fail early, naming the file/field
             n_runs = runs if runs is not None else part.runs
@@ -145,22 +145,40 @@ def _part_path(p: Path) -> Path:
     return p.with_name(p.name + ".part")
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM behaves like Ctrl-C, so completed runs stay and partial files go."""
+_STOP = [False]
+_RAISE = [True]  # False while this process simulates: its progress ticks check _STOP
 
-    def handler(signum: int, frame: Any) -> None:
+
+def _check_stop() -> None:
+    if _STOP[0]:
         raise KeyboardInterrupt
 
+
+@contextlib.contextmanager
+def _interruptible() -> Iterator[None]:
+    """SIGTERM behaves like Ctrl-C, so completed runs stay and partial files go.
+
+    The handler also sets a flag checked at every progress tick: an interrupt that lands
+    inside a pymunk (cffi) callback is swallowed there, the flag is not.
+    """
+
+    def handler(signum: int, frame: Any) -> None:
+        _STOP[0] = True
+        if _RAISE[0]:  # not inside the simulator: stop right away
+            raise KeyboardInterrupt
+
+    _STOP[0] = False
+    _RAISE[0] = True
     try:
-        old = signal.signal(signal.SIGTERM, handler)
+        old = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
     except ValueError:  # not the main thread
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, h in old.items():
+            signal.signal(sig, h)
 
 
 def _run_local(jobs: list[Job], workers: int, force: bool, quiet: bool) -> Iterator[dict[str, Any]]:
@@ -169,8 +187,18 @@ def _run_local(jobs: list[Job], workers: int, force: bool, quiet: bool) -> Itera
     if workers <= 1 or len(jobs) == 1:
         for k, j in enumerate(jobs):
             with progress_bar(f"run {k + 1}/{len(jobs)} {j.path.name}", quiet=quiet, total=j.steps) as cb:
-                s = run(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
-                        force=force, on_progress=cb)
+
+                def tick(done: int, total: int, cb: Any = cb) -> None:
+                    cb(done, total)
+                    _check_stop()
+
+                _RAISE[0] = False
+                try:
+                    s = run(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
+                            force=force, on_progress=tick)
+                finally:
+                    _RAISE[0] = True
+                _check_stop()
             yield s.to_dict()
         return
     from joblib import Parallel, delayed
@@ -190,7 +218,7 @@ def _run_dask(jobs: list[Job], scheduler: str, force: bool) -> Iterator[dict[str
     from sim_logger.run import run_bytes
 
     try:
-        client = Client(scheduler, timeout=10, set_as_default=False)
+        client = Client(scheduler, timeout=10)
     except (OSError, TimeoutError, ValueError) as err:
         raise RevtoolError(f"--scheduler {scheduler}: cannot connect ({err})") from err
     try:
@@ -223,9 +251,10 @@ def collect(jobs: list[Job], *, workers: int = 1, executor: str = "local", sched
     _prepare_outputs(jobs, force)
     done: list[dict[str, Any]] = []
     try:
-        with _sigterm_as_interrupt():
+        with _interruptible():
             it = _run_dask(jobs, scheduler or "", force) if executor == "dask" else _run_local(jobs, workers, force, quiet)
             for d in it:
+                _check_stop()
                 done.append(d)
                 if on_run is not None:
                     on_run(d)
