@@ -30,8 +30,11 @@ Discrete action sets (e.g. a ``random``-pattern Khepera log): for every action p
 candidate q is scored by ``median d_rev(s_final, s_init)`` over the pairs (p, q) divided by
 the noise floor of p, ``median d_rev(s_after, s_before)`` over p's single steps (the fraction
 of p's change that is still there after q). The reverse of p is the q of lowest score,
-accepted when it has at least ``min_count`` pairs, a score below ``max_residual`` = 0.5, and
-its d_rev sample is lower than the runner-up's (one-sided Mann-Whitney, p < 0.01).
+accepted when it has at least ``min_count`` = 5 pairs, a score below ``max_residual`` = 1,
+and its d_rev sample is lower both than p's own single-step changes and than the runner-up
+candidate's d_rev (one-sided Mann-Whitney tests, p < ``alpha`` = 0.01). No absolute cut on
+the score: in a cramped box (Khepera, ~40 % collisions) many reversals fail and the best
+score is 0.2-0.7, yet the reverse stands out clearly against the other candidates.
 
 Everything is vectorized over steps (distances computed in chunks of rows); states with
 +inf ("no return", REP 117) are read as the table's largest finite reading, NaN channels
@@ -86,7 +89,7 @@ class PairParams:
     min_set: int = 10
     confidence: float = 0.95
     min_count: int = 5
-    max_residual: float = 0.5
+    max_residual: float = 1.0
     alpha: float = 0.01
 
     def validate(self) -> None:
@@ -739,15 +742,22 @@ def analyse_discrete(table: StepTable, params: PairParams | None = None, *, sour
         elif cand[best] >= params.max_residual:
             reason = f"best candidate {names[best]} leaves {cand[best]:.2f} of the change (>= {params.max_residual})"
         else:
+            xb = d_rev[(a_p == i) & (a_q == best)]
+            xb = xb[np.isfinite(xb)]
+            own = d1[table.action_id[steps] == i]
+            own = own[np.isfinite(own)]
+            p_own = float(stats.mannwhitneyu(xb, own, alternative="less").pvalue)
+            info["pvalue_vs_single"] = p_own
             pval = 0.0
             if na > 1 and np.isfinite(cand[ranked[1]]):
                 second = int(ranked[1])
-                xb = d_rev[(a_p == i) & (a_q == best)]
                 xs = d_rev[(a_p == i) & (a_q == second)]
-                pval = float(stats.mannwhitneyu(xb[np.isfinite(xb)], xs[np.isfinite(xs)], alternative="less").pvalue)
+                pval = float(stats.mannwhitneyu(xb, xs[np.isfinite(xs)], alternative="less").pvalue)
                 info["runner_up"] = names[second]
             info["pvalue_vs_runner_up"] = pval
-            if pval >= params.alpha:
+            if p_own >= params.alpha:
+                reason = f"best candidate {names[best]} does not undo {name} significantly (p = {p_own:.3g})"
+            elif pval >= params.alpha:
                 reason = f"best candidate {names[best]} not separated from the runner-up (p = {pval:.3g})"
         if best >= 0 and np.isfinite(cand[best]):
             info["best"] = names[best]
@@ -784,7 +794,7 @@ def analyse_discrete(table: StepTable, params: PairParams | None = None, *, sour
         "method": (
             "reverse(p) = argmin_q median d_rev(s_final, s_init) over pairs (p, q) / median d_rev(s_after, "
             f"s_before) of p; accepted with >= {params.min_count} pairs, score < {params.max_residual}, "
-            f"and below the runner-up (one-sided Mann-Whitney p < {params.alpha})"
+            f"and d_rev below p's single-step change and below the runner-up (one-sided Mann-Whitney p < {params.alpha})"
         ),
         "actions": list(names),
         "median_d_rev": {names[i]: {names[j]: med[i, j] for j in range(na)} for i in range(na)},

@@ -157,3 +157,31 @@ def test_bad_distance_is_usage_error(cli, continuous_log, tmp_path):
 def test_help_has_examples(cli):
     code, out, _ = cli("identify-pairs", "--help")
     assert code == 0 and "Examples" in out and "--eps-t" in out
+
+
+# --------------------------------------------------------------------------- hand-off to `revtool learn --pairs`
+
+
+@pytest.mark.parametrize("scenario", ["khepera-triangle-v1", "scitos-box-v1"])
+def test_reverse_pairs_drive_learn_to_the_scenarios_model(cli, scenario, tmp_path):
+    from revtool import modelfile
+    from sim_logger.run import run
+
+    log = tmp_path / f"{scenario}.mcap"
+    run(scenario, "random", 1500, 3, log)
+    code, _, err = cli("identify-pairs", str(log), "-o", str(tmp_path / "pairs"), "--quiet")
+    assert code == 0, err
+    pairs = tmp_path / "pairs" / "reverse_pairs.json"
+    assert json.loads(pairs.read_text())["reverse"] == {"F": "B", "B": "F", "L": "R", "R": "L"}
+    code, _, err = cli("learn", str(log), "-o", str(tmp_path / "own.rmodel"), "--quiet")
+    assert code == 0, err
+    code, _, err = cli("learn", str(log), "--pairs", str(pairs), "-o", str(tmp_path / "found.rmodel"), "--quiet")
+    assert code == 0, err
+    own_manifest, own = modelfile.load(tmp_path / "own.rmodel", "reversibility")
+    found_manifest, found = modelfile.load(tmp_path / "found.rmodel", "reversibility")
+    assert len(own["s_init"]) > 0
+    assert sorted(own) == sorted(found)
+    for key in own:
+        np.testing.assert_array_equal(own[key], found[key], err_msg=key)
+    drop = {"provenance", "created", "output"}
+    assert {k: v for k, v in own_manifest.items() if k not in drop} == {k: v for k, v in found_manifest.items() if k not in drop}
