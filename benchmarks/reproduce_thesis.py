@@ -23,6 +23,7 @@ The simulator is not tuned to the thesis numbers; docs/evaluate.md discusses wha
 differs and why.
 
     .venv/bin/python benchmarks/reproduce_thesis.py --out benchmarks/out/reproduce
+    .venv/bin/python benchmarks/reproduce_thesis.py --out docs/evaluate --logs runs/reproduce   # the README figures
     .venv/bin/python benchmarks/reproduce_thesis.py --seeds 2 --steps 1200 --out /tmp/quick   # smoke run
 """
 
@@ -291,6 +292,7 @@ def plot_sweep(sweeps: dict[str, list[dict[str, Any]]], path: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out/reproduce"))
+    ap.add_argument("--logs", type=Path, default=None, help="folder for the simulated logs (default: OUT/logs; reused if present)")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=5200)
     ap.add_argument("--train-steps", type=int, default=4000)
@@ -299,7 +301,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)))
     args = ap.parse_args()
     out: Path = args.out
-    logs = out / "logs"
+    logs = args.logs or out / "logs"
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(1, args.seeds + 1))
     noise = noisier(SCENARIOS["appB_test3"], args.noise_factor)
@@ -314,7 +316,8 @@ def main() -> None:
         spent = list(pool.map(_collect_job, jobs))
     print(f"collected {len(jobs)} logs in {time.perf_counter() - t0:.0f} s wall ({sum(spent):.0f} s of collect time)", flush=True)
 
-    results: dict[str, Any] = {"settings": vars(args) | {"out": str(out), "test3_noise": noise}, "experiments": {}}
+    results: dict[str, Any] = {"settings": {k: str(v) for k, v in vars(args).items()} | {"test3_noise": noise},
+                               "experiments": {}}
     sweeps: dict[str, list[dict[str, Any]]] = {"fig4_4": [], "fig4_5": []}
     tables: dict[str, list[Any]] = {"fig4_4": [], "fig4_5": []}
     spans: dict[str, Any] = {}

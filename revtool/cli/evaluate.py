@@ -56,14 +56,14 @@ MethodsOpt = Annotated[
 ]
 TileOpt = Annotated[
     str | None,
-    typer.Option("--tile", help="Q-learning tile size on the log's readings (×scale), or one per channel '100,168,...'  [default: 168, the thesis on mm]", show_default=False),
+    typer.Option("--tile", help="Q-learning tile size on the log's readings (×scale), or one per channel '100,168,...' (default 168: the thesis, on mm)", show_default=False),
 ]
 QVariantOpt = Annotated[
-    str | None, typer.Option("--q-variant", help="Q update: appB  Q <- Q + a(r - Q), a=0.01;  appA  Q <- a r + Q, a=0.1  [default: appB]", show_default=False)
+    str | None, typer.Option("--q-variant", help="Q update: appB  Q <- Q + a(r - Q), a=0.01;  appA  Q <- a r + Q, a=0.1 (default appB)", show_default=False)
 ]
 RewardOpt = Annotated[
     str | None,
-    typer.Option("--reward", help="Q-learning reward: appB (completed motion / unfinished part), appA ((|w1|+|w2|)/100 or -5), logged  [default: appB]", show_default=False),
+    typer.Option("--reward", help="Q-learning reward: appB (completed motion / unfinished part), appA ((|w1|+|w2|)/100 or -5), logged (default appB)", show_default=False),
 ]
 AlphaOpt = Annotated[float | None, typer.Option("--alpha", help="Q-learning rate (default: 0.01 appB, 0.1 appA).", show_default=False)]
 EpsOrigOpt = Annotated[str | None, typer.Option("--eps-orig", help="ε_orig: a number (the thesis: 11000) or 'auto' (default: learn's default).", show_default=False)]
@@ -154,22 +154,26 @@ def command(
 ) -> None:
     """Score collision predictions of the reversibility model and Q-learning on logs.
 
-    One online pass (thesis §4.1.1, App. B §3.6): at every step each method predicts
-    first, then learns from the step. A prediction is right when it matches the
-    simulator's collision flag; "no prediction" counts as wrong. Reported per window of
-    --window steps: success rate, the step each method first reaches 70 %, a confusion
-    matrix and per-action rates. The reversibility model never sees the collision flag;
-    Q-learning uses it as its reward.
+    One online pass (thesis §4.1.1, App. B §3.6): at every step each method
+    predicts first, then learns from the step. A prediction is right when it
+    matches the simulator's collision flag; "no prediction" counts as wrong.
+    Reported per window of --window steps: success rate, the step each method
+    first reaches 70 %, a confusion matrix and per-action rates. The
+    reversibility model never sees the collision flag; Q-learning uses it as
+    its reward. Methods: reversibility (faithful, Fig. 4.3),
+    reversibility-improved (noise-aware, §6.2), qlearning (γ = 0, tiles).
 
     Examples:
 
-      revtool evaluate runs/khepera.mcap --plots figs/ --json
+      revtool evaluate runs/k.mcap --plots figs/ --json
 
-      revtool evaluate runs/scitos.mcap --eps-orig 11000 --eps-rev 10000 --tile 168
+      revtool evaluate runs/k.mcap --tile 42 --predictions pred.csv
 
-      revtool evaluate runs/noisy.mcap --train runs/clean.mcap --predictions pred.csv
+      revtool evaluate runs/s.mcap --eps-orig 11000 --eps-rev 10000 --distance sqeuclidean
 
-      revtool evaluate bags/real_run --model model.revtool --predictions pred.csv --topic-map topics.toml
+      revtool evaluate runs/noisy.mcap --train runs/clean.mcap
+
+      revtool evaluate bag_dir --topic-map t.toml --model k.rmodel --predictions p.csv
     """
     from revtool.cli.inspect import topic_map_from_options
     from revtool.logs import read_steps
