@@ -149,6 +149,26 @@ class RayCaster:
             out.append(best)
         return out
 
+    def clearance(self, x: float, y: float, extra_circle: tuple[float, float, float] | None = None) -> float:
+        """Distance from point ``(x, y)`` to the nearest wall, furniture or object surface."""
+        best = math.inf
+        for ax, ay, ex, ey in self._seg_list:
+            px, py = x - ax, y - ay
+            ee = ex * ex + ey * ey
+            u = (px * ex + py * ey) / ee if ee > 0.0 else 0.0
+            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+            dx, dy = px - u * ex, py - u * ey
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
+        best = math.sqrt(best)
+        circles = self._circle_list if extra_circle is None else [*self._circle_list, tuple(extra_circle)]
+        for cx, cy, r in circles:
+            d = math.hypot(x - cx, y - cy) - r
+            if d < best:
+                best = d
+        return best
+
     def _ranges_scalar(self, distances: list[float], rng: np.random.Generator | None, range_std: float) -> np.ndarray:
         s = self.sensors
         lo, hi, off = s.range_min, s.range_max, s.offset

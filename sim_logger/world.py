@@ -45,6 +45,7 @@ from sim_logger.robots import (
     Robot,
     build_movable_object,
     build_robot,
+    footprint_radius,
 )
 from sim_logger.scenario import ActionSpec, Scenario, load_scenario, point_in_polygon
 from sim_logger.sensors import RayCaster, scan_pymunk
@@ -125,6 +126,8 @@ class World:
     def __init__(self, scenario: Scenario | str, seed: int = 0, *, record_cmd_vel: bool = True) -> None:
         self.scenario = load_scenario(scenario)
         self.caster = RayCaster(self.scenario)
+        self._footprint = footprint_radius(self.scenario.robot)
+        self._action_ids = {a.name: i for i, a in enumerate(self.scenario.actions)}
         self.record_cmd_vel = record_cmd_vel
         self.dt = self.scenario.physics.dt
         self.dt_ns = round(self.dt * NS)
@@ -235,6 +238,14 @@ class World:
                 self._collided = True
                 return
 
+    def _near_something(self) -> bool:
+        p = self.robot.body.position
+        extra = None
+        if self.object_body is not None and self.scenario.object is not None:
+            q = self.object_body.position
+            extra = (q.x, q.y, self.scenario.object.radius)
+        return self.caster.clearance(p.x, p.y, extra) <= self._footprint + 4 * self.scenario.physics.collision_slop
+
     def _penetration(self) -> float:
         """Deepest overlap of the robot with anything it touches (0 when apart)."""
         depth = [0.0]
@@ -325,10 +336,14 @@ class World:
 
     def _resolve(self, action: str | int | ActionSpec | tuple[float, float] | np.ndarray) -> tuple[str, int, float, float]:
         sc = self.scenario
+        if isinstance(action, str) and action in self._action_ids:
+            i = self._action_ids[action]
+            a = sc.actions[i]
+            return a.name, i, a.trans, a.rot
         if isinstance(action, ActionSpec):
             return action.name, sc.action_names.index(action.name), action.trans, action.rot
         if isinstance(action, str):
-            a = sc.action(action)
+            a = sc.action(action)  # raises, naming the valid actions
             return a.name, sc.action_names.index(a.name), a.trans, a.rot
         if isinstance(action, int | np.integer) and not isinstance(action, bool):
             if not 0 <= int(action) < len(sc.actions):
@@ -425,8 +440,8 @@ class World:
         deep = OVERLAP_FACTOR * self.scenario.physics.collision_slop + 1e-9
         for _ in range(SETTLE_STEPS):
             # Chipmunk pushes overlaps apart through bias velocities that body.velocity does
-            # not show, so look at the contacts themselves.
-            overlap = self._penetration()
+            # not show, so look at the contacts themselves (only when something is near).
+            overlap = self._penetration() if self._near_something() else 0.0
             if overlap > deep:
                 self._collided = True  # the last step drove the body into something
             v1 = body.velocity

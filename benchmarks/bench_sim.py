@@ -1,0 +1,107 @@
+"""Simulator throughput: actions per second per core, and the speed-up of 2 workers over 1.
+
+    .venv/bin/python benchmarks/bench_sim.py [--quick]
+
+For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per action, one
+process = one core) and the full ``run()`` including MCAP logging. Then the same two
+logged runs made one after the other (1 worker) and with ``revtool collect``'s joblib
+executor (2 workers), in the same process; the loky pool is warmed up first so process
+start-up is not counted. Bars (issue 3): >= 10^4 actions/s/core on khepera-triangle-v1,
+>= 1.8x with 2 workers. The machine's load changes both; ``os.getloadavg()`` is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim_logger import World, make_pattern, run
+
+SCENARIOS = [
+    ("khepera-triangle-v1", "pairs", 20_000),
+    ("scitos-box-v1", "pairs", 10_000),
+    ("scitos-room-v1", "continuous", 1_000),
+    ("coverage-room-v1", "random", 2_000),
+]
+
+
+def sim_rate(sid: str, pattern: str, n: int, seed: int = 1) -> tuple[float, float]:
+    """(actions per wall second, actions per CPU second of this process) of the bare simulator."""
+    world = World(sid, seed=seed, record_cmd_vel=False)
+    pat = make_pattern(pattern, world.scenario, np.random.default_rng(seed))
+    actions = [pat.next_action() for _ in range(n)]
+    t, c = time.perf_counter(), time.process_time()
+    for a in actions:
+        world.execute(a)
+        world.scan()
+    return n / (time.perf_counter() - t), n / (time.process_time() - c)
+
+
+def logged_rate(sid: str, pattern: str, n: int, out: Path) -> float:
+    s = run(sid, pattern, n, 1, out, force=True)
+    return n / s.seconds
+
+
+def _job(sid: str, pattern: str, n: int, seed: int, path: str) -> float:
+    return run(sid, pattern, n, seed, path, force=True).seconds
+
+
+def scaling(sid: str, pattern: str, n: int, tmp: Path) -> tuple[float, float]:
+    from joblib import Parallel, delayed
+
+    par = Parallel(n_jobs=2)
+    par(delayed(_job)(sid, pattern, 50, s, str(tmp / f"warm{s}.mcap")) for s in (0, 1))  # warm the pool
+    t = time.perf_counter()
+    for s in (0, 1):
+        _job(sid, pattern, n, s, str(tmp / f"seq{s}.mcap"))
+    t1 = time.perf_counter() - t
+    t = time.perf_counter()
+    par(delayed(_job)(sid, pattern, n, s, str(tmp / f"par{s}.mcap")) for s in (0, 1))
+    t2 = time.perf_counter() - t
+    return t1, t2
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer actions (a smoke run)")
+    args = ap.parse_args()
+    scale = 0.1 if args.quick else 1.0
+    print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print("sim = World.execute + scan; per wall second and per CPU second of the process (= per core,")
+    print("robust to other processes sharing the cores); logged = run() writing the MCAP log (wall).")
+    print(f"{'scenario':22s} {'pattern':11s} {'actions':>8s} {'sim act/s':>10s} {'sim act/s/cpu':>14s} "
+          f"{'logged act/s':>13s}")
+    ok = True
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        rates = {}
+        for sid, pattern, n in SCENARIOS:
+            n = max(200, int(n * scale))
+            r, rc = sim_rate(sid, pattern, n)
+            lr = logged_rate(sid, pattern, max(200, n // 4), tmp / f"{sid}.mcap")
+            rates[sid] = (r, rc)
+            print(f"{sid:22s} {pattern:11s} {n:8d} {r:10.0f} {rc:14.0f} {lr:13.0f}")
+        r, rc = rates["khepera-triangle-v1"]
+        bar = rc >= 1e4
+        ok &= bar
+        print(f"bar: khepera-triangle-v1 >= 10^4 actions/s/core: {rc:.0f} per CPU second ({r:.0f} per wall second) "
+              f"-> {'PASS' if bar else 'FAIL'}")
+        n = max(500, int(8_000 * scale))
+        t1, t2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
+        speedup = t1 / t2
+        bar = speedup >= 1.8
+        ok &= bar
+        print(f"2 runs x {n} logged khepera actions: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s")
+        print(f"bar: speed-up of 2 workers over 1 >= 1.8x: {speedup:.2f}x -> {'PASS' if bar else 'FAIL'}")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
