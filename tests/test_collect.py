@@ -215,6 +215,12 @@ def test_all_recipes_plan_as_the_thesis_experiments(tmp_path):
     assert plan(str(path))[0].steps == 5200
 
 
+def test_reference_log_is_reproducible(tmp_path):
+    """datasets/logs were written by this simulator: the same call gives the same bytes."""
+    ref = ROOT / "datasets" / "logs" / f"{K}-pairs-s1.mcap"
+    assert run(K, "pairs", 1500, 1, tmp_path / "k.mcap").sha256 == sha(ref)
+
+
 def test_reference_logs_are_small_and_valid():
     from mcap.reader import make_reader
 
