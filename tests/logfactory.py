@@ -21,6 +21,7 @@
         angle_min=-pi, angle_increment=None (2 pi / D), range_min=0.0, range_max=None (inf),
         odom=True,              # also write /odom, /ground_truth, /tf at boundaries, /cmd_vel
         run_info=None,          # extra/overriding run-info keys
+        compression="zstd",     # MCAP chunk compression: "zstd", "lz4" or "none"
     ) -> Path
 
 Layout written: the (N+1, D) form writes one /scan per boundary and steps back to back;
@@ -93,6 +94,7 @@ def write_log(
     range_max: float | None = None,
     odom: bool = True,
     run_info: Mapping[str, Any] | None = None,
+    compression: str = "zstd",
 ) -> Path:
     """Write a revtool run log at ``path`` from arrays (see the module docstring)."""
     path = Path(path)
@@ -164,7 +166,7 @@ def write_log(
             log.odom(t, *pose, topic="/ground_truth", v=v, w=w)
             log.tf(t, *pose)
 
-    with RunLogWriter(path, info) as log:
+    with RunLogWriter(path, info, compression=compression) as log:
         pose = (0.0, 0.0, 0.0)
         if chains is not None:
             t = 0

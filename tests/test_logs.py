@@ -176,3 +176,28 @@ def test_topic_map_toml(tmp_path):
 def test_parse_channels_names():
     idx, names = parse_channels("deg:-90,90", 181, math.radians(-90), math.radians(1))
     assert idx.tolist() == [0, 180] and names == ("-90deg", "90deg")
+
+
+@pytest.mark.parametrize("batch", [1, 3, 7])
+def test_small_batches_give_the_same_table(tmp_path, monkeypatch, batch):
+    """The hot loop decodes in batches; batch boundaries must not lose or reorder anything."""
+    import revtool.logs.steps as steps
+
+    states = np.arange(26 * 5, dtype=float).reshape(26, 5)
+    states[7, 1], states[11, 2], states[13, 0] = np.inf, -np.inf, np.nan
+    path = write_log(tmp_path / "b.mcap", states, ["F", "B"] * 12 + ["F"], action_set=ASET, range_max=500.0)
+    ref = read_steps(path)
+    monkeypatch.setattr(steps, "BATCH", batch)
+    small = read_steps(path)
+    for name in ("state_before", "state_after", "action_id", "t", "collision"):
+        np.testing.assert_array_equal(getattr(small, name), getattr(ref, name))
+    assert len(ref) == 23 and ref.meta["dropped_nan_steps"] == 2
+    assert small.meta["replaced_pos_inf"] == ref.meta["replaced_pos_inf"] == 1
+
+
+def test_large_state_array_is_mapped_and_writable():
+    from revtool.logs.steps import _alloc
+
+    a = _alloc(5000, 421)  # > 16 MB: the MAP_POPULATE path on Linux
+    a[...] = 2.5
+    assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421

@@ -59,7 +59,10 @@ class _Cursor:
             raise FastPathError("message ends early")
 
     def take(self, dtype: str, count: int = 1) -> np.ndarray:
-        """(M, count) values of ``dtype`` at the cursor, aligned (CDR) and advanced."""
+        """(M, count) values of ``dtype`` at the cursor, aligned (CDR) and advanced.
+
+        May be a read-only view into the batch buffer: copy before modifying.
+        """
         size = np.dtype(dtype).itemsize
         self.align(size)
         nbytes = size * count
@@ -70,7 +73,8 @@ class _Cursor:
         else:
             rows = self.buf[self.pos[:, None] + np.arange(nbytes)]
         self.pos = self.pos + nbytes
-        return np.ascontiguousarray(rows).view(dtype)
+        # No copy on the common path: a (read-only) view into the joined buffer.
+        return rows.view(dtype)
 
     def scalar(self, dtype: str) -> np.ndarray:
         return self.take(dtype, 1)[:, 0]

@@ -10,7 +10,16 @@ import numpy as np
 
 from revtool.errors import LogError, StepTableError, TopicError
 from revtool.logs.reader import open_log
-from revtool.logs.steps import T_SCAN, _collect, _run_info, read_steps, topic_types
+from revtool.logs.steps import (
+    T_ODOM,
+    T_SCAN,
+    T_TWIST,
+    _collect,
+    _run_info,
+    find_topic,
+    read_steps,
+    topic_types,
+)
 from revtool.logs.topicmap import TopicMap
 from revtool.modelfile import sha256_file
 
@@ -36,7 +45,8 @@ def _scan_summary(data: dict[str, np.ndarray]) -> dict[str, Any]:
 def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str, Any]:
     """A JSON-able description of one log (see docs/logs.md, ``revtool inspect``).
 
-    Unreadable files raise :class:`LogError`. Problems that only concern steps (no
+    Unreadable files raise :class:`LogError`, a named topic that is not there
+    :class:`TopicError`. Problems that only concern steps (no
     odometry, several scan topics to choose from, a beam count change) do not fail the
     inspection: they are reported under ``steps_note``.
     """
@@ -50,6 +60,14 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
         ]
         start, end = int(reader.start_time), int(reader.end_time)
         messages = int(reader.message_count)
+        # A topic the user named must exist (and have the right type), even for inspect.
+        for wanted, accept, role, flag in (
+            (tm.scan_topic, (T_SCAN,), "LaserScan", "--scan-topic"),
+            (tm.odom_topic, (T_ODOM,), "Odometry", "--odom-topic"),
+            (tm.cmd_vel_topic, T_TWIST, "Twist", "--cmd-vel-topic"),
+        ):
+            if wanted:
+                find_topic(types, wanted, accept, role, path, flag)
         run = _run_info(reader, path, types)
         scans: dict[str, Any] = {}
         scan_topics = sorted(t for t, ty in types.items() if ty == T_SCAN)

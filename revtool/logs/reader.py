@@ -91,6 +91,9 @@ def wrap(path: Path, err: BaseException, during: str = "reading") -> LogError:
         msg = "AssertionError inside rosbags' reader: its index or chunk records are inconsistent"
     elif not msg:
         msg = type(err).__name__
+    msg = " ".join(msg.split())  # one line: rosbags quotes whole message definitions
+    if len(msg) > 240:
+        msg = msg[:240] + " ..."
     if "magic" in msg.lower():
         return LogError(f"{path}: damaged or not a valid bag while {during} ({msg})")
     return LogError(f"{path}: damaged, truncated or unreadable while {during} ({msg})")

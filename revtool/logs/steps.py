@@ -24,8 +24,10 @@ the message index.
 from __future__ import annotations
 
 import json
+import mmap
 from array import array
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -92,7 +94,7 @@ def find_topic(types: dict[str, str], wanted: str | None, accept: Sequence[str],
 class _Stream:
     """Raw messages of one topic, decoded batch by batch."""
 
-    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: Callable[[dict[str, np.ndarray], int], dict[str, np.ndarray]] | None = None) -> None:
+    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: _ScanPrep | None = None) -> None:
         self.path, self.topic, self.msgtype, self.kind = path, topic, msgtype, kind
         self.reader, self.ros1 = reader, ros1
         self.raws: list[bytes] = []
@@ -101,11 +103,13 @@ class _Stream:
         self.count = 0
         self.beams: int | None = None
         self.on_scan = on_scan
+        self.expected = sum(c.msgcount for c in reader.connections if c.topic == topic)
 
     def flush(self) -> None:
         if not self.raws:
             return
-        raws, self.raws = self.raws, []
+        raws = self.raws[:]  # the hot loop holds self.raws.append: empty it in place
+        self.raws.clear()
         try:
             out = decode.FAST[self.kind](raws, self.ros1)
         except decode.FastPathError as err:
@@ -121,7 +125,7 @@ class _Stream:
                     f"{self.path}: {self.topic}: message {self.count} has {beams} beams, the topic's first message {self.beams}"
                 )
             if self.on_scan is not None:
-                out = self.on_scan(out, self.count)
+                out = self.on_scan(out, self.count, self.expected)
         self.chunks.append(out)
         self.count += len(raws)
 
@@ -150,7 +154,19 @@ class _Stream:
         t = np.frombuffer(self.times, np.int64).copy() if len(self.times) else np.zeros(0, np.int64)
         if not self.chunks:
             return {"t": t}
-        out = {k: np.concatenate([c[k] for c in self.chunks]) for k in self.chunks[0]}
+        out = {k: np.concatenate([c[k] for c in self.chunks]) for k in self.chunks[0] if k != "ranges"}
+        if self.on_scan is not None:
+            out["ranges"], out["nan_row"] = self.on_scan.ranges()
+        elif "ranges" in self.chunks[0]:
+            # One pass: float32 chunks straight into the float64 array the table uses.
+            rows = sum(len(c["ranges"]) for c in self.chunks)
+            ranges = np.empty((rows, self.chunks[0]["ranges"].shape[1]), np.float64)
+            k = 0
+            for c in self.chunks:
+                ranges[k : k + len(c["ranges"])] = c["ranges"]
+                k += len(c["ranges"])
+            out["ranges"] = ranges
+        self.chunks = []
         out["t"] = t
         return out
 
@@ -162,17 +178,21 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
     streams = {t: _Stream(path, t, types[t], k, reader, ros1, on_scan if k == "scan" else None) for t, k in wanted.items()}
     conns = [c for c in reader.connections if c.topic in streams]
     total = sum(c.msgcount for c in conns)
-    done = 0
+    # The hot loop: two appends per message, nothing decoded here (see decode.py).
+    sinks = {t: (s.raws.append, s.times.append) for t, s in streams.items()}
+    n = 0
     if conns:
         for conn, t, raw in reader.messages(connections=conns):
-            s = streams[conn.topic]
-            s.raws.append(raw)
-            s.times.append(t)
-            if len(s.raws) >= BATCH:
-                s.flush()
-                done += BATCH
+            add_raw, add_t = sinks[conn.topic]
+            add_raw(raw)
+            add_t(t)
+            n += 1
+            if not n % BATCH:
+                for s in streams.values():
+                    if len(s.raws) >= BATCH:
+                        s.flush()
                 if on_progress is not None:
-                    on_progress(done, total)
+                    on_progress(n, total)
     out = {t: s.result() for t, s in streams.items()}
     if on_progress is not None:
         on_progress(total, total)
@@ -180,6 +200,23 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
 
 
 # -- range treatment -------------------------------------------------------------------
+
+
+def _alloc(rows: int, cols: int) -> np.ndarray:
+    """An uninitialised float64 (rows, cols) array, its pages mapped up front where possible.
+
+    Faulting in hundreds of MB page by page can cost seconds on virtual machines that
+    return freed memory to the host; one ``MAP_POPULATE`` mapping costs a fraction.
+    """
+    nbytes = rows * cols * 8
+    flags = getattr(mmap, "MAP_POPULATE", 0)
+    if nbytes >= 1 << 24 and flags and hasattr(mmap, "MAP_ANONYMOUS"):
+        try:
+            mm = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | flags)
+            return np.frombuffer(mm, np.float64).reshape(rows, cols)
+        except (OSError, ValueError):
+            pass
+    return np.empty((rows, cols), np.float64)
 
 
 class _ScanPrep:
@@ -191,9 +228,14 @@ class _ScanPrep:
         self.names: tuple[str, ...] = ()
         self.beams = 0
         self.pos_inf = self.neg_inf = self.above = 0
+        self.count = 0
+        self.states = np.zeros((0, 0))
+        self.nan_rows = np.zeros(0, bool)
 
-    def __call__(self, out: dict[str, np.ndarray], first_index: int) -> dict[str, np.ndarray]:
-        r = out["ranges"]
+    def __call__(self, out: dict[str, np.ndarray], first_index: int, expected: int) -> dict[str, np.ndarray]:
+        """Write the batch's selected channels into the float64 state array, treat inf/NaN."""
+        r = out.pop("ranges")
+        m = len(r)
         if self.index is None:
             self.beams = r.shape[1]
             if self.spec:
@@ -201,22 +243,40 @@ class _ScanPrep:
             else:
                 self.index = np.arange(self.beams)
                 self.names = tuple(f"beam{i}" for i in self.index)
-        if self.spec:
-            r = r[:, self.index]
-        else:
-            r = r.copy()
-        pos = np.isposinf(r)
-        neg = np.isneginf(r)
-        if pos.any():
+            self.states = _alloc(max(expected, m), len(self.index))
+            self.nan_rows = np.zeros(max(expected, m), bool)
+        if first_index + m > len(self.states):  # more messages than the index said
+            grow = max(first_index + m, 2 * len(self.states))
+            self.states = np.concatenate([self.states, np.empty((grow - len(self.states), self.states.shape[1]))])
+            self.nan_rows = np.concatenate([self.nan_rows, np.zeros(grow - len(self.nan_rows), bool)])
+        dst = self.states[first_index : first_index + m]
+        src = r[:, self.index] if self.spec else r
+        # Two float32 reductions find the rows needing attention (NaN propagates through
+        # max; +inf is a max, -inf a min); clean batches need nothing more.
+        hi = src.max(axis=1)
+        lo = src.min(axis=1)
+        dst[...] = src  # float32 -> float64 in one pass
+        rmax = out["range_max"]
+        nan_rows = np.isnan(hi) | np.isnan(lo)
+        check = np.flatnonzero(nan_rows | (hi > rmax.astype(np.float32)) | np.isposinf(hi) | np.isneginf(lo))
+        if len(check):
+            sub = dst[check]
+            pos = np.isposinf(sub)
+            neg = np.isneginf(sub)
             self.pos_inf += int(pos.sum())
-            r = np.where(pos, out["range_max"][:, None].astype(np.float32), r)
-        if neg.any():
             self.neg_inf += int(neg.sum())
-            r = np.where(neg, out["range_min"][:, None].astype(np.float32), r)
-        self.above += int((r > out["range_max"][:, None]).sum())
-        out = dict(out)
-        out["ranges"] = r
+            np.copyto(sub, np.broadcast_to(rmax[check, None], sub.shape), where=pos)
+            np.copyto(sub, np.broadcast_to(out["range_min"][check, None], sub.shape), where=neg)
+            self.above += int(np.count_nonzero(sub > rmax[check, None]))
+            dst[check] = sub
+        self.nan_rows[first_index : first_index + m] = nan_rows
+        self.count = first_index + m
         return out
+
+    def ranges(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.index is None:
+            return np.zeros((0, 0)), np.zeros(0, bool)
+        return self.states[: self.count], self.nan_rows[: self.count]
 
     def meta(self) -> dict[str, Any]:
         return {"replaced_pos_inf": self.pos_inf, "replaced_neg_inf": self.neg_inf, "above_range_max": self.above, "beams": self.beams}
@@ -242,13 +302,23 @@ def _run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] 
     return None
 
 
-def _states(ranges: np.ndarray, idx_b: np.ndarray, idx_a: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
-    return ranges[idx_b].astype(np.float64) * scale, ranges[idx_a].astype(np.float64) * scale
+def _rows(ranges: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``ranges[idx]``, as a view (no copy) when ``idx`` is a run of consecutive rows."""
+    if len(idx) and idx[0] + len(idx) <= len(ranges) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return ranges[idx[0] : idx[0] + len(idx)]
+    return ranges[idx]
+
+
+def _states(sc: dict[str, np.ndarray], idx_b: np.ndarray, idx_a: np.ndarray, scale: float, kw: dict[str, Any]) -> None:
+    ranges = sc["ranges"]
+    if scale != 1.0:
+        ranges *= scale  # in place: the array is ours
+    kw["state_before"], kw["state_after"] = _rows(ranges, idx_b), _rows(ranges, idx_a)
+    kw["nan_step"] = sc["nan_row"][idx_b] | sc["nan_row"][idx_a]
 
 
 def _drop_nan(table_kw: dict[str, Any]) -> int:
-    sb, sa = table_kw["state_before"], table_kw["state_after"]
-    bad = np.isnan(sb).any(axis=1) | np.isnan(sa).any(axis=1)
+    bad = table_kw.pop("nan_step")
     n = int(bad.sum())
     if n:
         keep = ~bad
@@ -262,6 +332,20 @@ def _drop_nan(table_kw: dict[str, Any]) -> int:
 
 
 def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
+    # The SHA-256 of the source is computed beside the reading (hashlib and file reads
+    # release the GIL), so provenance costs no extra time on a machine with 2 cores.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        digest = pool.submit(sha256_file, path) if path.exists() else None
+        try:
+            table, fmt = _read_tables(path, tm, on_progress)
+        finally:
+            sha = digest.result() if digest is not None else ""
+    from dataclasses import replace
+
+    return replace(table, sources=(SourceFile(str(path), sha, fmt),))
+
+
+def _read_tables(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> tuple[StepTable, str]:
     with open_log(path, tm.ros_distro) as (reader, fmt):
         types = topic_types(reader)
         run = _run_info(reader, path, types)
@@ -270,10 +354,7 @@ def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepT
             table = _read_revtool(reader, path, types, run, tm, on_progress)
         else:
             table = _read_segmented(reader, path, types, run, tm, on_progress)
-    source = SourceFile(str(path), sha256_file(path), fmt)
-    from dataclasses import replace
-
-    return replace(table, sources=(source,))
+    return table, fmt
 
 
 def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any], tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
@@ -317,12 +398,12 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
     if aid.min() < -1 or aid.max() >= len(aset.actions):
         i = int(np.flatnonzero((aid < -1) | (aid >= len(aset.actions)))[0])
         raise StepTableError(f"{path}: step {i}: action_id {int(aid[i])} is outside the run's action set ({', '.join(aset.names)})")
-    sb, sa = _states(sc["ranges"], ib, ia, scale)
     kw: dict[str, Any] = {
-        "state_before": sb, "state_after": sa, "action_id": aid, "action_vec": ac["action_vec"],
+        "action_id": aid, "action_vec": ac["action_vec"],
         "collision": ac["collision"], "collision_known": np.ones(len(aid), bool), "t": ac["start"],
         "episode": ac["episode"], "reward": ac["reward"], "completed": ac["completed"],
     }  # fmt: skip
+    _states(sc, ib, ia, scale, kw)
     dropped = _drop_nan(kw)
     meta = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
@@ -395,7 +476,6 @@ def _read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[st
 
     ib, ob = nearest(seg.start)
     ia, oa = nearest(seg.end)
-    sb, sa = _states(sc["ranges"], ib, ia, scale)
     aid = np.full(n, -1, np.int64)
     aset = tm.snap_actions
     snap_err = None
@@ -405,10 +485,11 @@ def _read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[st
     elif run is not None and run.get("actions"):
         aset = None  # real-bag semantics: no discrete actions unless snapping is asked for
     kw: dict[str, Any] = {
-        "state_before": sb, "state_after": sa, "action_id": aid, "action_vec": seg.action,
+        "action_id": aid, "action_vec": seg.action,
         "collision": np.zeros(n, bool), "collision_known": np.zeros(n, bool), "t": seg.start,
         "episode": np.zeros(n, np.int64), "end": seg.end, "scan_offset": np.maximum(ob, oa),
     }  # fmt: skip
+    _states(sc, ib, ia, scale, kw)
     dropped = _drop_nan(kw)
     end, offset = kw.pop("end"), kw.pop("scan_offset")
     meta = {
