@@ -1,10 +1,69 @@
-"""`revtool demo` (being built; see its issue)."""
+"""`revtool demo`: collect → learn → identify-pairs → evaluate → cycles → coverage, one report."""
 
 from __future__ import annotations
 
-from revtool.errors import UsageError
+import shutil
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info
+from revtool.demo import FULL, QUICK, plan, run_demo, write_report
+from revtool.errors import OutputExistsError, RevtoolError
+
+OutOpt = Annotated[Path, typer.Option("--output", "-o", help="Report folder (created; refuses a non-empty one without --force).")]
+FullOpt = Annotated[bool, typer.Option("--full", help="Thesis sizes: 5200-step runs, 5 seeds, 14-action cycles, 5 coverage runs.")]
+WorkersOpt = Annotated[int, typer.Option("--workers", "-j", min=1, help="Parallel worker processes for collect, cycles and coverage.")]
 
 
-def command() -> None:
-    """Not built yet."""
-    raise UsageError("revtool demo: not built yet")
+def command(
+    out: OutOpt = Path("demo-report"),
+    full: FullOpt = False,
+    workers: WorkersOpt = 2,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Run the main job end to end on the embedded simulator and write a report.
+
+    Stages (each an ordinary revtool command, listed in the report so it can be rerun):
+    collect Khepera and Scitos pairs runs and a Scitos large-room continuous run,
+    identify-pairs, learn, export, evaluate against Q-learning (plus pre-loaded
+    experience), cycles, coverage. Writes OUT/report.md and the self-contained
+    OUT/report.html with the plots, the logs, models and tables beside them.
+
+    The default sizes finish in about 3 minutes on 2 cores; --full uses the thesis sizes.
+
+    Examples:
+
+      revtool demo -o demo-report
+
+      revtool demo --full --workers 2 -o thesis-report --force
+    """
+    out = out.resolve()
+    if out.exists() and not out.is_dir():
+        raise RevtoolError(f"{out}: exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise OutputExistsError(f"{out}: not empty (use --force to replace its contents)")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = FULL if full else QUICK
+    stages = plan(out, sizes, workers=workers)
+
+    def on_stage(i: int, n: int, stage) -> None:  # type: ignore[no-untyped-def]
+        info(f"[{i + 1}/{n}] {stage.title}: {stage.display(out)}", quiet=quiet)
+
+    result = run_demo(out, stages, sizes, on_stage=on_stage)
+    report_md, report_html = write_report(result)
+    info(f"report: {report_html}", quiet=quiet)
+    if json_out:
+        emit_json(
+            {
+                "report_md": str(report_md),
+                "report_html": str(report_html),
+                "sizes": vars(sizes),
+                "stages": [{"key": r.stage.key, "command": r.stage.display(out), "seconds": round(r.seconds, 2)} for r in result.results],
+            }
+        )

@@ -1,0 +1,290 @@
+"""``revtool demo``: the main job end to end on the embedded simulator, one report folder.
+
+The demo is a script of ordinary revtool commands (collect → learn → identify-pairs →
+evaluate → cycles → coverage), each run in-process with ``--json`` so its summary feeds
+the report. The report lists those exact commands, so every number in it can be
+reproduced by hand. Sizes: :data:`QUICK` by default (≤ 3 minutes on 2 cores), :data:`FULL`
+with ``--full`` (the thesis sizes).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import shlex
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from revtool import __version__
+from revtool.errors import RevtoolError
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """How much the demo simulates; reported in the report's first table."""
+
+    pairs_steps: int
+    seeds: int
+    continuous_steps: int
+    coverage_runs: int
+    cycle_depth: int
+
+
+QUICK = Sizes(pairs_steps=2600, seeds=2, continuous_steps=4000, coverage_runs=2, cycle_depth=8)
+FULL = Sizes(pairs_steps=5200, seeds=5, continuous_steps=10000, coverage_runs=5, cycle_depth=14)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One revtool command of the demo."""
+
+    key: str
+    title: str
+    argv: tuple[str, ...]
+
+    def display(self, base: Path) -> str:
+        """The command as a user would type it from inside the report folder."""
+        words = [str(a).replace(str(base) + "/", "").replace(str(base), ".") for a in self.argv]
+        return "revtool " + " ".join(shlex.quote(w) for w in words)
+
+
+@dataclass
+class StageResult:
+    stage: Stage
+    summary: dict[str, Any]
+    seconds: float
+
+
+@dataclass
+class DemoResult:
+    out_dir: Path
+    sizes: Sizes
+    results: list[StageResult] = field(default_factory=list)
+
+    def summary(self, key: str) -> dict[str, Any]:
+        for r in self.results:
+            if r.stage.key == key:
+                return r.summary
+        return {}
+
+
+def run_stage(stage: Stage) -> StageResult:
+    """Run one command in-process with ``--json --quiet``; fail with its error line."""
+    from revtool.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([*stage.argv, "--json", "--quiet"])
+    seconds = time.perf_counter() - start
+    if code != 0:
+        last = (err.getvalue().strip().splitlines() or ["(no message)"])[-1]
+        raise RevtoolError(f"demo stage '{stage.key}' ({stage.title}) failed: {last}")
+    try:
+        summary = json.loads(out.getvalue())
+    except json.JSONDecodeError as exc:
+        raise RevtoolError(f"demo stage '{stage.key}': its --json output is not JSON ({exc})") from exc
+    return StageResult(stage, summary, seconds)
+
+
+def run_demo(
+    out_dir: Path,
+    stages: Sequence[Stage],
+    sizes: Sizes,
+    *,
+    on_stage: Callable[[int, int, Stage], None] | None = None,
+) -> DemoResult:
+    result = DemoResult(out_dir=out_dir, sizes=sizes)
+    for i, stage in enumerate(stages):
+        if on_stage:
+            on_stage(i, len(stages), stage)
+        result.results.append(run_stage(stage))
+    return result
+
+
+def versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    out = {"revtool": __version__}
+    for pkg in ("numpy", "scipy", "scikit-learn", "pymunk", "mcap", "rosbags", "matplotlib"):
+        with contextlib.suppress(md.PackageNotFoundError):
+            out[pkg] = md.version(pkg)
+    return out
+
+
+__all__ = ["FULL", "QUICK", "DemoResult", "Sizes", "Stage", "StageResult", "run_demo", "run_stage", "versions"]
+
+
+def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
+    """The demo's commands, with every output under ``out``."""
+    j = str(workers)
+    logs, models, pairs = out / "logs", out / "models", out / "pairs"
+    k_logs = [str(logs / "khepera" / f"khepera-triangle-v1-pairs-s{s}.mcap") for s in range(1, sizes.seeds + 1)]
+    s_logs = [str(logs / "scitos-box" / f"scitos-box-v1-pairs-s{s}.mcap") for s in range(1, sizes.seeds + 1)]
+    room = str(logs / "scitos-room-continuous.mcap")
+    steps = str(sizes.pairs_steps)
+    return [
+        Stage("collect-khepera", "collect Khepera pairs runs (Fig. 4.4)",
+              ("collect", "--scenario", "khepera-triangle-v1", "--pattern", "pairs", "--steps", steps,
+               "--seed", "1", "--runs", str(sizes.seeds), "--workers", j, "-o", str(logs / "khepera"))),
+        Stage("collect-scitos", "collect Scitos G5 box pairs runs (Fig. 4.5)",
+              ("collect", "--scenario", "scitos-box-v1", "--pattern", "pairs", "--steps", steps,
+               "--seed", "1", "--runs", str(sizes.seeds), "--workers", j, "-o", str(logs / "scitos-box"))),
+        Stage("collect-room", "collect a Scitos large-room continuous run (Fig. 4.7)",
+              ("collect", "--scenario", "scitos-room-v1", "--pattern", "continuous",
+               "--steps", str(sizes.continuous_steps), "--seed", "1", "-o", room)),
+        Stage("identify-pairs", "identify reverse-action pairs (Figs. 4.7-4.10)",
+              ("identify-pairs", room, "-o", str(pairs))),
+        Stage("learn", "learn the model-free reversibility model (Khepera)",
+              ("learn", *k_logs, "-o", str(models / "khepera.rmodel"))),
+        Stage("export", "export the model for a robot (JSON)",
+              ("export", str(models / "khepera.rmodel"), "--format", "json", "-o", str(models / "khepera.json"))),
+        Stage("evaluate-khepera", "evaluate against Q-learning, Khepera (Fig. 4.4)",
+              ("evaluate", k_logs[0], "--plots", str(out / "plots" / "khepera"),
+               "--predictions", str(out / "plots" / "khepera" / "predictions.csv"), "--title", "Khepera II, pairs")),
+        Stage("evaluate-scitos", "evaluate against Q-learning, Scitos G5 (Fig. 4.5)",
+              ("evaluate", s_logs[0], "--plots", str(out / "plots" / "scitos-box"), "--title", "Scitos G5 box, pairs")),
+        Stage("evaluate-preloaded", "pre-loaded experience: train on one run, test on another (App. B test 3)",
+              ("evaluate", k_logs[-1], "--train", k_logs[0], "--plots", str(out / "plots" / "preloaded"),
+               "--title", "Khepera II, pre-loaded")),
+        Stage("cycles", "undo-cycle table of the coverage room (§4.2)",
+              ("cycles", "--max-depth", str(sizes.cycle_depth), "--workers", j, "-o", str(models / "cycles.rvt"))),
+        Stage("coverage", "area-coverage benchmark, all governors (Fig. 4.12)",
+              ("coverage", "--governor", "all", "--runs", str(sizes.coverage_runs), "--workers", j,
+               "--cycle-table", str(models / "cycles.rvt"), "-o", str(out / "coverage"))),
+    ]
+
+
+def write_report(result: DemoResult) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` into the demo folder; return their paths."""
+    from revtool import report as rp
+    from revtool.atomic import write_text
+
+    blocks = build_report(result)
+    md = write_text(result.out_dir / "report.md", rp.to_markdown(blocks, result.out_dir), force=True)
+    html = write_text(result.out_dir / "report.html", rp.to_html(blocks, "revtool demo report"), force=True)
+    return md, html
+
+
+def _pct(x: Any) -> str:
+    return "–" if x is None else f"{100 * float(x):.0f} %"
+
+
+def _mean_sd(stat: dict[str, Any] | None, fmt: str = "{:.2f}") -> str:
+    if not stat:
+        return "–"
+    return f"{fmt.format(stat['mean'])} ± {fmt.format(stat['sd'])}"
+
+
+THESIS_PREDICTION = {
+    "evaluate-khepera": "both 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈10 points higher",
+    "evaluate-scitos": "both 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈5 points higher",
+    "evaluate-preloaded": "65–70 % from the start, ~80 % after 900 steps",
+}
+THESIS_COVERAGE = {
+    "no-safety": "80/80 cells; object moved 1.5–1.9 m",
+    "obstacle-avoidance": "76–79 cells; object not moved; ≥ 50 % slower",
+    "reversibility": "80/80 cells; object back near its start; 3–10 % slower",
+    "model-free": "(beyond the thesis)",
+}
+
+
+def build_report(result: DemoResult) -> list[Any]:
+    """The report's blocks: what ran, the headline tables, the commands, the plots."""
+    from revtool import report as rp
+
+    out = result.out_dir
+    s = result.sizes
+    blocks: list[Any] = [rp.Heading("revtool demo report", 1)]
+    blocks.append(rp.Paragraph(
+        "Collected on the embedded simulator, learned, analysed and benchmarked by revtool; "
+        "every number below was printed by the commands listed under *Commands*."
+    ))
+    blocks.append(rp.Paragraph(f"Versions: {', '.join(f'{k} {v}' for k, v in versions().items())}."))
+    blocks.append(rp.Heading("What ran", 2))
+    blocks.append(rp.Table(("part", "size"), (
+        ("pairs-pattern runs per scenario (khepera-triangle-v1, scitos-box-v1)", f"{s.seeds} seeds (1..{s.seeds}) × {s.pairs_steps} steps"),
+        ("scitos-room-v1 continuous run", f"{s.continuous_steps} steps, seed 1"),
+        ("cycle search (coverage-room-v1)", f"paths ≤ {s.cycle_depth} actions"),
+        ("coverage runs per governor", str(s.coverage_runs)),
+        ("wall time", f"{sum(r.seconds for r in result.results):.0f} s in {len(result.results)} commands"),
+    )))
+
+    blocks.append(rp.Heading("Collision prediction: reversibility model vs Q-learning", 2))
+    rows = []
+    for key in ("evaluate-khepera", "evaluate-scitos", "evaluate-preloaded"):
+        summ = result.summary(key)
+        for name, m in summ.get("methods", {}).items():
+            rows.append((
+                key.removeprefix("evaluate-"), m.get("label", name), _pct(m.get("first_window_rate")),
+                _pct(m.get("final_window_rate")), _pct(m.get("mean_rate")),
+                str(m.get("first_step_at_70") if m.get("first_step_at_70") is not None else "never"),
+                str(m.get("no_prediction")), THESIS_PREDICTION[key],
+            ))
+    blocks.append(rp.Table(
+        ("run", "method", "first window", "final window", "mean", "first step at 70 %", "no prediction", "thesis"),
+        tuple(rows),
+    ))
+    blocks.append(rp.Paragraph("Success rate per window of 100 predictions; \"no prediction\" counts as wrong (thesis §4.1.1)."))
+
+    learn = result.summary("learn")
+    if learn:
+        blocks.append(rp.Heading("Model and thresholds", 2))
+        blocks.append(rp.Table(("quantity", "value", "how it was chosen"), (
+            ("ε_orig", f"{learn.get('eps_orig', float('nan')):.4g}", learn.get("thresholds", {}).get("eps_orig", {}).get("method", "")),
+            ("ε_rev", f"{learn.get('eps_rev', float('nan')):.4g}", learn.get("thresholds", {}).get("eps_rev", {}).get("method", "")),
+            ("reversibilities", str(learn.get("metrics", {}).get("reversibilities", "–")), "reversal pairs in the Khepera logs"),
+            ("distance", str(learn.get("distance")), "d_orig = d_rev"),
+        )))
+
+    pairs = result.summary("identify-pairs")
+    if pairs:
+        blocks.append(rp.Heading("Reverse-action pairs (scitos-room-v1, continuous)", 2))
+        prow = []
+        for name, st in pairs.get("sets", {}).items():
+            thr = st.get("threshold", {})
+            rho = st.get("dependence", {}) or {}
+            prow.append((
+                name, str(st.get("n_pairs")), f"{thr.get('value', float('nan')):.3g}",
+                str(thr.get("paper", "–")), f"{rho.get('spearman_rho', float('nan')):.2f}" if rho else "–",
+                str(st.get("n_identified")), st.get("rule_text") or st.get("reason") or "",
+            ))
+        blocks.append(rp.Table(("set", "pairs", "threshold (auto)", "thesis (by eye)", "Spearman ρ", "identified", "rule"), tuple(prow)))
+
+    cyc = result.summary("cycles")
+    if cyc:
+        blocks.append(rp.Heading("Undo-cycle table (coverage room)", 2))
+        blocks.append(rp.Paragraph(
+            f"{cyc.get('points')} object positions × actions that move the object on a {cyc.get('grid')} m grid; "
+            f"{cyc.get('with_cycle')} with an undo cycle, {cyc.get('super_reversible')} super-reversible; "
+            f"built in {cyc.get('wall_s')} s with {cyc.get('workers')} workers (the thesis: ~1 h on a GPU for 14-action paths)."
+        ))
+
+    cov = result.summary("coverage")
+    if cov:
+        blocks.append(rp.Heading("Area coverage with a movable object (Fig. 4.12)", 2))
+        crow = []
+        for gov, st in cov.get("summary", {}).items():
+            crow.append((
+                gov, _mean_sd(st.get("cells_covered"), "{:.1f}"), _mean_sd(st.get("object_displacement_m")),
+                _mean_sd(st.get("navigation_time_s"), "{:.0f}"), _mean_sd(st.get("time_vs_no_safety"), "{:+.1%}"),
+                THESIS_COVERAGE.get(gov, ""),
+            ))
+        blocks.append(rp.Table(("governor", "cells (of 80)", "object moved (m)", "time (s)", "slower than no-safety", "thesis"), tuple(crow)))
+
+    blocks.append(rp.Heading("Commands", 2))
+    blocks.append(rp.Paragraph("Run from inside this folder to reproduce each part (the demo ran exactly these):"))
+    blocks.append(rp.Code("\n".join(f"{r.stage.display(out)}    # {r.seconds:.1f} s" for r in result.results)))
+
+    blocks.append(rp.Heading("Plots", 2))
+    for png in sorted(out.rglob("*.png")):
+        blocks.append(rp.Image(png, str(png.relative_to(out))))
+
+    blocks.append(rp.Heading("Files", 2))
+    files = sorted(p for p in out.rglob("*") if p.is_file() and p.suffix in (".mcap", ".rmodel", ".rvt", ".json", ".csv"))
+    blocks.append(rp.Code("\n".join(str(p.relative_to(out)) for p in files)))
+    return blocks

@@ -1,0 +1,88 @@
+"""`revtool demo`: the whole job on tiny sizes, the report renders, its plots are real."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from revtool.demo import Sizes, plan, run_demo, write_report
+
+TINY = Sizes(pairs_steps=600, seeds=2, continuous_steps=800, coverage_runs=1, cycle_depth=4)
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("demo")
+    result = run_demo(out, plan(out, TINY, workers=1), TINY)
+    write_report(result)
+    return out
+
+
+def test_report_lists_headline_numbers_and_commands(demo_dir: Path):
+    md = (demo_dir / "report.md").read_text()
+    for needle in ("Collision prediction", "Q-learning", "Reverse-action pairs", "Undo-cycle table", "Area coverage",
+                   "revtool collect --scenario khepera-triangle-v1", "revtool coverage --governor all"):
+        assert needle in md, needle
+    # every command of the report is a real revtool command line that refers to files that exist
+    assert (demo_dir / "models" / "khepera.rmodel").is_file()
+    assert (demo_dir / "pairs" / "reverse_pairs.json").is_file()
+    assert json.loads((demo_dir / "models" / "khepera.json").read_text())
+
+
+def _nontrivial_png(path: Path) -> bool:
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(path)[..., :3]
+    not_white = (img < 0.95).any(axis=-1).mean()
+    return bool(img.std() > 0.05 and not_white > 0.01)
+
+
+def test_plots_are_not_blank(demo_dir: Path):
+    pngs = sorted(demo_dir.rglob("*.png"))
+    assert len(pngs) >= 8
+    blank = [p.name for p in pngs if not _nontrivial_png(p)]
+    assert not blank
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+def test_html_report_renders_every_image_in_chromium(demo_dir: Path, tmp_path: Path):
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium not installed (.ci/run installs it)")
+    html = (demo_dir / "report.html").read_text()
+    n_images = html.count("<img ")
+    assert n_images == len(list(demo_dir.rglob("*.png")))
+    probe = html.replace(
+        "</body>",
+        "<script>window.addEventListener('load',()=>{const im=[...document.images];"
+        "document.body.setAttribute('data-loaded',im.filter(i=>i.complete&&i.naturalWidth>0).length+'/'+im.length);});"
+        "</script></body>",
+    )
+    page = tmp_path / "probe.html"
+    page.write_text(probe)
+    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert f'data-loaded="{n_images}/{n_images}"' in proc.stdout, proc.stderr[-2000:]
+
+
+def test_demo_refuses_non_empty_folder(cli, tmp_path: Path):
+    (tmp_path / "keep.txt").write_text("mine")
+    code, _, err = cli("demo", "-o", str(tmp_path))
+    assert code == 1
+    assert err.startswith("error: ") and "--force" in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_report_html_is_self_contained(demo_dir: Path):
+    html = (demo_dir / "report.html").read_text()
+    assert 'src="data:image/png;base64,' in html
+    assert "src=\"http" not in html and "src=\"file" not in html
