@@ -33,6 +33,7 @@ import argparse
 import json
 import math
 import os
+import re
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -286,6 +287,35 @@ def plot_sweep(sweeps: dict[str, list[dict[str, Any]]], path: Path) -> None:
     plt.close(fig)
 
 
+def provenance() -> str:
+    """The git commit the numbers came from (and whether the simulator/revtool were modified)."""
+    import subprocess
+
+    def git(*a: str) -> str:
+        try:
+            return subprocess.run(["git", *a], capture_output=True, text=True, check=False, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    head = git("rev-parse", "--short", "HEAD") or "unknown"
+    dirty = git("status", "--porcelain", "--", "sim_logger", "revtool")
+    return f"revtool/sim_logger at commit {head}" + (" with uncommitted changes" if dirty else "")
+
+
+def embed(doc: Path, lines: list[str], out: Path) -> None:
+    """Put the report between the markers of ``doc``, image links made relative to ``doc``."""
+    begin, end = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+    text = doc.read_text(encoding="utf-8")
+    if begin not in text or end not in text:
+        raise SystemExit(f"{doc}: markers {begin} / {end} not found")
+    rel = os.path.relpath(out.resolve(), doc.resolve().parent)
+    body = "\n".join(re.sub(r"!\[([^\]]*)\]\(([^)/]+\.png)\)", lambda m: f"![{m.group(1)}]({rel}/{m.group(2)})", ln)
+                     for ln in lines)
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    doc.write_text(f"{head}{begin}\n{body}\n{end}{tail}", encoding="utf-8")
+
+
 # ----------------------------------------------------------------------------- main
 
 
@@ -299,6 +329,9 @@ def main() -> None:
     ap.add_argument("--test-steps", type=int, default=1000)
     ap.add_argument("--noise-factor", type=float, default=3.0)
     ap.add_argument("--workers", type=int, default=max(1, min(4, os.cpu_count() or 1)))
+    ap.add_argument("--doc", type=Path, default=None,
+                    help="also replace the block between '<!-- reproduce:begin -->' and '<!-- reproduce:end -->' in this "
+                         "Markdown file with the tables (images linked relative to it)")
     args = ap.parse_args()
     out: Path = args.out
     logs = args.logs or out / "logs"
@@ -378,7 +411,11 @@ def main() -> None:
            f"Scitos run, scored on {args.test_steps} steps of a Scitos box run with the scenario's noise × {args.noise_factor:g} "
            f"({', '.join(f'{k} {v:g}' for k, v in noise.items() if v)}); window 100; "
            "auto thresholds unless marked; App. B update (α = 0.01) and reward."]
+    md.append("")
+    md.append(f"Code: {provenance()}.")
     (out / "reproduce.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    if args.doc is not None:
+        embed(args.doc, md[2:], out)
     (out / "results.json").write_text(json.dumps(results, indent=1, default=lambda o: None if isinstance(o, float) and math.isnan(o) else str(o)))
     print(f"wrote {out / 'reproduce.md'}")
 
