@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reversibility_helpers import FBLR, chain, table
+from test_reversibility_helpers import FBLR, chain, table
 
 from revtool import modelfile
 from revtool.errors import ModelError, ModelFileError, UsageError
