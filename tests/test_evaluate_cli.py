@@ -122,6 +122,12 @@ def test_bad_options(cli, tmp_path):
     one_error_line(code, err, expect=2)
     code, _, err = cli("evaluate", str(log), "--methods", "reversibility", "--save-qtable", str(tmp_path / "q"))
     one_error_line(code, err, expect=2)
+    code, _, err = cli("evaluate", str(log), "--bands", "rainbow")
+    assert "--bands" in one_error_line(code, err, expect=2)
+    code, _, err = cli("evaluate", str(log), "--scale", "-1")
+    assert "--scale" in one_error_line(code, err, expect=2)
+    code, _, err = cli("evaluate", str(log), "--qtable", str(tmp_path / "missing.revtool"))
+    assert "missing.revtool" in one_error_line(code, err)
 
 
 def test_help_has_examples(cli):
