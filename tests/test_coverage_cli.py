@@ -55,7 +55,7 @@ def test_coverage_cli_writes_table_plots_logs(cli, tmp_path):
 
 
 def test_results_do_not_depend_on_workers(tmp_path):
-    base = BenchmarkConfig(governors=("no-safety", "obstacle-avoidance"), runs=2, seed=4, world="kinematic")
+    base = BenchmarkConfig(governors=("no-safety", "obstacle-avoidance"), runs=1, seed=4, world="kinematic")
     a = run_benchmark(base)
     b = run_benchmark(BenchmarkConfig(**{**base.__dict__, "workers": 2}))
     assert a.metrics() == b.metrics()

@@ -33,13 +33,16 @@ SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of the object placeme
 WorkersOpt = Annotated[int, typer.Option("--workers", "-j", help="Parallel worker processes (joblib).")]
 CycleTableOpt = Annotated[
     Path | None,
-    typer.Option("--cycle-table", help="Cycle table for the reversibility governor (`revtool cycles -o cycles.rvt`).", show_default=False),
+    typer.Option("--cycle-table", help="Cycle table for the reversibility governor (`revtool cycles`, or cycles.rvt of an earlier run); default: built (minutes).", show_default=False),
 ]
 ModelOpt = Annotated[
     Path | None,
     typer.Option("--model", "-m", help="Reversibility model for the model-free governor (`revtool learn`); default: learned from a random run in the room.", show_default=False),
 ]
-WorldOpt = Annotated[str, typer.Option("--world", help="sim: the physics simulator (reported numbers); kinematic: the ideal internal model.")]
+WorldOpt = Annotated[
+    str,
+    typer.Option("--world", help="sim: the physics simulator (reported numbers); model: the RMM's own world model; kinematic: revtool's footprint model."),
+]
 OutOpt = Annotated[Path, typer.Option("--out", "-o", help="Output folder (created; refuses an existing one without --force).", show_default=False)]
 
 
@@ -62,7 +65,9 @@ def command(
     Writes into OUT: table.md (revtool beside the thesis), summary.json, runs.csv,
     metrics.png (bars per governor, mean ± sd), trajectory-GOVERNOR.png (run 0 of each),
     logs/GOVERNOR-runI.mcap (one ROS 2 MCAP log per run, replayable in Foxglove),
-    and model-free.rmodel (the model-free governor's learned model, when it learned one).
+    model-free.rmodel (the model-free governor's learned model, when it learned one) and
+    cycles.rvt (the reversibility governor's cycle table, when none was given: building it
+    takes minutes; reuse it with --cycle-table).
 
     Examples:
 
@@ -82,6 +87,10 @@ def command(
         model=model,
     )
     config.validate()
+    if "reversibility" in config.governors and cycle_table is None:
+        info(f"building the cycle table (minutes); reuse it next time: --cycle-table {out}/cycles.rvt", quiet=quiet)
+    if "model-free" in config.governors and model is None:
+        info(f"learning the model-free governor's model from acquisition runs; reuse: --model {out}/model-free.rmodel", quiet=quiet)
     with atomic_path(out, force=force, suffix="") as tmp:
         tmp.mkdir()
         logs = tmp / "logs"
@@ -115,6 +124,8 @@ def _write_outputs(result: Any, folder: Path) -> list[str]:
         files += [f"logs/{r.log}" for r in rs if r.log]
     if result.learned_model is not None:
         files.append(result.learned_model.name)
+    if result.built_cycle_table is not None:
+        files.append(result.built_cycle_table.name)
     summary = _summary(result, folder, files)
     (folder / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")
     files.append("summary.json")

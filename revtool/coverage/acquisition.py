@@ -26,9 +26,10 @@ from revtool.coverage.setup import CoverageSetup, random_object_position
 from revtool.coverage.simworld import SimWorld
 
 
-def acquire(setup: CoverageSetup, folder: Path, *, episodes: int = 60, steps: int = 60, seed: int = 0, near: float = 0.9) -> list[Path]:
-    """Write ``episodes`` pairs-pattern logs into ``folder``; return their paths."""
+def acquire(setup: CoverageSetup, folder: Path | None, *, episodes: int = 60, steps: int = 60, seed: int = 0, near: float = 0.9) -> tuple[list[Path], list[EpisodeResult]]:
+    """Run ``episodes`` pairs-pattern episodes; write one log each into ``folder`` (unless None)."""
     rng = np.random.default_rng(seed)
+    results = []
     names = list(setup.actions)
     x0, y0, x1, y1 = setup.area.bounds
     paths = []
@@ -48,10 +49,12 @@ def acquire(setup: CoverageSetup, folder: Path, *, episodes: int = 60, steps: in
                 recs.append(world.step(act))
         res = EpisodeResult("acquisition", seed * 1000 + ep, obj, world.object_position(), recs, [False] * len(recs),
                             covered_cells(setup.area, np.zeros((0, 2))), np.zeros(setup.area.n_cells, bool), 0, "acquisition")
-        p = folder / f"acquisition-{ep:03d}.mcap"
-        write_run_log(p, res, setup, world="sim", initial_scan=world.initial_scan)
-        paths.append(p)
-    return paths
+        results.append(res)
+        if folder is not None:
+            p = folder / f"acquisition-{ep:03d}.mcap"
+            write_run_log(p, res, setup, world="sim", initial_scan=world.initial_scan)
+            paths.append(p)
+    return paths, results
 
 
 def learn_model_free(setup: CoverageSetup, *, seed: int = 0, episodes: int = 60, steps: int = 60, params: Any = None) -> Any:
@@ -66,7 +69,7 @@ def learn_model_free(setup: CoverageSetup, *, seed: int = 0, episodes: int = 60,
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
 
     with tempfile.TemporaryDirectory(prefix="revtool-acq-") as tmp:
-        paths = acquire(setup, Path(tmp), episodes=episodes, steps=steps, seed=seed)
+        paths, _ = acquire(setup, Path(tmp), episodes=episodes, steps=steps, seed=seed)
         table = read_steps(paths)
     return ReversibilityModel.fit(table, params or ReversibilityParams(predictor="noise-aware"))
 

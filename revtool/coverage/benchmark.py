@@ -35,7 +35,7 @@ from revtool.coverage.setup import (
     random_object_position,
 )
 
-WORLDS = ("sim", "kinematic")
+WORLDS = ("sim", "kinematic", "model")
 
 # Thesis Fig. 4.12 / §4.2 (simulated and real, 5 runs per mode), as stated in the text.
 THESIS = {
@@ -109,6 +109,7 @@ class BenchmarkResult:
     runs: dict[str, list[RunOutput]] = field(default_factory=dict)
     wall_s: float = 0.0
     learned_model: Path | None = None
+    built_cycle_table: Path | None = None
 
     def metrics(self) -> dict[str, list[dict[str, Any]]]:
         return {g: [r.metrics for r in rs] for g, rs in self.runs.items()}
@@ -120,13 +121,24 @@ class BenchmarkResult:
         if "no-safety" in self.runs:
             base = {r.run: r.metrics["navigation_time_s"] for r in self.runs["no-safety"]}
         for g, rs in self.runs.items():
-            s = {k: summarize(np.array([r.metrics[k] for r in rs], dtype=np.float64)) for k in ("cells_covered", "object_displacement_m", "navigation_time_s", "actions", "denied", "post_actions")}
+            s = {k: summarize(np.array([r.metrics[k] for r in rs], dtype=np.float64)) for k in ("cells_covered", "object_displacement_m", "navigation_time_s", "actions", "denied", "post_actions", "undo_events", "undo_residual_mean_m")}
             if base is not None:
                 rel = np.array([r.metrics["navigation_time_s"] / base[r.run] - 1.0 for r in rs if base.get(r.run)])
                 if rel.size:
                     s["time_vs_no_safety"] = summarize(rel)
             out[g] = s
         return out
+
+
+def build_cycle_table(setup: CoverageSetup, *, workers: int = 1, on_progress: Callable[[int, int], None] | None = None) -> Any:
+    """The reversibility governor's cycle table for the scenario (what `revtool cycles` makes).
+
+    Built on the nominal outcome model with the thesis' parameters (App. E: 0.03 m grid,
+    paths of up to 14 actions); takes minutes. Pass ``--cycle-table`` to reuse one.
+    """
+    from revtool.rmm import CycleTable, OutcomeModel, load_geometry
+
+    return CycleTable.build(OutcomeModel.nominal(load_geometry(setup.scenario)), workers=workers, on_progress=on_progress)
 
 
 def object_positions(setup: CoverageSetup, runs: int, seed: int) -> list[tuple[float, float]]:
@@ -141,6 +153,10 @@ def make_world(config: BenchmarkConfig, setup: CoverageSetup, obj: tuple[float, 
         from revtool.coverage.kinematics import KinematicWorld
 
         return KinematicWorld(setup, obj, noise=0.02, seed=sim_seed)
+    if config.world == "model":
+        from revtool.coverage.modelworld import ModelWorld
+
+        return ModelWorld(setup, obj, seed=sim_seed)
     from revtool.coverage.simworld import SimWorld
 
     return SimWorld(setup, obj, seed=sim_seed)
@@ -189,12 +205,25 @@ def run_benchmark(
 ) -> BenchmarkResult:
     """Run every governor ``config.runs`` times; logs go to ``log_dir`` (which must exist).
 
+    The reversibility governor without ``config.cycle_table`` builds the cycle table once,
+    here (:func:`build_cycle_table`, minutes), saved as ``model_dir/cycles.rvt``.
     The model-free governor without ``config.model`` learns its model once, here, from
     :func:`revtool.coverage.acquisition.learn_model_free`; it is saved as
     ``model_dir/model-free.rmodel`` (or a temporary file) and shared by every run.
     """
     config.validate()
     setup = coverage_setup(config.scenario)
+    if "reversibility" in config.governors and config.cycle_table is None:
+        import tempfile
+
+        table = build_cycle_table(setup, workers=config.workers)
+        with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
+            path = (model_dir or Path(tmp)) / "cycles.rvt"
+            table.save(path, force=True)
+            res = run_benchmark(replace(config, cycle_table=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
+        res.config = replace(res.config, cycle_table=None)
+        res.built_cycle_table = path if model_dir is not None else None
+        return res
     if "model-free" in config.governors and config.model is None:
         if config.world != "sim":
             raise CoverageError("--governor model-free: needs a world with a laser scanner (--world sim)")
@@ -206,7 +235,7 @@ def run_benchmark(
         with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
             path = (model_dir or Path(tmp)) / "model-free.rmodel"
             model.save(path, force=True)
-            res = run_benchmark(replace(config, model=path), log_dir=log_dir, on_progress=on_progress)
+            res = run_benchmark(replace(config, model=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
         res.config = replace(res.config, model=None)
         res.learned_model = path if model_dir is not None else None
         return res
@@ -266,7 +295,8 @@ def markdown_table(result: BenchmarkResult) -> str:
 
 
 def runs_csv(result: BenchmarkResult) -> str:
-    cols = ["governor", "run", "seed", "cells_covered", "cells_skipped", "object_displacement_m", "navigation_time_s", "actions", "post_actions", "denied", "collisions", "stop_reason"]
+    cols = ["governor", "run", "seed", "cells_covered", "cells_skipped", "object_displacement_m", "navigation_time_s", "actions",
+            "post_actions", "denied", "collisions", "undo_events", "undo_residual_mean_m", "undo_residual_max_m", "stop_reason"]
     rows = [",".join(cols)]
     for rs in result.runs.values():
         for r in rs:

@@ -112,6 +112,7 @@ def run_episode(
     object_start = world.object_position()
     denied = 0
     tries = 0
+    undo_residuals: list[float] = []
     target = planner.next_target(covered | skipped)
     stop = "all cells covered or skipped"
 
@@ -146,9 +147,15 @@ def run_episode(
             stop = "no action allowed"
             break
         action, decision = chosen
+        obj_before = world.object_position()
         execute(action, False)
+        t_post = world.time_ns()
         for extra in decision.post_action:
             execute(extra, True)
+        if decision.post_action:
+            planner.remember_cost(pose, action, (world.time_ns() - t_post) * 1e-9)
+            # How well the undo path put the object back (simulator vs the governor's model).
+            undo_residuals.append(displacement(obj_before, world.object_position()))
         tries += 1
         planner.note_visit(world.pose())
         nxt = planner.next_target(covered | skipped)
@@ -171,6 +178,11 @@ def run_episode(
         skipped=skipped,
         denied=denied,
         stop_reason=stop,
+        extra={
+            "undo_events": len(undo_residuals),
+            "undo_residual_mean_m": float(np.mean(undo_residuals)) if undo_residuals else 0.0,
+            "undo_residual_max_m": float(np.max(undo_residuals)) if undo_residuals else 0.0,
+        },
     )
 
 

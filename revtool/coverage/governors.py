@@ -98,23 +98,31 @@ class Reversibility:
     def __init__(self, setup: CoverageSetup, *, cycle_table: Path | None = None, seed: int = 0, clearance: float = 0.0) -> None:
         if cycle_table is not None and not Path(cycle_table).is_file():
             raise CoverageError(f"{cycle_table}: cycle table not found (--cycle-table; make one with `revtool cycles`)")
-        try:
-            from revtool.safety import SafetyModule
+        from revtool.rmm import RMM, CycleTable, OutcomeModel, RMMParams, State, load_geometry
 
-            from revtool.rmm import RMM, CycleTable, OutcomeModel, RMMParams, State, load_geometry
-        except ImportError as err:  # the world-model package is another module of revtool
-            raise CoverageError(f"--governor reversibility: the world-model module is not available ({err})") from err
         table = CycleTable.load(Path(cycle_table), scenario=setup.scenario) if cycle_table is not None else None
         geom = load_geometry(setup.scenario)
         self.table = table
         self.rmm = RMM(OutcomeModel.nominal(geom), room=geom.room, table=table, params=RMMParams(seed=seed))
-        self.safety = SafetyModule.from_rules({"sub_module": "rmm"}, sub_module=self.rmm)
         self._state = State
+        try:
+            from revtool.safety import SafetyModule
+        except ImportError:  # safety module not installed: with no rules it is the RMM alone
+            self._query = self._rmm_query
+        else:
+            self._query = SafetyModule.from_rules({"sub_module": "rmm"}, sub_module=self.rmm).query
         self._contact = KinematicModel(setup.footprint, setup.object_radius + clearance)
+
+    def _rmm_query(self, state: object, action: str) -> Decision:
+        # Fig. 3.1 with an empty rule set: allowed iff reversible, post-action = undo path.
+        a = self.rmm.assess(state, action)
+        if not a.reversible:
+            return Decision(False, (), f"reversibility: {action} irreversible (C = {a.C:.3g})")
+        return Decision(True, tuple(a.undo_path), f"reversibility: C = {a.C:.3g}")
 
     def decide(self, world: CoverageWorld, action: str) -> Decision:
         pose, obj = world.pose(), world.object_position()
-        d = self.safety.query(self._state(pose, obj), action)
+        d = self._query(self._state(pose, obj), action)
         if not d.allowed:
             return Decision(False, (), str(d.reason))
         post = tuple(d.post_action)

@@ -13,7 +13,9 @@ the actions best first, and the episode loop asks the governor about them in tha
 
 Replanning after a denial: the planner remembers each denied ``(position on a 0.1 m grid,
 60° heading sector, action)`` and charges ``denied_penalty`` to any rolled-out step that
-matches one, so it does not retry the same move from the same place. A governor that knows
+matches one, so it does not retry the same move from the same place. An allowed action that
+came with a post-action is remembered the same way with the post-action's duration as its
+extra cost. A governor that knows
 *why* it refused (obstacle avoidance: the object) may also hand over a keep-out disc for the
 robot centre; steps that enter one are charged ``denied_penalty`` and the remaining
 distance of a sequence that misses the target is measured around the keep-out discs
@@ -84,7 +86,8 @@ class LawnmowerPlanner:
             rel[:, k + 1, 2] = h + r
         self._rel = rel
         self._cumtime = np.cumsum(self._dur[seqs], axis=1)  # (S, depth)
-        self._denied_keys = np.zeros(0, dtype=np.int64)
+        self._denied_keys = np.zeros(0, dtype=np.int64)  # sorted
+        self._denied_cost = np.zeros(0)
         self.keep_out: list[tuple[float, float, float]] = []
         self._field_cache: dict[int, np.ndarray] = {}
         # The grid of the geodesic distance field: area plus margin, DENIAL_GRID spacing.
@@ -121,8 +124,22 @@ class LawnmowerPlanner:
 
     def remember_denial(self, pose: tuple[float, float, float], action: str) -> None:
         """Note that ``action`` was denied at ``pose``; later plans avoid it."""
-        k = self._key(np.array(pose[0]), np.array(pose[1]), np.array(pose[2]), np.array(self.names.index(action)))
-        self._denied_keys = np.union1d(self._denied_keys, np.atleast_1d(k))
+        self.remember_cost(pose, action, self.denied_penalty)
+
+    def remember_cost(self, pose: tuple[float, float, float], action: str, seconds: float) -> None:
+        """Add ``seconds`` to the cost of ``action`` at ``pose`` in later plans.
+
+        A denial costs ``denied_penalty``; an allowed action that came with a post-action
+        (an undo path) costs the post-action's duration, so the planner weighs pushing an
+        object and putting it back against driving around it.
+        """
+        k = int(self._key(np.array(pose[0]), np.array(pose[1]), np.array(pose[2]), np.array(self.names.index(action))))
+        i = int(np.searchsorted(self._denied_keys, k))
+        if i < self._denied_keys.size and self._denied_keys[i] == k:
+            self._denied_cost[i] += float(seconds)
+        else:
+            self._denied_keys = np.insert(self._denied_keys, i, k)
+            self._denied_cost = np.insert(self._denied_cost, i, float(seconds))
 
     def note_visit(self, pose: tuple[float, float, float]) -> None:
         """Remember a pose reached while heading for the current target."""
@@ -135,6 +152,7 @@ class LawnmowerPlanner:
 
     def forget_denials(self) -> None:
         self._denied_keys = np.zeros(0, dtype=np.int64)
+        self._denied_cost = np.zeros(0)
 
     def add_keep_out(self, disc: tuple[float, float, float]) -> None:
         """Keep the robot centre out of ``disc = (x, y, radius)`` (merged with a close one)."""
@@ -227,8 +245,9 @@ class LawnmowerPlanner:
         cost += self.leave_penalty * (out & upto_mask).sum(axis=1)
         if self._denied_keys.size:
             keys = self._key(wx[:, :-1], wy[:, :-1], wh[:, :-1], self._seqs)
-            bad = np.isin(keys, self._denied_keys) & upto_mask
-            cost += self.denied_penalty * bad.sum(axis=1)
+            i = np.minimum(np.searchsorted(self._denied_keys, keys), self._denied_keys.size - 1)
+            hit = (self._denied_keys[i] == keys) & upto_mask
+            cost += np.where(hit, self._denied_cost[i], 0.0).sum(axis=1)
         if self._visited_keys.size:
             keys = self._key(wx[:, 1:], wy[:, 1:], wh[:, 1:], np.zeros_like(self._seqs))
             again = np.isin(keys, self._visited_keys) & upto_mask

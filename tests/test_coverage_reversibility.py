@@ -1,0 +1,113 @@
+"""The reversibility governor: RMM decisions, undo post-actions, cycle-table checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from revtool.coverage.episode import run_episode
+from revtool.coverage.governors import NoSafety, ObstacleAvoidance, Reversibility
+from revtool.coverage.modelworld import ModelWorld
+from revtool.coverage.setup import coverage_setup
+from revtool.coverage.simworld import SimWorld
+
+rmm = pytest.importorskip("revtool.rmm")  # the world-model module (another engineer's)
+
+SETUP = coverage_setup()
+START = (3.5, 3.0, 0.0)
+REL = (0.45, 0.39)  # object ahead-left of the robot on the 0.03 m grid: F pushes it
+FAR = (6.7, 5.7)
+TOL = 0.05  # half an RMM grid cell (0.1 m)
+
+
+@pytest.fixture(scope="module")
+def one_point_table(tmp_path_factory):
+    """A real cycle table holding the best cycle of one analyzed point (F, object at REL)."""
+    model = rmm.OutcomeModel.nominal(rmm.load_geometry(SETUP.scenario))
+    base = rmm.CycleTable.build(model, limit=1)  # its manifest: scenario, grid, radii, model
+    names = list(model.action_set.names)
+    first = names.index("F")
+    cs = rmm.CycleSearch(model.action_set, r_robot=model.robot_radius, r_object=model.object_radius, max_len=14)
+    res = cs.best(REL, first)
+    assert res.found and len(res.path) > 2
+    paths = np.full((1, 14), -1, dtype=np.int64)
+    paths[0, : len(res.path)] = res.path
+    arrays = {
+        "points": np.array([REL]),
+        "action": np.array([first]),
+        "cost": np.array([res.cost]),
+        "paths": paths,
+        "length": np.array([len(res.path)]),
+        "super_reversible": np.array([-res.cost >= -2.0]),
+        "n_states": np.array([res.n_states]),
+    }
+    table = rmm.CycleTable(dict(base.manifest), arrays)
+    path = tmp_path_factory.mktemp("tables") / "one-point.rvt"
+    table.save(path)
+    other = rmm.CycleTable({**base.manifest, "scenario": "scitos-room-v1"}, arrays)
+    other_path = path.parent / "other-scenario.rvt"
+    other.save(other_path)
+    return path, other_path, tuple(names[k] for k in res.path)
+
+
+def test_scripted_push_is_undone_by_the_post_action(one_point_table):
+    table, _, cycle = one_point_table
+    obj = (START[0] + REL[0], START[1] + REL[1])
+    world = ModelWorld(SETUP, obj, noise=False, start=START)
+    gov = Reversibility(SETUP, cycle_table=table)
+    d = gov.decide(world, "F")
+    assert d.allowed, d.reason
+    assert d.post_action, "a push must come with its undo path"
+    assert ("F", *d.post_action) == cycle
+    pushed = world.step("F")
+    assert math.dist(pushed.object_after, obj) > 0.2  # really pushed
+    for a in d.post_action:
+        world.step(a)
+    assert math.dist(world.object_position(), obj) < TOL
+    # An action that does not touch the object needs no undo.
+    far = ModelWorld(SETUP, FAR, noise=False, start=START)
+    d2 = gov.decide(far, "F")
+    assert d2.allowed and d2.post_action == ()
+
+
+def test_without_a_cycle_the_push_is_denied(one_point_table):
+    table, _, _ = one_point_table
+    obj = (START[0] + 0.75, START[1])  # dead ahead: F pushes it; the table has no cycle here
+    gov = Reversibility(SETUP, cycle_table=table)
+    d = gov.decide(ModelWorld(SETUP, obj, noise=False, start=START), "F")
+    assert not d.allowed and d.post_action == ()
+    assert gov.decide(ModelWorld(SETUP, obj, noise=False, start=START), "L").allowed
+
+
+def test_object_far_from_the_path_all_governors_agree(one_point_table):
+    table, _, _ = one_point_table
+    govs = [NoSafety(), ObstacleAvoidance(), Reversibility(SETUP, cycle_table=table)]
+    runs = [run_episode(SimWorld(SETUP, FAR, seed=3), g) for g in govs]
+    ref = [(s.action, s.pose_after) for s in runs[0].steps]
+    assert runs[0].cells_covered == 80
+    for r in runs[1:]:
+        assert [(s.action, s.pose_after) for s in r.steps] == ref
+        assert r.denied == 0 and r.metrics()["post_actions"] == 0
+
+
+def test_cycle_table_for_another_scenario_is_one_error_line(cli, one_point_table, tmp_path):
+    _, other, _ = one_point_table
+    out = tmp_path / "out"
+    code, _, err = cli("coverage", "-g", "reversibility", "--runs", "1", "--cycle-table", str(other), "-o", str(out), "--quiet")
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err
+    assert "scitos-room-v1" in lines[0] or "scenario" in lines[0]
+    assert not out.exists()
+
+
+def test_reversibility_run_in_the_cli_with_a_table(cli, one_point_table, tmp_path):
+    table, _, _ = one_point_table
+    out = tmp_path / "rev"
+    code, _, err = cli("coverage", "-g", "no-safety,reversibility", "--runs", "1", "--seed", "2", "--cycle-table", str(table), "-o", str(out), "--quiet")
+    assert code == 0, err
+    assert (out / "trajectory-reversibility.png").is_file()
+    assert (out / "logs" / "reversibility-run0.mcap").is_file()
+    assert not (out / "cycles.rvt").exists()  # a given table is not copied
