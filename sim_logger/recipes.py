@@ -124,6 +124,7 @@ def load_recipe(path: str | Path) -> Recipe:
             raise RecipeError(f"{p}: {k}: unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
     defaults = {k: v for k, v in data.items() if k in _PART_KEYS and k not in ("name", "description")}
     parts_raw = data.get("parts")
+    parts: tuple[RecipePart, ...]
     if parts_raw is None:
         parts = (_part({}, defaults, f"{p}: recipe", p.parent),)
     else:

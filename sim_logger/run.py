@@ -171,8 +171,6 @@ def run(
         target = out_path
 
     se = sc.sensors
-    scan_kw = {"angle_min": se.angle_min, "angle_increment": se.angle_increment,
-               "range_min": se.range_min, "range_max": se.range_max}
     collisions = stalls = physics_steps = 0
     n_finite = 0
     sum_finite = 0.0
@@ -181,7 +179,8 @@ def run(
 
     def boundary(log: RunLogWriter, t: int, ranges: np.ndarray) -> None:
         nonlocal n_finite, sum_finite, smin, smax
-        log.scan(t, ranges, **scan_kw)
+        log.scan(t, ranges, angle_min=se.angle_min, angle_increment=se.angle_increment,
+                 range_min=se.range_min, range_max=se.range_max)
         ox, oy, oyaw = world.odom_pose
         log.odom(t, ox, oy, oyaw)
         gx, gy, gyaw = world.pose

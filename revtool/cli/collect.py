@@ -285,15 +285,9 @@ def command(
 ) -> None:
     """Run a simulator scenario with a movement pattern and write MCAP log(s).
 
-    One run and -o ending in .mcap writes that file; otherwise -o is a directory and run r
-    (seed S+r) writes DIR/<scenario>-<pattern>-s<S+r>.mcap (recipe parts with a name:
-    DIR/<part>-<scenario>-<pattern>-s<seed>.mcap). Files are written as <file>.part and
-    renamed when complete; existing files are kept unless --force. Ctrl-C or SIGTERM keeps
-    the completed runs and leaves no partial file at a final path.
+    One run with -o ending in .mcap writes that file; otherwise -o is a directory and run r (seed S+r) writes DIR/<scenario>-<pattern>-s<S+r>.mcap (recipe parts with a name: DIR/<part>-<scenario>-<pattern>-s<seed>.mcap). Files are written as <file>.part and renamed when complete; existing files are kept unless --force. Ctrl-C or SIGTERM keeps the completed runs and leaves no partial file at a final path.
 
-    Scenarios: khepera-triangle-v1, scitos-box-v1, scitos-room-v1, coverage-room-v1
-    (or your own .toml). Recipes (datasets/recipes): fig4.4-khepera-pairs,
-    fig4.5-scitos-pairs, fig4.7-scitos-continuous, appB-test3-preload, coverage-acquisition.
+    Scenarios: khepera-triangle-v1, scitos-box-v1, scitos-room-v1, coverage-room-v1, or your own scenario .toml. Recipes (datasets/recipes, or a recipe .toml path): fig4.4-khepera-pairs, fig4.5-scitos-pairs, fig4.7-scitos-continuous, appB-test3-preload, coverage-acquisition.
 
     Examples:
 
