@@ -584,6 +584,9 @@ def analyse_continuous(
     params = params or PairParams()
     params.validate()
     _check_table(table, source)
+    idx = consecutive_pairs(table)
+    if len(idx) == 0:
+        raise PairsError(f"{source}: no consecutive action pairs (every episode has a single step)")
     vec = table.action_vec
     nz = np.abs(vec[:, 0]) > params.trans_tol
     nz_r = np.abs(vec[:, 1]) > params.rot_tol
@@ -595,9 +598,6 @@ def analyse_continuous(
             "continuous actions (m_trans or m_rot varying)" + (" - use --mode discrete" if table.action_set else "")
         )
     kinds = step_kinds(vec, params.trans_tol, params.rot_tol)
-    idx = consecutive_pairs(table)
-    if len(idx) == 0:
-        raise PairsError(f"{source}: no consecutive action pairs (every episode has a single step)")
     sets = pair_sets(kinds[idx], kinds[idx + 1])
     keep = sets != SET_OTHER
     idx, sets = idx[keep], sets[keep]
