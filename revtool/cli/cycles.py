@@ -13,7 +13,7 @@ from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info, pro
 
 
 def command(
-    output: Annotated[Path, typer.Option("--output", "-o", help="Cycle table file to write.", show_default=False)],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Cycle table file to write.", show_default=False)] = None,
     scenario: Annotated[str, typer.Option("--scenario", help="Simulator scenario id or TOML file (its geometry).")] = "coverage-room-v1",
     log: Annotated[
         Path | None,
@@ -23,6 +23,18 @@ def command(
     grid: Annotated[float, typer.Option("--grid", min=0.001, help="Spacing of the analyzed object positions, m (§4.2: 0.03).")] = 0.03,
     c_min: Annotated[float, typer.Option("--c-min", max=0.0, help="C_min: cycles with C >= C_min are super-reversible.")] = -2.0,
     workers: Annotated[int, typer.Option("--workers", "-w", min=1, help="Processes (joblib) across positions.")] = 1,
+    check: Annotated[
+        Path | None,
+        typer.Option("--check", help="Instead of building: load TABLE for --scenario/--grid and replay every cycle on the world model.", show_default=False),
+    ] = None,
+    rules: Annotated[
+        Path | None,
+        typer.Option("--rules", help="Instead of building: ask the safety module of this rules file (with --state, --action).", show_default=False),
+    ] = None,
+    state: Annotated[
+        str | None, typer.Option("--state", help="Query state 'x,y,theta,ox,oy' (m, rad; world frame).", show_default=False)
+    ] = None,
+    action: Annotated[str | None, typer.Option("--action", help="Query action name.", show_default=False)] = None,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
@@ -47,9 +59,28 @@ def command(
       revtool cycles --scenario coverage-room-v1 --max-depth 10 -o short.rvt --json
 
       revtool cycles --log runs/acquisition.mcap -o cycles.rvt --force
+
+    Two more modes use a table instead of building one:
+
+      revtool cycles --check cycles.rvt --scenario coverage-room-v1
+
+      revtool cycles --rules rules.toml --state 3.0,3.0,0.0,3.45,3.3 --action F
     """
+    from revtool.errors import UsageError
     from revtool.rmm import CycleTable, OutcomeModel, load_geometry
 
+    modes = sum(x is not None for x in (output, check, rules))
+    if modes != 1:
+        raise UsageError("give exactly one of -o TABLE (build), --check TABLE or --rules RULES (query)")
+    if rules is not None:
+        _query(rules, state, action, json_out)
+        return
+    if state is not None or action is not None:
+        raise UsageError("--state and --action go with --rules")
+    if check is not None:
+        _check(check, scenario, grid, json_out, quiet)
+        return
+    assert output is not None
     check_writable(output, force=force)
     geom = load_geometry(scenario)
     if log is not None:
@@ -77,3 +108,57 @@ def command(
         for name, row in summary["per_action"].items():
             med = "-" if row["median_cost"] is None else f"{row['median_cost']:.2f}"
             info(f"  {name}: {row['points']} points, {row['with_cycle']} with a cycle, median cost {med}", quiet=quiet)
+
+
+def _check(path: Path, scenario: str, grid: float, json_out: bool, quiet: bool) -> None:
+    import math
+
+    from revtool.errors import ModelFileError
+    from revtool.rmm import CycleTable, load_geometry
+    from revtool.rmm.search import replay_cost
+
+    geom = load_geometry(scenario)
+    table = CycleTable.load(path, scenario=geom.scenario, grid=grid)
+    m = table.model
+    bad = 0
+    checked = 0
+    for row in range(len(table.action)):
+        if not math.isfinite(table.cost[row]):
+            continue
+        p = tuple(int(v) for v in table.paths[row, : table.length[row]])
+        c = replay_cost(table.action_set, p, tuple(table.points[row]), r_robot=m.robot_radius, r_object=m.object_radius,
+                        slide=m.slide_mean, cell=float(table.manifest.get("cell", 0.1)),
+                        sector=2 * math.pi / int(table.manifest.get("sectors", 36)))
+        checked += 1
+        if not math.isclose(c, float(table.cost[row]), rel_tol=0, abs_tol=1e-9):
+            bad += 1
+    if bad:
+        raise ModelFileError(f"{path}: {bad} of {checked} cycles do not replay to their stored cost on the world model")
+    summary = {"table": str(path), **table.summary(), "replayed": checked, "mismatches": 0}
+    if json_out:
+        emit_json(summary)
+    else:
+        info(f"{path}: {table.scenario}, grid {table.grid} m, {checked} cycles replayed, all match", quiet=quiet)
+
+
+def _query(rules: Path, state: str | None, action: str | None, json_out: bool) -> None:
+    from revtool.errors import UsageError
+    from revtool.safety import SafetyModule
+
+    if state is None or action is None:
+        raise UsageError("--rules needs --state x,y,theta,ox,oy and --action NAME")
+    try:
+        vals = [float(v) for v in state.split(",")]
+    except ValueError:
+        raise UsageError(f"--state {state!r}: expected five numbers x,y,theta,ox,oy") from None
+    if len(vals) != 5:
+        raise UsageError(f"--state {state!r}: expected five numbers x,y,theta,ox,oy")
+    sm = SafetyModule.from_rules(rules)
+    d = sm.query({"pose": vals[:3], "object": vals[3:]}, action)
+    out = {"allowed": d.allowed, "post_action": list(d.post_action), "reason": d.reason}
+    if json_out:
+        emit_json(out)
+    else:
+        verdict = "allowed" if d.allowed else "denied"
+        post = f", then {' '.join(map(str, d.post_action))}" if d.post_action else ""
+        typer.echo(f"{action}: {verdict}{post} ({d.reason})")

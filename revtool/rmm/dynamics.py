@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+CONTACT_TOL = 1e-9  # m
+
 
 @dataclass(frozen=True)
 class Room:
@@ -88,7 +90,10 @@ def step(
     with np.errstate(invalid="ignore"):
         t_c = along - np.sqrt(np.maximum(reach * reach - perp2, 0.0))
     # Contact when the object lies within the stadium swept by the robot disc, ahead of it.
-    contact = (perp2 < reach * reach) & (along > 0.0) & (t_c < dist)
+    # Grazing by less than CONTACT_TOL is no contact: exactly tangent cases (common on the
+    # 0.03 m grid) must not depend on float rounding.
+    inner = reach - CONTACT_TOL
+    contact = (perp2 < inner * inner) & (along > 0.0) & (t_c < dist - CONTACT_TOL)
     t_c = np.maximum(t_c, 0.0)
     travel = dist.copy()
     push = np.where(contact, dist - t_c + slide, 0.0)
@@ -118,4 +123,4 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-__all__ = ["Room", "step", "wrap_angle"]
+__all__ = ["CONTACT_TOL", "Room", "step", "wrap_angle"]

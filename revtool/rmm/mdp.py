@@ -25,7 +25,9 @@ measured std (one seeded generator per query, the same draws for every candidate
 outcome's transition probability ``P_{a_i}(s_i, s'_i)`` is the fraction of the outcomes
 in the cell of ``s_i`` that move on to the cell of ``s'_i``; ``R = −(metres or radians
 moved)``, and on a wall collision ``−100 ×`` the commanded length (the wheel odometry
-advances as commanded while the robot stalls, App. A §III).
+advances as commanded while the robot stalls, App. A §III). ``RMMParams.weight="none"``
+drops the ``P`` factor (the plain summed cost of each returning outcome): with the
+default, an outcome whose step lands in a cell few other outcomes reach counts less.
 
 "Returns to s" (``RMMParams.robot_returns``): by default the object must be back in its
 cell — the environment state (§3.3.2: "if the simulation predicts that none of the
@@ -67,6 +69,7 @@ class RMMParams:
     collision_factor: float = 100.0
     robot_returns: bool = False
     table_neighbours: int = 32
+    weight: str = "probability"  # "probability": Σ R·P (SPEC §10 as written); "none": Σ R
 
     def __post_init__(self) -> None:
         if not self.c_min >= self.c_rev:
@@ -78,6 +81,8 @@ class RMMParams:
                 raise ModelError(f"RMM: {name} must be >= 1, got {getattr(self, name)}")
         if not self.cell > 0:
             raise ModelError(f"RMM: cell must be > 0, got {self.cell}")
+        if self.weight not in ("probability", "none"):
+            raise ModelError(f"RMM: weight must be 'probability' or 'none', got {self.weight!r}")
 
     @property
     def sector(self) -> float:
@@ -348,7 +353,7 @@ class RMM:
             x, y, th = np.where(valid, nx, x), np.where(valid, ny, y), np.where(valid, nth, th)
             ox, oy = np.where(valid, nox, ox), np.where(valid, noy, oy)
             new_cells = self._cells(s, x, y, th, ox, oy)
-            prob = _transition_probability(cells, new_cells)
+            prob = _transition_probability(cells, new_cells) if prm.weight == "probability" else 1.0
             total += np.where(valid, reward * prob, 0.0)
             cells = new_cells
         half = prm.cell / 2.0

@@ -1,0 +1,162 @@
+"""The exact cycle search equals plain enumeration; dynamics; symmetry; the cycle table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from revtool.errors import ModelError, ModelFileError
+from revtool.rmm import CycleSearch, CycleTable, OutcomeModel, load_geometry, plain_enumeration
+from revtool.rmm.dynamics import Room, step
+from revtool.rmm.search import replay_cost
+from revtool.steptable import Action, ActionSet
+
+
+@pytest.fixture(scope="module")
+def geom():
+    return load_geometry("coverage-room-v1")
+
+
+@pytest.fixture(scope="module")
+def model(geom):
+    return OutcomeModel.nominal(geom)
+
+
+def test_contact_model_pushes_along_the_motion():
+    # Object 0.5 m ahead, radii 0.27 + 0.15: contact after 0.08 m, pushed the remaining 0.52 m.
+    x, y, th, ox, oy, travel, hit = step(0.0, 0.0, 0.0, 0.5, 0.0, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
+    assert float(x) == pytest.approx(0.6) and float(ox) == pytest.approx(1.02) and float(oy) == 0.0
+    assert not bool(hit)
+    # Off-centre contact: still pushed along the motion direction.
+    _, _, _, ox, oy, _, _ = step(0.0, 0.0, 0.0, 0.5, 0.3, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
+    assert float(oy) == 0.3 and float(ox) == pytest.approx(0.6 + math.sqrt(0.42**2 - 0.3**2))
+    # Out of reach laterally, or behind: untouched. Rotations never touch.
+    assert float(step(0, 0, 0, 0.5, 0.43, 0.6, 0, 0, r_robot=0.27, r_object=0.15)[3]) == 0.5
+    assert float(step(0, 0, 0, -0.5, 0.0, 0.6, 0, 0, r_robot=0.27, r_object=0.15)[3]) == -0.5
+    assert float(step(0, 0, 0, 0.43, 0.0, 0.0, 0, 1.0, r_robot=0.27, r_object=0.15)[3]) == 0.43
+    # Slide: the object travels farther than the robot pushes it.
+    assert float(step(0, 0, 0, 0.5, 0.0, 0.6, 0, 0, r_robot=0.27, r_object=0.15, slide=0.05)[3]) == pytest.approx(1.07)
+
+
+def test_walls_stop_the_robot_and_the_object():
+    room = Room(0.0, 0.0, 2.0, 2.0)
+    x, _, _, _, _, travel, hit = step(1.5, 1.0, 0.0, 0.2, 0.2, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15, room=room)
+    assert bool(hit) and float(x) == pytest.approx(1.73) and float(travel) == pytest.approx(0.23)
+    # Pushing the object into the wall: it stops at the wall, the robot against it.
+    x, _, _, ox, _, _, hit = step(1.0, 1.0, 0.0, 1.5, 1.0, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15, room=room)
+    assert bool(hit) and float(ox) == pytest.approx(1.85) and float(x) == pytest.approx(1.43)
+
+
+# Positions (robot frame) and first actions: cycles of 2 and 8 actions, none, and random ones.
+CASES = [((0.03, 0.42), "f"), ((0.03, -0.42), "F"), ((0.12, 0.42), "f"), ((0.5, 0.0), "F"), ((0.45, 0.3), "F")]
+
+
+def _random_cases(n: int, seed: int = 3) -> list[tuple[tuple[float, float], str]]:
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        x, y = rng.uniform(-1.0, 1.0), rng.uniform(-0.45, 0.45)
+        if math.hypot(x, y) >= 0.42:
+            out.append(((round(x / 0.03) * 0.03, round(y / 0.03) * 0.03), str(rng.choice(["f", "F", "b", "B"]))))
+    return out
+
+
+@pytest.mark.parametrize("obj,action", CASES + _random_cases(4), ids=lambda v: str(v))
+def test_search_equals_plain_enumeration(geom, obj, action):
+    aset = geom.action_set
+    a = aset.index(action)
+    kw = dict(r_robot=geom.robot_radius, r_object=geom.object_radius)
+    ref = plain_enumeration(aset, obj, a, max_len=8, **kw)
+    got = CycleSearch(aset, max_len=8, **kw).best(obj, a)
+    if math.isnan(ref.cost):
+        assert math.isnan(got.cost)
+        return
+    assert got.cost == pytest.approx(ref.cost, abs=1e-9) or (got.cost == ref.cost == math.inf)
+    if got.found:
+        assert got.path[0] == a and len(got.path) <= 8
+        assert replay_cost(aset, got.path, obj, **kw) == pytest.approx(got.cost, abs=1e-9)
+
+
+def test_a_nontrivial_cycle_is_among_the_cases(geom):
+    aset = geom.action_set
+    got = CycleSearch(aset, max_len=8, r_robot=geom.robot_radius, r_object=geom.object_radius).best((0.03, 0.42), 0)
+    assert got.found and len(got.path) == 8 and got.cost > 2.0  # goes around, not just f b
+
+
+def test_search_with_slide_equals_plain_enumeration(geom):
+    aset = geom.action_set
+    kw = dict(r_robot=geom.robot_radius, r_object=geom.object_radius, slide=np.array([0.02, 0.05, 0.02, 0.05, 0, 0]))
+    for obj in [(0.03, 0.42), (0.3, 0.36)]:
+        ref = plain_enumeration(aset, obj, 0, max_len=7, **kw)
+        got = CycleSearch(aset, max_len=7, **kw).best(obj, 0)
+        assert got.cost == ref.cost or got.cost == pytest.approx(ref.cost, abs=1e-9)
+
+
+def test_lattice_requirements():
+    bad = ActionSet((Action("F", (0.15, 0.0)), Action("L", (0.0, math.radians(42.0)))))
+    with pytest.raises(ModelError, match="2π/n"):
+        CycleSearch(bad, r_robot=0.27, r_object=0.15)
+    coarse = ActionSet((Action("F", (0.05, 0.0)), Action("L", (0.0, math.pi / 2))))
+    with pytest.raises(ModelError, match="too coarse"):
+        CycleSearch(coarse, r_robot=0.27, r_object=0.15)
+
+
+@pytest.fixture(scope="module")
+def small_table(model):
+    return CycleTable.build(model, max_len=6)
+
+
+def test_symmetry_gives_the_same_table(model, small_table):
+    direct = CycleTable.build(model, max_len=6, symmetry=False)
+    assert np.array_equal(small_table.points, direct.points)
+    assert np.array_equal(small_table.cost, direct.cost)
+    assert small_table.manifest["search"]["canonical_problems"] < direct.manifest["search"]["canonical_problems"] / 3
+
+
+def test_table_cycles_replay(model, small_table):
+    kw = dict(r_robot=model.robot_radius, r_object=model.object_radius)
+    fin = np.flatnonzero(np.isfinite(small_table.cost))
+    assert len(fin) > 100
+    for row in fin:
+        p = tuple(int(v) for v in small_table.paths[row, : small_table.length[row]])
+        assert p[0] == small_table.action[row]
+        assert replay_cost(model.action_set, p, tuple(small_table.points[row]), **kw) == pytest.approx(
+            small_table.cost[row], abs=1e-9
+        )
+    assert np.array_equal(small_table.super_reversible, np.isfinite(small_table.cost) & (small_table.cost <= 2.0))
+
+
+def test_lookup_in_the_world_frame(small_table):
+    # Object 0.42 m to the robot's left, 0.12 ahead: f grazes it; f b undoes it.
+    c = small_table.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f")
+    assert c is not None and c.path == ("f", "b") and c.undo == ("b",) and c.super_reversible
+    assert c.cost == pytest.approx(-0.3)
+    # The same relative situation with the robot turned by 90 degrees.
+    c2 = small_table.lookup((2.0, 3.0, math.pi / 2), (2.0 - 0.42, 3.12), "f")
+    assert c2 == c
+    # An object far away: nothing to undo. No cycle within 6 actions: -inf, empty path.
+    assert small_table.lookup((2.0, 3.0, 0.0), (5.0, 5.0), "F") is None
+    none = small_table.lookup((2.0, 3.0, 0.0), (2.5, 3.0), "F")
+    assert none is not None and not none.found and none.path == ()
+    assert small_table.moves_object((2.0, 3.0, 0.0), (2.5, 3.0), "F")
+    assert small_table.candidates((2.0, 3.0, 0.0), (2.12, 3.42), "f", k=4)[0] == c
+    with pytest.raises(ModelError, match="unknown action"):
+        small_table.lookup((2.0, 3.0, 0.0), (2.5, 3.0), "X")
+
+
+def test_table_file_roundtrip_and_rejections(small_table, tmp_path):
+    path = small_table.save(tmp_path / "c.rvt")
+    back = CycleTable.load(path, scenario="coverage-room-v1", grid=0.03)
+    assert np.array_equal(back.cost, small_table.cost) and np.array_equal(back.paths, small_table.paths)
+    assert back.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f") == small_table.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f")
+    with pytest.raises(ModelFileError, match="built for scenario 'coverage-room-v1', not 'other-room-v1'"):
+        CycleTable.load(path, scenario="other-room-v1")
+    with pytest.raises(ModelFileError, match="0.03 m grid, not 0.05 m"):
+        CycleTable.load(path, grid=0.05)
+    from revtool import modelfile
+
+    other = modelfile.save(tmp_path / "q.rvt", "qtable", {}, {"q": np.zeros(3)})
+    with pytest.raises(ModelFileError, match="expected a 'cycle-table'"):
+        CycleTable.load(other)
