@@ -15,6 +15,7 @@ Public API::
     step.collision, step.stalled, step.odom_delta, step.achieved_delta, step.pose_after
     world.place_object(3.0, 2.5)                   # coverage room: move the round object
     summary = run("khepera-triangle-v1", "pairs", 5200, seed=1, out_path="k.mcap")
+    env = SimEnv("khepera-triangle-v1")            # Gymnasium-style reset()/step()
 
 Modules: :mod:`~sim_logger.scenario` (TOML scenarios, package data in ``scenarios/``),
 :mod:`~sim_logger.world` (pymunk world, action execution), :mod:`~sim_logger.robots`
@@ -23,6 +24,7 @@ Modules: :mod:`~sim_logger.scenario` (TOML scenarios, package data in ``scenario
 (the writer).
 """
 
+from sim_logger.env import SimEnv
 from sim_logger.errors import PatternError, ScenarioError, SimError
 from sim_logger.patterns import PATTERNS, make_pattern
 from sim_logger.run import VERSION as __version__
@@ -36,6 +38,7 @@ __all__ = [
     "RunSummary",
     "Scenario",
     "ScenarioError",
+    "SimEnv",
     "SimError",
     "StepResult",
     "World",

@@ -155,6 +155,8 @@ class World:
         self.space = space
         self._add_walls()
         start = pose if pose is not None else sc.start
+        if self.caster.clearance(start[0], start[1]) < sc.robot.radius - ph.collision_slop:
+            raise SimError(f"{sc.id}: start pose ({start[0]}, {start[1]}) puts the robot into a wall or furniture")
         self.robot: Robot = build_robot(space, sc.robot, start, self.dt)
         self.object_body: pymunk.Body | None = None
         if sc.object is not None:

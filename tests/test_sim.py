@@ -324,3 +324,25 @@ def test_model_pairs_from_a_model_file_and_a_chooser(tmp_path):
         make_pattern("model-pairs", sc, np.random.default_rng(0), model=junk)
     with pytest.raises(PatternError, match="valid: pairs, model-pairs, continuous, random"):
         make_pattern("zigzag", sc, np.random.default_rng(0))
+
+
+def test_gymnasium_style_env():
+    from sim_logger import SimEnv
+
+    env = SimEnv("khepera-triangle-v1", max_steps=5)
+    obs, info = env.reset(seed=1)
+    assert obs.shape == env.observation_shape == (8,) and np.isfinite(obs).all() and obs.max() <= 100.0
+    rollout = []
+    for k in range(5):
+        obs, reward, terminated, truncated, info = env.step(k % 4)
+        rollout.append((tuple(obs), reward, info["collision"]))
+        assert not terminated and truncated == (k == 4)
+        assert {"collision", "stalled", "completed", "pose"} <= set(info)
+    env.reset(seed=1)
+    assert [(tuple(env.step(k % 4)[0]), ) for k in range(5)] == [(r[0],) for r in rollout]
+
+
+def test_start_pose_inside_a_wall_is_refused():
+    world = World("khepera-triangle-v1")
+    with pytest.raises(SimError, match="into a wall"):
+        world.reset(pose=(0.01, 0.05, 0.0))
