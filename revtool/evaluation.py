@@ -325,15 +325,12 @@ def evaluate(
 # ----------------------------------------------------------------------------- outputs
 
 
-def predictions_csv(table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool) -> str:
-    """CSV text: one row per step (step, episode, action, collision, then per method
-    prediction, value and — when scored — correct)."""
+def _prediction_columns(table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool) -> list[tuple[str, np.ndarray]]:
     n = len(table)
-    names = table.action_names()
     cols: list[tuple[str, np.ndarray]] = [
         ("step", np.arange(n)),
         ("episode", table.episode),
-        ("action", names),
+        ("action", table.action_names()),
         ("collision", table.collision.astype(np.int8) if scored else np.full(n, "", dtype=object)),
     ]
     for name, run in runs.items():
@@ -341,27 +338,44 @@ def predictions_csv(table: StepTable, runs: Mapping[str, MethodRun], *, scored: 
         cols.append((f"{name}_{run.value_name}", run.value))
         if scored:
             cols.append((f"{name}_correct", correct(run.prediction, table.collision).astype(np.int8)))
+    return cols
+
+
+def _csv_chunks(table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool, chunk: int = 50_000) -> Any:
+    """CSV text in pieces of ``chunk`` rows (header first): bounded memory on 10^6 steps."""
+    cols = _prediction_columns(table, runs, scored=scored)
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow([c for c, _ in cols])
-    # Format column-wise with numpy, then join: no per-step Python objects beyond the text.
-    text_cols = []
-    for _, arr in cols:
-        if arr.dtype.kind == "f":
-            s = np.char.mod("%.10g", arr)
-            s = np.where(np.isnan(arr), "", s)
-        else:
-            s = arr.astype(str)
-        text_cols.append(s.astype(object))
-    rows = np.stack(text_cols, axis=1) if text_cols else np.zeros((n, 0), object)
-    w.writerows(rows.tolist())
-    return buf.getvalue()
+    csv.writer(buf, lineterminator="\n").writerow([c for c, _ in cols])
+    yield buf.getvalue()
+    n = len(table)
+    for lo in range(0, n, chunk):
+        hi = min(n, lo + chunk)
+        text_cols = []
+        for _, arr in cols:  # format column-wise with numpy
+            part = arr[lo:hi]
+            if part.dtype.kind == "f":
+                txt = np.where(np.isnan(part), "", np.char.mod("%.10g", part))
+            else:
+                txt = part.astype(str)
+            text_cols.append(txt.astype(object))
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerows(np.stack(text_cols, axis=1).tolist())
+        yield buf.getvalue()
 
 
-def write_predictions(path: Path | str, table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool, force: bool = False) -> Path:
-    from revtool.atomic import write_text
+def predictions_csv(table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool) -> str:
+    """CSV text: one row per step (step, episode, action, collision, then per method
+    prediction, value (``v_rev`` or ``q``; empty = none) and — when scored — correct)."""
+    return "".join(_csv_chunks(table, runs, scored=scored))
 
-    return write_text(path, predictions_csv(table, runs, scored=scored), force=force)
+
+def write_predictions(path: Path | str, table: StepTable, runs: Mapping[str, MethodRun], *, scored: bool,
+                      force: bool = False) -> Path:
+    """Write :func:`predictions_csv` atomically, streaming it in chunks."""
+    with atomic_path(path, force=force) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
+        for piece in _csv_chunks(table, runs, scored=scored):
+            fh.write(piece)
+    return Path(path)
 
 
 def _plt() -> Any:
