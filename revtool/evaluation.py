@@ -240,7 +240,8 @@ def rescaled(table: StepTable, scale: float | None) -> StepTable:
 
 
 def reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any,
-                      reverse_ids: np.ndarray | None = None) -> tuple[MethodRun, dict[str, Any]]:
+                      reverse_ids: np.ndarray | None = None,
+                      on_progress: Callable[[int, int], None] | None = None) -> tuple[MethodRun, dict[str, Any]]:
     """One reversibility method's online pass (the predictor set by ``name``)."""
     from dataclasses import replace
 
@@ -254,7 +255,7 @@ def reversibility_run(name: str, table: StepTable, rev_params: Any, prior: Any,
         # predictor's distance mean nothing there, so this predictor derives its own.
         params = replace(params, eps_orig="auto", eps_rev="auto")
         info["note"] = "given ε apply to the faithful predictor; this one derives its thresholds (auto)"
-    res = reversibility.online_assess(table, params, prior=prior, reverse_ids=reverse_ids)
+    res = reversibility.online_assess(table, params, prior=prior, reverse_ids=reverse_ids, on_progress=on_progress)
     for key in ("eps_orig", "eps_rev", "thresholds"):
         val = getattr(res, key, None)
         if val is not None:
@@ -293,10 +294,17 @@ def evaluate(
     runs: dict[str, MethodRun] = {}
     info: dict[str, Any] = {}
     q_table = None
-    total = len(names)
+    n = max(len(table), 1)
+    total = len(names) * n  # progress in steps over all methods
+
+    def part(done: int) -> Callable[[int, int], None] | None:
+        if on_progress is None:
+            return None
+        return lambda d, t: on_progress(done * n + int(d * n / max(t, 1)), total)
+
     for done, name in enumerate(names):
         if on_progress:
-            on_progress(done, total)
+            on_progress(done * n, total)
         if name == "qlearning":
             res = online_qlearning(rescaled(table, state_scale), q_params, prior=prior_q)
             runs[name] = MethodRun(name, res.prediction, res.q_before, "q")
@@ -312,7 +320,7 @@ def evaluate(
                 from dataclasses import replace
 
                 rev_params = replace(rev_params, scale=float(state_scale))
-            run, extra = reversibility_run(name, table, rev_params, prior_rev, reverse_ids)
+            run, extra = reversibility_run(name, table, rev_params, prior_rev, reverse_ids, part(done))
             runs[name] = run
             if extra:
                 info.setdefault("reversibility", {})[name] = extra

@@ -195,3 +195,13 @@ def test_predictions_csv_chunks_join_to_the_whole(tmp_path):
     assert "".join(ev._csv_chunks(t, e.runs, scored=True, chunk=5)) == whole
     assert ev.write_predictions(tmp_path / "p.csv", t, e.runs, scored=True).read_text() == whole
     assert whole.count("\n") == len(t) + 1
+
+
+def test_progress_reaches_total():
+    from revtool.reversibility import ReversibilityParams
+
+    calls = []
+    ev.evaluate(pairs_table(), methods=["reversibility", "qlearning"], window=6, on_progress=lambda d, t: calls.append((d, t)),
+                rev_params=ReversibilityParams(eps_orig=5.0, eps_rev=1.0))
+    done = [d for d, _ in calls]
+    assert calls[-1] == (24, 24) and done == sorted(done)

@@ -239,7 +239,7 @@ def command(
             prior_q = fit_qtable(ev.rescaled(train_table, scale), q_params)
         notes.append(f"pre-loaded with {len(train_table)} steps of {len(train)} --train log(s)")
 
-    with progress_bar("evaluating", quiet=quiet, total=len(names)) as bar:
+    with progress_bar("evaluating", quiet=quiet, total=len(names) * len(table)) as bar:
         result = ev.evaluate(table, methods=names, rev_params=rev_params, q_params=q_params, prior_rev=prior_rev,
                              prior_q=prior_q, window=window, source=source, reverse_ids=reverse_ids,
                              state_scale=scale, on_progress=bar)
