@@ -24,6 +24,7 @@ from revtool.coverage.metrics import covered_cells
 from revtool.coverage.runlog import write_run_log
 from revtool.coverage.setup import CoverageSetup, random_object_position
 from revtool.coverage.simworld import SimWorld
+from revtool.coverage.world import StepRecord
 
 
 def acquire(setup: CoverageSetup, folder: Path | None, *, episodes: int = 60, steps: int = 60, seed: int = 0, near: float = 0.9) -> tuple[list[Path], list[EpisodeResult]]:
@@ -42,7 +43,7 @@ def acquire(setup: CoverageSetup, folder: Path | None, *, episodes: int = 60, st
         else:
             obj = random_object_position(setup, rng)
         world = SimWorld(setup, obj, seed=seed * 1000 + ep, start=start)
-        recs = []
+        recs: list[StepRecord] = []
         while len(recs) < steps:
             a = names[int(rng.integers(len(names)))]
             for act in (a, setup.reverse[a], names[int(rng.integers(len(names)))]):

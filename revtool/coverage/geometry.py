@@ -118,7 +118,7 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return np.mod(np.asarray(a, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
 
 
-def segments_hit_box(p0: np.ndarray, p1: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray:
+def segments_hit_box(p0: np.ndarray, p1: np.ndarray, box: tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray, float | np.ndarray]) -> np.ndarray:
     """Whether each segment ``p0[i] -> p1[i]`` (…, 2) meets the closed box (Liang–Barsky).
 
     The box bounds may be arrays; everything broadcasts.

@@ -18,9 +18,10 @@ the safety module's query (§3.2, Fig. 3.1) seen from the coverage task:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -105,6 +106,7 @@ class Reversibility:
         self.table = table
         self.rmm = RMM(OutcomeModel.nominal(geom), room=geom.room, table=table, params=RMMParams(seed=seed))
         self._state = State
+        self._query: Callable[[Any, str], Any]
         try:
             from revtool.safety import SafetyModule
         except ImportError:  # safety module not installed: with no rules it is the RMM alone

@@ -140,14 +140,14 @@ class KinematicWorld:
         self.footprint = setup.footprint
         self.object_radius = setup.object_radius
         self.actions = dict(setup.actions)
-        self._pose = tuple(map(float, setup.start))
+        self._pose: tuple[float, float, float] = (float(setup.start[0]), float(setup.start[1]), float(setup.start[2]))
         self._obj = (float(object_xy[0]), float(object_xy[1]))
         self._t = 0
         self.noise = noise
         self._rng = np.random.default_rng(seed)
 
     def pose(self) -> tuple[float, float, float]:
-        return self._pose  # type: ignore[return-value]
+        return self._pose
 
     def object_position(self) -> tuple[float, float]:
         return self._obj

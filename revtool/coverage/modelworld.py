@@ -34,12 +34,13 @@ class ModelWorld:
         self._names = list(self._model.action_set.names)
         self._noise = noise
         self._rng = np.random.default_rng(seed)
-        self._pose = tuple(map(float, start if start is not None else setup.start))
+        s0 = start if start is not None else setup.start
+        self._pose: tuple[float, float, float] = (float(s0[0]), float(s0[1]), float(s0[2]))
         self._obj = (float(object_xy[0]), float(object_xy[1]))
         self._t = 0
 
     def pose(self) -> tuple[float, float, float]:
-        return self._pose  # type: ignore[return-value]
+        return self._pose
 
     def object_position(self) -> tuple[float, float]:
         return self._obj
@@ -55,8 +56,8 @@ class ModelWorld:
         d = m.mean[a] + (m.std[a] * self._rng.standard_normal(3) if self._noise else 0.0)
         x, y, th = self._pose
         ox, oy = self._obj
-        nx, ny, nth, nox, noy, _, hit = step(x, y, th, ox, oy, d[0], d[1], d[2], r_robot=m.robot_radius,
-                                            r_object=m.object_radius, room=self._room)
+        nx, ny, nth, nox, noy, _, hit = step(*(np.asarray(v, dtype=np.float64) for v in (x, y, th, ox, oy, d[0], d[1], d[2])),
+                                             r_robot=m.robot_radius, r_object=m.object_radius, room=self._room)
         before, obj_before = self._pose, self._obj
         self._pose = (float(nx), float(ny), float(nth))
         self._obj = (float(nox), float(noy))
