@@ -237,3 +237,16 @@ def test_pairs_file(cli, tmp_path):
     bad.write_text(json.dumps({"format": "revtool-reverse-pairs", "version": 1, "kind": "discrete", "reverse": {"F": "X"}}))
     code, _, err = cli("evaluate", str(log), "--methods", "reversibility", "--pairs", str(bad))
     assert "X" in one_error_line(code, err)
+
+
+def test_export_writes_the_qtable_with_its_tiling(cli, tmp_path):
+    log = wall_log(tmp_path / "wall.mcap")
+    qt = tmp_path / "q.revtool"
+    code, _, err = cli("evaluate", str(log), "--methods", "qlearning", "--tile", "50", "--save-qtable", str(qt), "-q")
+    assert code == 0, err
+    code, _, err = cli("export", str(qt), "--format", "json", "-o", str(tmp_path / "q.json"), "-q")
+    assert code == 0, err
+    data = json.loads((tmp_path / "q.json").read_text())
+    assert data["kind"] == "qtable"
+    assert data["manifest"]["tiling"]["tile"] == [50.0, 50.0]
+    assert data["manifest"]["params"]["variant"] == "appB"

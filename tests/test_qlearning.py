@@ -219,3 +219,13 @@ def test_continuous_actions_keyed_by_vector():
     assert res.prediction.tolist() == [-1, -1, 1, 0]
     keys = ql.action_keys(t)
     assert keys[0] == keys[2] and keys[1] == keys[3] and np.all(keys < 0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10**6), perm_seed=st.integers(0, 100))
+def test_channel_permutation_leaves_predictions_unchanged(seed, perm_seed):
+    t = _random_table(seed, 200, 4)
+    perm = np.random.default_rng(perm_seed).permutation(4)
+    a = ql.online_qlearning(t, ql.QParams(tile=150)).prediction
+    b = ql.online_qlearning(t.with_channels(perm), ql.QParams(tile=150)).prediction
+    assert np.array_equal(a, b)
