@@ -142,10 +142,14 @@ def main() -> None:
         m = r.summary()["methods"][name]
         print(f"  {name:24s} {per_method[name]:6.1f} s ({len(table) / per_method[name]:>9,.0f} steps/s)  final window "
               f"{m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  no prediction {m['no_prediction']}")
+    t0 = time.perf_counter()
+    ev.evaluate(table, rev_params=rev_params, q_params=qp, workers=2)
+    t_par = time.perf_counter() - t0
+    print(f"full evaluation with --workers 2 (methods in threads): {t_par:.1f} s = {len(table) / t_par:,.0f} steps/s; "
+          f"ratio to the ≈60 s budget {t_par / 60:.2f}; {total / t_par:.2f}x the sequential run")
     # The brute force is O(N * M) with M ~ N/3 reversibilities: its cost grows ~ quadratically.
     naive_full = t_rev_ref * (len(table) / len(prefix)) ** 2
-    print(f"full evaluation (3 methods + scoring): {total:.1f} s for {len(table)} steps = {len(table) / total:,.0f} steps/s; "
-          f"ratio to the ≈60 s budget {total / 60:.2f}")
+    print(f"full evaluation, methods one after another: {total:.1f} s for {len(table)} steps = {len(table) / total:,.0f} steps/s")
     print(f"reversibility speed-up over the naive brute force: {naive_full / per_method['reversibility']:,.0f}x "
           f"(naive measured on {len(prefix)} steps: {t_rev_ref:.1f} s, extrapolated quadratically to {len(table)} steps)")
     try:

@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import csv
 import io
+import threading
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -275,6 +277,7 @@ def evaluate(
     source: str = "log",
     reverse_ids: np.ndarray | None = None,
     state_scale: float | None = None,
+    workers: int = 1,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> Evaluation:
     """Run every method online over ``table`` and score it on the collision ground truth.
@@ -283,7 +286,8 @@ def evaluate(
     set per method); ``prior_rev`` / ``prior_q`` pre-load experience from other logs;
     ``reverse_ids`` overrides the log's reverse pairs (reversibility methods);
     ``state_scale`` rescales the states of both methods to metres × ``state_scale`` (the
-    Q-learning tile is then in those units).
+    Q-learning tile is then in those units); ``workers > 1`` runs the methods in threads
+    (results are the same; the order of the methods is kept).
     """
     names = check_methods(methods)
     _ground_truth(table, source)
@@ -296,36 +300,53 @@ def evaluate(
     q_table = None
     n = max(len(table), 1)
     total = len(names) * n  # progress in steps over all methods
+    progress = [0] * len(names)
+    lock = threading.Lock()
 
-    def part(done: int) -> Callable[[int, int], None] | None:
+    def report(i: int, d: int, t: int) -> None:
         if on_progress is None:
-            return None
-        return lambda d, t: on_progress(done * n + int(d * n / max(t, 1)), total)
+            return
+        with lock:
+            progress[i] = max(progress[i], int(d * n / max(t, 1)))
+            on_progress(sum(progress), total)
 
-    for done, name in enumerate(names):
-        if on_progress:
-            on_progress(done * n, total)
+    if rev_params is None and any(m in REVERSIBILITY_METHODS for m in names):
+        from revtool.reversibility import ReversibilityParams
+
+        rev_params = ReversibilityParams()
+    if state_scale is not None and rev_params is not None:
+        from dataclasses import replace
+
+        rev_params = replace(rev_params, scale=float(state_scale))
+
+    def run_one(i: int) -> tuple[MethodRun, dict[str, Any], QTable | None]:
+        name = names[i]
         if name == "qlearning":
             res = online_qlearning(rescaled(table, state_scale), q_params, prior=prior_q)
-            runs[name] = MethodRun(name, res.prediction, res.q_before, "q")
-            q_table = res.table
-            info["qlearning"] = {**res.table.params.to_dict(), "cells": len(res.table),
-                                 "preloaded_cells": len(prior_q) if prior_q is not None else 0}
+            extra = {**res.table.params.to_dict(), "cells": len(res.table),
+                     "preloaded_cells": len(prior_q) if prior_q is not None else 0}
+            out = MethodRun(name, res.prediction, res.q_before, "q"), extra, res.table
         else:
-            if rev_params is None:
-                from revtool.reversibility import ReversibilityParams
+            run, extra = reversibility_run(name, table, rev_params, prior_rev, reverse_ids,
+                                           lambda d, t: report(i, d, t))
+            out = run, extra, None
+        report(i, 1, 1)
+        return out
 
-                rev_params = ReversibilityParams()
-            if state_scale is not None:
-                from dataclasses import replace
-
-                rev_params = replace(rev_params, scale=float(state_scale))
-            run, extra = reversibility_run(name, table, rev_params, prior_rev, reverse_ids, part(done))
-            runs[name] = run
-            if extra:
-                info.setdefault("reversibility", {})[name] = extra
-    if on_progress:
-        on_progress(total, total)
+    report(0, 0, 1)
+    if workers > 1 and len(names) > 1:
+        # Methods are independent; the engines spend their time in numpy, which releases the GIL.
+        with ThreadPoolExecutor(min(workers, len(names))) as pool:
+            outs = list(pool.map(run_one, range(len(names))))
+    else:
+        outs = [run_one(i) for i in range(len(names))]
+    for name, (run, extra, qt) in zip(names, outs, strict=True):
+        runs[name] = run
+        if name == "qlearning":
+            info["qlearning"] = extra
+            q_table = qt
+        elif extra:
+            info.setdefault("reversibility", {})[name] = extra
     names_tuple = table.action_set.names if table.action_set else ()
     return Evaluation(window, table.collision.copy(), table.action_id.copy(), names_tuple, runs, info, q_table)
 

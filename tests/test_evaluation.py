@@ -205,3 +205,14 @@ def test_progress_reaches_total():
                 rev_params=ReversibilityParams(eps_orig=5.0, eps_rev=1.0))
     done = [d for d, _ in calls]
     assert calls[-1] == (24, 24) and done == sorted(done)
+
+
+def test_threads_give_the_same_result():
+    from revtool.reversibility import ReversibilityParams
+
+    t = pairs_table()
+    p = ReversibilityParams(eps_orig=5.0, eps_rev=1.0)
+    one = ev.evaluate(t, window=6, rev_params=p, methods=["reversibility", "qlearning"], workers=1)
+    two = ev.evaluate(t, window=6, rev_params=p, methods=["reversibility", "qlearning"], workers=2)
+    assert list(two.runs) == ["reversibility", "qlearning"]
+    assert one.summary() == two.summary()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -77,6 +78,9 @@ PairsOpt = Annotated[
     Path | None, typer.Option("--pairs", help="Reverse-pair table (from identify-pairs); default: the log's own pairs.", show_default=False)
 ]
 BandsOpt = Annotated[str, typer.Option("--bands", help="Thesis bands on the plot: auto (pre-loaded with --train/--model), simulated, preloaded, none.")]
+WorkersOpt = Annotated[
+    int, typer.Option("--workers", min=0, help="Run the methods in this many threads (0: one per method, up to the CPU count).")
+]
 TitleOpt = Annotated[str | None, typer.Option("--title", help="Plot title.", show_default=False)]
 
 
@@ -142,6 +146,7 @@ def command(
     pairs: PairsOpt = None,
     bands: BandsOpt = "auto",
     title: TitleOpt = None,
+    workers: WorkersOpt = 0,
     topic_map: TopicMapOpt = None,
     scan_topic: ScanTopicOpt = None,
     odom_topic: OdomTopicOpt = None,
@@ -242,7 +247,8 @@ def command(
     with progress_bar("evaluating", quiet=quiet, total=len(names) * len(table)) as bar:
         result = ev.evaluate(table, methods=names, rev_params=rev_params, q_params=q_params, prior_rev=prior_rev,
                              prior_q=prior_q, window=window, source=source, reverse_ids=reverse_ids,
-                             state_scale=scale, on_progress=bar)
+                             state_scale=scale, workers=workers or min(len(names), os.cpu_count() or 1),
+                             on_progress=bar)
     span = _tile_warning(table, result, names)
     summary = result.summary()
     summary["logs"] = [str(p) for p in logs]
