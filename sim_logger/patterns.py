@@ -16,7 +16,12 @@ generator, so changing the noise settings does not change the action sequence.
   else the scenario's.
 - ``continuous`` (§4.1.2): translation or rotation with equal probability,
   ``m_trans ~ U[-trans_max, trans_max]`` or ``m_rot ~ U[-rot_max, rot_max]`` (scenario
-  ``[patterns.continuous]``, default 1 m and 1.57 rad).
+  ``[patterns.continuous]``, default 1 m and 1.57 rad). The thesis room allowed
+  collision-free random motion; a random walk of 10^4 such motions drifts into any room's
+  walls, so with ``keep_clear > 0`` (``scitos-room-v1``: 0.1 m) a motion whose swept body
+  (a circle of the robot's footprint radius) would come closer than ``keep_clear`` to an
+  obstacle is redrawn, up to 20 times (the world's ground-truth geometry; data
+  acquisition only — the log still records every collision that happens).
 - ``random`` (data acquisition for §4.2): a uniformly random action every step.
 """
 
@@ -24,6 +29,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -53,7 +59,8 @@ class Pattern:
     def random_action(self) -> str:
         return self.names[int(self.rng.integers(len(self.names)))]
 
-    def next_action(self) -> Action:  # pragma: no cover - abstract
+    def next_action(self, world: Any = None) -> Action:  # pragma: no cover - abstract
+        """The next action; ``world`` (a :class:`sim_logger.world.World`) is optional context."""
         raise NotImplementedError
 
     def reverse_of(self, name: str, table: dict[str, str] | None = None) -> str:
@@ -76,7 +83,7 @@ class Pairs(Pattern):
         self._i = 0
         self._last = ""
 
-    def next_action(self) -> str:
+    def next_action(self, world: Any = None) -> str:
         phase = self._i % 3
         self._i += 1
         if phase == 1:
@@ -110,7 +117,7 @@ class ModelPairs(Pattern):
         self._i = 0
         self._last = ""
 
-    def next_action(self) -> str:
+    def next_action(self, world: Any = None) -> str:
         phase = self._i % 3
         self._i += 1
         if phase == 0:
@@ -178,11 +185,41 @@ class Continuous(Pattern):
 
     name = "continuous"
 
-    def next_action(self) -> tuple[float, float]:
+    def draw(self) -> tuple[float, float]:
         trans_max, rot_max = self.scenario.continuous
         if self.rng.random() < 0.5:
             return (float(self.rng.uniform(-trans_max, trans_max)), 0.0)
         return (0.0, float(self.rng.uniform(-rot_max, rot_max)))
+
+    def next_action(self, world: Any = None) -> tuple[float, float]:
+        keep = self.scenario.keep_clear
+        a = self.draw()
+        if keep <= 0.0 or world is None:
+            return a
+        for _ in range(MAX_REDRAWS):
+            if _clear(world, a, keep):
+                return a
+            a = self.draw()
+        return a
+
+
+MAX_REDRAWS = 20
+
+
+def _clear(world: Any, action: tuple[float, float], keep: float) -> bool:
+    """Whether the footprint circle stays ``keep`` away from obstacles along the motion."""
+    x, y, yaw = world.pose
+    need = world._footprint + keep
+    obj = world.object_position
+    extra = (obj[0], obj[1], world.scenario.object.radius) if obj is not None else None
+    trans = action[0]
+    n = max(1, math.ceil(abs(trans) / 0.05))
+    c, s = math.cos(yaw), math.sin(yaw)
+    for k in range(n + 1):
+        d = trans * k / n
+        if world.caster.clearance(x + c * d, y + s * d, extra) < need:
+            return False
+    return True
 
 
 class Random(Pattern):
@@ -190,7 +227,7 @@ class Random(Pattern):
 
     name = "random"
 
-    def next_action(self) -> str:
+    def next_action(self, world: Any = None) -> str:
         return self.random_action()
 
 

@@ -200,7 +200,7 @@ def run(
         with RunLogWriter(target, info, scan_frame=se.frame_id) as log:
             boundary(log, 0, world.scan())
             for i in range(int(steps)):
-                r = world.execute(pat.next_action())
+                r = world.execute(pat.next_action(world))
                 for t, v, w in r.cmd_vel:
                     log.cmd_vel(t, v, w)
                 log.action(

@@ -72,6 +72,8 @@ File format (units: metres, kilograms, seconds; angles in degrees where the key 
     [patterns.continuous]               # optional pattern parameters
     trans_max = 1.0
     rot_max = 1.57
+    keep_clear = 0.0                    # > 0: redraw motions that would sweep the body
+                                        # within this distance of an obstacle (metres)
 
 Every malformed value raises :class:`sim_logger.errors.ScenarioError` naming the file and
 the field (``scenario.toml: robot.radius: must be a positive number``).
@@ -214,6 +216,7 @@ class Scenario:
     physics: PhysicsSpec
     area: AreaSpec | None = None
     continuous: tuple[float, float] = (1.0, 1.57)  # trans_max (m), rot_max (rad)
+    keep_clear: float = 0.0  # continuous pattern: redraw motions sweeping closer than this (m)
     source: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -482,6 +485,10 @@ def _parse(data: Mapping[str, Any], w: str, source: str) -> Scenario:
     cont = _table(pats, "continuous", f"{w}patterns.", required=False) if pats else {}
     cw = f"{w}patterns.continuous"
     continuous = (_num(cont, "trans_max", cw, 1.0, positive=True), _num(cont, "rot_max", cw, 1.57, positive=True))
+    for k in cont:
+        if k not in ("trans_max", "rot_max", "keep_clear"):
+            raise ScenarioError(f"{cw}.{k}: unknown key (known: keep_clear, rot_max, trans_max)")
+    keep_clear = _num(cont, "keep_clear", cw, 0.0, nonneg=True)
     known = {"id", "description", "thesis", "robot", "start", "sensors", "room", "obstacles", "object", "actions",
              "reverse", "noise", "physics", "area", "patterns"}
     for k in data:
@@ -490,7 +497,7 @@ def _parse(data: Mapping[str, Any], w: str, source: str) -> Scenario:
     return Scenario(
         id=sid, description=desc, robot=robot, start=start, sensors=sensors, interior=interior,
         wall_thickness=thickness, obstacles=tuple(obstacles), object=obj, actions=tuple(actions),
-        reverse=dict(rev), noise=noise, physics=physics, area=area, continuous=continuous, source=source,
+        reverse=dict(rev), noise=noise, physics=physics, area=area, continuous=continuous, keep_clear=keep_clear, source=source,
         extra={"thesis": data.get("thesis", "")},
     )
 

@@ -346,3 +346,13 @@ def test_start_pose_inside_a_wall_is_refused():
     world = World("khepera-triangle-v1")
     with pytest.raises(SimError, match="into a wall"):
         world.reset(pose=(0.01, 0.05, 0.0))
+
+
+def test_continuous_pattern_keeps_clear_of_obstacles_in_the_room():
+    """scitos-room-v1 (keep_clear = 0.1 m): random continuous motion without collisions."""
+    world = World("scitos-room-v1", seed=2)
+    assert world.scenario.keep_clear == pytest.approx(0.1)
+    pat = make_pattern("continuous", world.scenario, np.random.default_rng(2))
+    steps = [world.execute(pat.next_action(world)) for _ in range(150)]
+    assert sum(s.collision for s in steps) <= 1
+    assert max(math.hypot(*s.pose_after[:2]) for s in steps) > 1.0  # it does move about
