@@ -80,8 +80,10 @@ def test_logs_are_bit_identical_across_runs(tmp_path):
         (["--workers", "0"], "--workers"),
         (["--world", "gazebo"], "unknown world 'gazebo'"),
         (["-g", "reversibility", "--cycle-table", "MISSING"], "MISSING"),
+        (["-g", "model-free", "--model", "MISSING"], "MISSING"),
+        (["-g", "no-safety,", "-g", "teleport,all"], "unknown governor 'teleport'"),
     ],
-    ids=["unknown-governor", "runs-0", "runs-negative", "workers-0", "unknown-world", "missing-cycle-table"],
+    ids=["unknown-governor", "runs-0", "runs-negative", "workers-0", "unknown-world", "missing-cycle-table", "missing-model", "mixed-list"],
 )
 def test_bad_input_is_one_error_line_and_writes_nothing(cli, tmp_path, args, needle):
     out = tmp_path / "out"
