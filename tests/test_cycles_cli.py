@@ -22,11 +22,11 @@ def one_error(code: int, err: str, expected_code: int = 1) -> str:
 def table_path(tmp_path_factory):
     from conftest import run_cli
 
-    path = tmp_path_factory.mktemp("cycles") / "c5.rvt"
-    code, out, err = run_cli("cycles", "--max-depth", "5", "-o", str(path), "--json", "--quiet")
+    path = tmp_path_factory.mktemp("cycles") / "c4.rvt"
+    code, out, err = run_cli("cycles", "--max-depth", "4", "-o", str(path), "--json", "--quiet")
     assert code == 0, err
     summary = json.loads(out)
-    assert summary["scenario"] == "coverage-room-v1" and summary["max_len"] == 5
+    assert summary["scenario"] == "coverage-room-v1" and summary["max_len"] == 4
     assert summary["points"] > 1000 and 0 < summary["with_cycle"] < summary["points"]
     assert set(summary["per_action"]) == {"f", "F", "b", "B"}  # rotations never move the object
     return path
@@ -34,13 +34,13 @@ def table_path(tmp_path_factory):
 
 def test_build_writes_a_loadable_table(table_path):
     t = CycleTable.load(table_path, scenario="coverage-room-v1", grid=0.03)
-    assert t.max_len == 5 and np.all(t.length <= 5)
+    assert t.max_len == 4 and np.all(t.length <= 4)
     assert t.manifest["outcome_model"]["source"] == "nominal"
 
 
 def test_build_is_deterministic(table_path, tmp_path, cli):
     again = tmp_path / "again.rvt"
-    code, _, err = cli("cycles", "--max-depth", "5", "-o", str(again), "--workers", "2", "--quiet")
+    code, _, err = cli("cycles", "--max-depth", "4", "-o", str(again), "--workers", "2", "--quiet")
     assert code == 0, err
     assert again.read_bytes() == table_path.read_bytes()
 

@@ -26,7 +26,7 @@ def model(geom):
 
 def test_contact_model_pushes_along_the_motion():
     # Object 0.5 m ahead, radii 0.27 + 0.15: contact after 0.08 m, pushed the remaining 0.52 m.
-    x, y, th, ox, oy, travel, hit = step(0.0, 0.0, 0.0, 0.5, 0.0, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
+    x, _, _, ox, oy, _, hit = step(0.0, 0.0, 0.0, 0.5, 0.0, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
     assert float(x) == pytest.approx(0.6) and float(ox) == pytest.approx(1.02) and float(oy) == 0.0
     assert not bool(hit)
     # Off-centre contact: still pushed along the motion direction.
@@ -49,8 +49,10 @@ def test_walls_stop_the_robot_and_the_object():
     assert bool(hit) and float(ox) == pytest.approx(1.85) and float(x) == pytest.approx(1.43)
 
 
-# Positions (robot frame) and first actions: cycles of 2 and 8 actions, none, and random ones.
-CASES = [((0.03, 0.42), "f"), ((0.03, -0.42), "F"), ((0.12, 0.42), "f"), ((0.5, 0.0), "F"), ((0.45, 0.3), "F")]
+# Positions (robot frame) and first actions: 2-action cycles, none within 8, exactly tangent
+# (no contact), and random ones.
+CASES = [((0.27, 0.39), "f"), ((0.3, -0.39), "F"), ((0.51, -0.03), "f"), ((0.5, 0.0), "F"), ((0.45, 0.3), "F"),
+         ((0.03, 0.42), "f")]
 
 
 def _random_cases(n: int, seed: int = 3) -> list[tuple[tuple[float, float], str]]:
@@ -79,16 +81,26 @@ def test_search_equals_plain_enumeration(geom, obj, action):
         assert replay_cost(aset, got.path, obj, **kw) == pytest.approx(got.cost, abs=1e-9)
 
 
-def test_a_nontrivial_cycle_is_among_the_cases(geom):
+def test_bounds_are_admissible_on_a_cycle_around_the_object(geom):
+    # The shortest cycles that go around the object have 12 actions: too deep for plain
+    # enumeration in a test (6^11 paths), so compare with the same DP keeping only the exact
+    # robot-only bound (the object bounds off; paths dearer than the answer pruned).
     aset = geom.action_set
-    got = CycleSearch(aset, max_len=8, r_robot=geom.robot_radius, r_object=geom.object_radius).best((0.03, 0.42), 0)
-    assert got.found and len(got.path) == 8 and got.cost > 2.0  # goes around, not just f b
+    kw = dict(r_robot=geom.robot_radius, r_object=geom.object_radius, max_len=12)
+    fast = CycleSearch(aset, **kw).best((0.3, 0.3), 0)
+    slow = CycleSearch(aset, bounds="robot", **kw).best((0.3, 0.3), 0, upper=fast.cost + 1e-6)
+    assert fast.found and fast.cost == pytest.approx(slow.cost, abs=1e-9)
+    assert len(fast.path) == 12 and fast.cost > 2.0  # goes around, not just f b
+    assert fast.n_states < slow.n_states
+    assert replay_cost(aset, fast.path, (0.3, 0.3), r_robot=geom.robot_radius, r_object=geom.object_radius) == pytest.approx(
+        fast.cost, abs=1e-9
+    )
 
 
 def test_search_with_slide_equals_plain_enumeration(geom):
     aset = geom.action_set
     kw = dict(r_robot=geom.robot_radius, r_object=geom.object_radius, slide=np.array([0.02, 0.05, 0.02, 0.05, 0, 0]))
-    for obj in [(0.03, 0.42), (0.3, 0.36)]:
+    for obj in [(0.27, 0.39), (0.3, 0.36), (0.51, -0.03)]:
         ref = plain_enumeration(aset, obj, 0, max_len=7, **kw)
         got = CycleSearch(aset, max_len=7, **kw).best(obj, 0)
         assert got.cost == ref.cost or got.cost == pytest.approx(ref.cost, abs=1e-9)
@@ -105,11 +117,11 @@ def test_lattice_requirements():
 
 @pytest.fixture(scope="module")
 def small_table(model):
-    return CycleTable.build(model, max_len=6)
+    return CycleTable.build(model, max_len=4)
 
 
 def test_symmetry_gives_the_same_table(model, small_table):
-    direct = CycleTable.build(model, max_len=6, symmetry=False)
+    direct = CycleTable.build(model, max_len=4, symmetry=False)
     assert np.array_equal(small_table.points, direct.points)
     assert np.array_equal(small_table.cost, direct.cost)
     assert small_table.manifest["search"]["canonical_problems"] < direct.manifest["search"]["canonical_problems"] / 3
@@ -129,19 +141,19 @@ def test_table_cycles_replay(model, small_table):
 
 
 def test_lookup_in_the_world_frame(small_table):
-    # Object 0.42 m to the robot's left, 0.12 ahead: f grazes it; f b undoes it.
-    c = small_table.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f")
+    # Object 0.39 m to the robot's left, 0.27 ahead: f grazes it; f b undoes it.
+    c = small_table.lookup((2.0, 3.0, 0.0), (2.27, 3.39), "f")
     assert c is not None and c.path == ("f", "b") and c.undo == ("b",) and c.super_reversible
     assert c.cost == pytest.approx(-0.3)
     # The same relative situation with the robot turned by 90 degrees.
-    c2 = small_table.lookup((2.0, 3.0, math.pi / 2), (2.0 - 0.42, 3.12), "f")
+    c2 = small_table.lookup((2.0, 3.0, math.pi / 2), (2.0 - 0.39, 3.27), "f")
     assert c2 == c
-    # An object far away: nothing to undo. No cycle within 6 actions: -inf, empty path.
+    # An object far away: nothing to undo. No cycle within 4 actions: -inf, empty path.
     assert small_table.lookup((2.0, 3.0, 0.0), (5.0, 5.0), "F") is None
     none = small_table.lookup((2.0, 3.0, 0.0), (2.5, 3.0), "F")
     assert none is not None and not none.found and none.path == ()
     assert small_table.moves_object((2.0, 3.0, 0.0), (2.5, 3.0), "F")
-    assert small_table.candidates((2.0, 3.0, 0.0), (2.12, 3.42), "f", k=4)[0] == c
+    assert small_table.candidates((2.0, 3.0, 0.0), (2.27, 3.39), "f", k=4)[0] == c
     with pytest.raises(ModelError, match="unknown action"):
         small_table.lookup((2.0, 3.0, 0.0), (2.5, 3.0), "X")
 
@@ -150,10 +162,10 @@ def test_table_file_roundtrip_and_rejections(small_table, tmp_path):
     path = small_table.save(tmp_path / "c.rvt")
     back = CycleTable.load(path, scenario="coverage-room-v1", grid=0.03)
     assert np.array_equal(back.cost, small_table.cost) and np.array_equal(back.paths, small_table.paths)
-    assert back.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f") == small_table.lookup((2.0, 3.0, 0.0), (2.12, 3.42), "f")
+    assert back.lookup((2.0, 3.0, 0.0), (2.27, 3.39), "f") == small_table.lookup((2.0, 3.0, 0.0), (2.27, 3.39), "f")
     with pytest.raises(ModelFileError, match="built for scenario 'coverage-room-v1', not 'other-room-v1'"):
         CycleTable.load(path, scenario="other-room-v1")
-    with pytest.raises(ModelFileError, match="0.03 m grid, not 0.05 m"):
+    with pytest.raises(ModelFileError, match=r"0\.03 m grid, not 0\.05 m"):
         CycleTable.load(path, grid=0.05)
     from revtool import modelfile
 

@@ -149,6 +149,7 @@ class CycleSearch:
         max_len: int = 14,
         cell: float = 0.1,
         sector: float = 2.0 * math.pi / 36,
+        bounds: str = "all",
     ) -> None:
         if max_len < 1:
             raise ModelError(f"max_len must be >= 1, got {max_len}")
@@ -157,6 +158,10 @@ class CycleSearch:
         self.r_object = float(r_object)
         self.slide = np.broadcast_to(np.asarray(slide, dtype=np.float64), (len(action_set.actions),)).copy()
         self.max_len = int(max_len)
+        if bounds not in ("all", "robot", "none"):
+            raise ModelError(f"bounds must be 'all', 'robot' or 'none', got {bounds!r}")
+        # "robot": only the exact robot-only table; "none": plain DP over states (for checking).
+        self.bounds = bounds
         self.tol = cell / 2.0
         self.table, self.w = self.lattice.home_table(max(self.max_len - 1, 0))
         lat = self.lattice
@@ -243,8 +248,10 @@ class CycleSearch:
             ii = np.clip(ci + self.w, 0, 2 * self.w)
             jj = np.clip(cj + self.w, 0, 2 * self.w)
             bound = self.table[rem][ii, jj, ch]
+            if self.bounds == "none":
+                bound = np.zeros(len(cg))
             idx = np.flatnonzero((cg + bound < best + EPS) & ~home)
-            if len(idx):
+            if len(idx) and self.bounds == "all":
                 px, py = lat.xy(ci[idx], cj[idx])
                 qox, qoy, qh = cox[idx], coy[idx], ch[idx]
                 off = np.maximum(np.abs(qox - ox0), np.abs(qoy - oy0))
