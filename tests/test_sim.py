@@ -356,3 +356,13 @@ def test_continuous_pattern_keeps_clear_of_obstacles_in_the_room():
     steps = [world.execute(pat.next_action(world)) for _ in range(150)]
     assert sum(s.collision for s in steps) <= 1
     assert max(math.hypot(*s.pose_after[:2]) for s in steps) > 1.0  # it does move about
+
+
+def test_combined_action_translates_then_rotates():
+    world = World(quiet("scitos-room-v1"), seed=1)
+    step = world.execute((0.3, 0.5))
+    assert step.action == "" and step.action_id == -1
+    assert step.achieved_delta == pytest.approx((0.3, 0.5), abs=1e-9)
+    assert step.pose_after[:2] == pytest.approx((0.3, 0.0), abs=1e-9)
+    assert world.odom_pose == pytest.approx((0.3, 0.0, 0.5))
+    assert step.cmd_vel[0] == (0, 0.5, 0.0) and step.cmd_vel[-1][1:] == (0.0, 0.0)
