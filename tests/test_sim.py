@@ -55,7 +55,7 @@ def _convex_inside(xy: np.ndarray, polygon) -> np.ndarray:
 
 def test_random_actions_never_leave_the_walls():
     """10^5 random actions in the tightest room: the ground-truth pose stays inside."""
-    world = World("khepera-triangle-v1", seed=3)
+    world = World("khepera-triangle-v1", seed=3, record_cmd_vel=False)
     rng = np.random.default_rng(3)
     ids = rng.integers(0, 4, size=100_000)
     xy = np.empty((ids.size, 2))
