@@ -145,17 +145,22 @@ def test_usage_errors_exit_2(cli, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def small_log(tmp_path_factory):
+def small_logs(tmp_path_factory):
+    """The same small log zstd-compressed and uncompressed (flips then hit CDR bytes directly)."""
     rng = np.random.default_rng(4)
-    path = write_log(tmp_path_factory.mktemp("fuzz") / "small.mcap", rng.uniform(0, 2, (9, 6)), ["F", "B"] * 4,
-                     action_set={"F": (0.1, 0), "B": (-0.1, 0)}, collisions=[0, 1] * 4)  # fmt: skip
-    return path.read_bytes()
+    states = rng.uniform(0, 2, (9, 6))
+    out = []
+    for comp in ("zstd", "none"):
+        path = write_log(tmp_path_factory.mktemp("fuzz") / f"small-{comp}.mcap", states, ["F", "B"] * 4,
+                         action_set={"F": (0.1, 0), "B": (-0.1, 0)}, collisions=[0, 1] * 4, compression=comp)  # fmt: skip
+        out.append(path.read_bytes())
+    return out
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_fuzz_truncate_and_flip_never_tracebacks(cli, tmp_path, small_log, data):
-    raw = bytearray(small_log)
+def test_fuzz_truncate_and_flip_never_tracebacks(cli, tmp_path, small_logs, data):
+    raw = bytearray(small_logs[data.draw(st.integers(0, 1), label="log")])
     cut = data.draw(st.integers(0, len(raw)), label="cut")
     flips = data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(1, 255)), max_size=6), label="flips")
     for pos, x in flips:

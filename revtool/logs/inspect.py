@@ -38,7 +38,7 @@ def _scan_summary(data: dict[str, np.ndarray]) -> dict[str, Any]:
         "nan": int(np.isnan(r).sum()),
         "pos_inf": int(np.isposinf(r).sum()),
         "neg_inf": int(np.isneginf(r).sum()),
-        "above_range_max": int((r > data["range_max"][:, None]).sum()),
+        "above_range_max": int((np.isfinite(r) & (r > data["range_max"][:, None])).sum()),
     }
 
 

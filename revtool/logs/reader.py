@@ -60,7 +60,7 @@ def detect_format(path: Path) -> str:
         version = head[1:].split(b"\n", 1)[0].decode("ascii", "replace")
         raise LogError(
             f"{path}: {version} is the pre-2.0 ROS 1 bag format (rosrecord v1.x), which rosbags cannot read; "
-            "convert it to bag format 2.0 with ROS 1's `rosbag fix`/`rosbag reindex` first"
+            "convert it to bag format 2.0 with ROS 1's rosbag first (e.g. `rosbag filter old.bag new.bag True`)"
         )
     if head.startswith(b"#ROSBAG"):
         if not head.startswith(ROS1_MAGIC):

@@ -27,7 +27,7 @@ import json
 import mmap
 from array import array
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,7 @@ T_STRING = "std_msgs/msg/String"
 RUN_TOPIC = "/revtool/run"
 ACTION_TOPIC = "/revtool/action"
 BATCH = 4096
+THREADED = True  # decode batches on a worker thread while rosbags iterates
 
 ProgressFn = Callable[[int, int], None]
 
@@ -104,53 +105,68 @@ class _Stream:
         self.beams: int | None = None
         self.on_scan = on_scan
         self.expected = sum(c.msgcount for c in reader.connections if c.topic == topic)
+        self.pending: list[Future[None]] = []
 
-    def flush(self) -> None:
+    def flush(self, pool: ThreadPoolExecutor | None = None) -> None:
+        """Hand the buffered messages to the decoder (on ``pool``'s worker thread if given)."""
         if not self.raws:
             return
         raws = self.raws[:]  # the hot loop holds self.raws.append: empty it in place
         self.raws.clear()
+        first = self.count
+        self.count += len(raws)
+        if pool is None:
+            self._process(raws, first)
+            return
+        # numpy releases the GIL: decoding overlaps rosbags' iteration on another core.
+        while len(self.pending) >= 2:  # bound the memory held by queued batches
+            self.pending.pop(0).result()
+        self.pending.append(pool.submit(self._process, raws, first))
+
+    def _process(self, raws: list[bytes], first: int) -> None:
         try:
             out = decode.FAST[self.kind](raws, self.ros1)
         except decode.FastPathError as err:
             if self.kind == "scan" and "beam count" in str(err):
-                self._beam_error(raws)
-            out = self._slow(raws)
+                self._beam_error(raws, first)
+            out = self._slow(raws, first)
         if self.kind == "scan":
             beams = out["ranges"].shape[1]
             if self.beams is None:
                 self.beams = beams
             elif beams != self.beams:
                 raise StepTableError(
-                    f"{self.path}: {self.topic}: message {self.count} has {beams} beams, the topic's first message {self.beams}"
+                    f"{self.path}: {self.topic}: message {first} has {beams} beams, the topic's first message {self.beams}"
                 )
             if self.on_scan is not None:
-                out = self.on_scan(out, self.count, self.expected)
+                out = self.on_scan(out, first, self.expected)
         self.chunks.append(out)
-        self.count += len(raws)
 
-    def _beam_error(self, raws: list[bytes]) -> None:
+    def _beam_error(self, raws: list[bytes], first: int) -> None:
         try:
             n = decode.beam_counts(raws, self.ros1)
         except decode.FastPathError:
             n = np.array([len(self.reader.deserialize(r, self.msgtype).ranges) for r in raws])
-        first = self.beams if self.beams is not None else int(n[0])
-        bad = int(np.flatnonzero(n != first)[0])
+        ref = self.beams if self.beams is not None else int(n[0])
+        bad = int(np.flatnonzero(n != ref)[0])
         raise StepTableError(
-            f"{self.path}: {self.topic}: message {self.count + bad} has {int(n[bad])} beams, the topic's first message {first}"
+            f"{self.path}: {self.topic}: message {first + bad} has {int(n[bad])} beams, the topic's first message {ref}"
         )
 
-    def _slow(self, raws: list[bytes]) -> dict[str, np.ndarray]:
+    def _slow(self, raws: list[bytes], first: int) -> dict[str, np.ndarray]:
         msgs = []
         for i, raw in enumerate(raws):
             try:
                 msgs.append(self.reader.deserialize(raw, self.msgtype))
             except Exception as err:  # rosbags raises assorted errors on damaged bytes
-                raise LogError(f"{self.path}: {self.topic}: message {self.count + i} cannot be decoded ({type(err).__name__}: {err})") from err
+                raise LogError(f"{self.path}: {self.topic}: message {first + i} cannot be decoded ({type(err).__name__}: {err})") from err
         return decode.from_objects(self.kind, msgs)
 
     def result(self) -> dict[str, np.ndarray]:
         self.flush()
+        for fut in self.pending:
+            fut.result()  # in order: the first failure is raised here
+        self.pending = []
         t = np.frombuffer(self.times, np.int64).copy() if len(self.times) else np.zeros(0, np.int64)
         if not self.chunks:
             return {"t": t}
@@ -181,18 +197,28 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
     # The hot loop: two appends per message, nothing decoded here (see decode.py).
     sinks = {t: (s.raws.append, s.times.append) for t, s in streams.items()}
     n = 0
-    if conns:
-        for conn, t, raw in reader.messages(connections=conns):
-            add_raw, add_t = sinks[conn.topic]
-            add_raw(raw)
-            add_t(t)
-            n += 1
-            if not n % BATCH:
-                for s in streams.values():
-                    if len(s.raws) >= BATCH:
-                        s.flush()
-                if on_progress is not None:
-                    on_progress(n, total)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        try:
+            if conns:
+                for conn, t, raw in reader.messages(connections=conns):
+                    add_raw, add_t = sinks[conn.topic]
+                    add_raw(raw)
+                    add_t(t)
+                    n += 1
+                    if not n % BATCH:
+                        for s in streams.values():
+                            if len(s.raws) >= BATCH:
+                                s.flush(pool if THREADED else None)
+                        if on_progress is not None:
+                            on_progress(n, total)
+            for s in streams.values():
+                for fut in s.pending:
+                    fut.result()
+                s.pending = []
+        finally:
+            for s in streams.values():
+                for fut in s.pending:
+                    fut.cancel()
     out = {t: s.result() for t, s in streams.items()}
     if on_progress is not None:
         on_progress(total, total)

@@ -73,8 +73,16 @@ class TopicMap:
         return bool(self.odom_topic or self.cmd_vel_topic)
 
     def merged(self, **overrides: Any) -> TopicMap:
-        """A copy with the non-None ``overrides`` applied (flags override a TOML file)."""
-        return replace(self, **{k: v for k, v in overrides.items() if v is not None})
+        """A copy with the non-None ``overrides`` applied (flags override a TOML file).
+
+        A motion topic given as a flag replaces the file's other motion topic.
+        """
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if given.get("cmd_vel_topic") and "odom_topic" not in given:
+            given["odom_topic"] = None
+        if given.get("odom_topic") and "cmd_vel_topic" not in given:
+            given["cmd_vel_topic"] = None
+        return replace(self, **given)
 
     @classmethod
     def from_toml(cls, path: Path | str) -> TopicMap:
