@@ -31,9 +31,10 @@ CAT_ROBOT = 0b001
 CAT_WORLD = 0b010
 CAT_OBJECT = 0b100
 
-# Headroom of the joints over what a full-speed start within one step needs. The pivot
-# (wheels' grip against sideways shoves) is much stronger than the drive torque, so a body
-# part sweeping into a wall stalls the turn instead of shoving the robot aside.
+# Headroom of the joints over what a full-speed start within one step needs. Much more
+# would let the (iterative) solver's joints overpower wall contacts: a stronger pivot pushed
+# the body into walls in tests. A rear compartment sweeping into a wall may therefore shove
+# the robot aside a little (still a collision) instead of stalling the turn.
 FORCE_HEADROOM = 1.5
 GRIP_HEADROOM = 1.5
 
