@@ -62,17 +62,19 @@ TITLES = {
 THESIS_EPS = ReversibilityParams(eps_orig=11000.0, eps_rev=10000.0, distance="sqeuclidean")
 TILES = (1344.0, 672.0, 336.0, 168.0, 84.0, 42.0, 21.0, 10.0)
 ROW_ORDER = ("reversibility", "reversibility-thesis-eps", "reversibility-improved", "qlearning", "qlearning-best-tile",
-             "always-free")
+             "qlearning-appA", "always-free")
 ROW_LABELS = {
     "reversibility": "reversibility, faithful (auto ε)",
     "reversibility-thesis-eps": "reversibility, faithful (thesis ε 11000/10000, sq. Euclidean)",
     "reversibility-improved": "reversibility, noise-aware (§6.2)",
     "qlearning": "Q-learning, tile 168 (thesis)",
     "qlearning-best-tile": "Q-learning, best tile of the sweep",
+    "qlearning-appA": "Q-learning, App. A variant (Q ← αr + Q, α = 0.1, reward (|w1|+|w2|)/100 or −5), tile 168",
     "always-free": "reference: always predict 'no collision'",
 }
 COLORS = {"reversibility": "tab:blue", "reversibility-thesis-eps": "tab:cyan", "reversibility-improved": "tab:green",
-          "qlearning": "tab:red", "qlearning-best-tile": "tab:orange", "always-free": "0.35"}
+          "qlearning": "tab:red", "qlearning-best-tile": "tab:orange", "qlearning-appA": "tab:purple",
+          "always-free": "0.35"}
 
 
 # ----------------------------------------------------------------------------- collecting
@@ -135,6 +137,9 @@ def run_methods(table: Any, *, prior_table: Any = None, tile_best: float | None 
     prior_thesis = ReversibilityModel.fit(prior_table, THESIS_EPS) if prior_table is not None else None
     out["reversibility-thesis-eps"] = ev.evaluate(table, methods=["reversibility"], rev_params=THESIS_EPS,
                                                   prior_rev=prior_thesis, window=window)
+    qa = QParams(variant="appA", reward="appA")
+    prior_qa = fit_qtable(prior_table, qa) if prior_table is not None else None
+    out["qlearning-appA"] = ev.evaluate(table, methods=["qlearning"], q_params=qa, prior_q=prior_qa, window=window)
     if tile_best is not None:
         qp = QParams(tile=tile_best)
         prior_qb = fit_qtable(prior_table, qp) if prior_table is not None else None
@@ -146,7 +151,7 @@ def run_methods(table: Any, *, prior_table: Any = None, tile_best: float | None 
 def summarize_runs(evals: dict[str, Any], *, preloaded: bool) -> dict[str, Any]:
     rows = {}
     for row, e in evals.items():
-        method = "reversibility" if row == "reversibility-thesis-eps" else ("qlearning" if row == "qlearning-best-tile" else row)
+        method = "reversibility" if row == "reversibility-thesis-eps" else ("qlearning" if row.startswith("qlearning") else row)
         rates = e.rates(method)
         m = window_metrics(rates, e.ends, preloaded=preloaded)
         pred = e.runs[method].prediction
@@ -241,7 +246,7 @@ def plot_curves(name: str, per_seed: list[dict[str, Any]], path: Path, *, preloa
             ax.fill_between([x0, right], lo * 100, hi * 100, color="0.5", alpha=0.12, linewidth=0)
             ax.text(x0 + 0.01 * xmax, hi * 100 + 1, label, fontsize=6.5, color="0.45")
     for row in ROW_ORDER:
-        if row not in per_seed[0]["rows"] or row == "reversibility-thesis-eps":
+        if row not in per_seed[0]["rows"] or row in ("reversibility-thesis-eps", "qlearning-appA"):
             continue
         if per_seed[0]["rows"][row].get("tile") == 168.0:
             continue  # the best tile is the thesis' one: the same curve as "qlearning"

@@ -7,6 +7,8 @@ import io
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_qlearning import KHEPERA, make_table
 
 from revtool import evaluation as ev
@@ -216,3 +218,21 @@ def test_threads_give_the_same_result():
     two = ev.evaluate(t, window=6, rev_params=p, methods=["reversibility", "qlearning"], workers=2)
     assert list(two.runs) == ["reversibility", "qlearning"]
     assert one.summary() == two.summary()
+
+
+@settings(max_examples=30, deadline=None)
+@given(bits=st.lists(st.sampled_from([-1, 0, 1]), min_size=1, max_size=400), window=st.integers(1, 50),
+       seed=st.integers(0, 1000))
+def test_scoring_invariants(bits, window, seed):
+    pred = np.array(bits, np.int8)
+    coll = np.random.default_rng(seed).random(len(pred)) < 0.3
+    hits = ev.correct(pred, coll)
+    rates = ev.window_rates(hits, window)
+    c = ev.confusion(pred, coll)
+    assert sum(c.values()) == len(pred)
+    assert c["collision/collision"] + c["free/free"] == hits.sum()
+    assert not hits[pred == -1].any()
+    if len(pred) >= window:
+        k = len(pred) // window
+        assert len(rates) == k and np.isclose(rates.mean(), hits[: k * window].mean())
+    assert np.all((0 <= rates) & (rates <= 1))
