@@ -23,8 +23,11 @@ the message index.
 
 from __future__ import annotations
 
+import contextvars
+import hashlib
 import json
 import mmap
+import threading
 from array import array
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -38,7 +41,6 @@ from revtool.logs import decode
 from revtool.logs.reader import open_log
 from revtool.logs.segment import Segments, from_cmd_vel, from_odometry, snap
 from revtool.logs.topicmap import TopicMap, parse_channels
-from revtool.modelfile import sha256_file
 from revtool.steptable import ActionSet, SourceFile, StepTable, concat
 
 T_SCAN = "sensor_msgs/msg/LaserScan"
@@ -121,9 +123,11 @@ class _Stream:
         # numpy releases the GIL: decoding overlaps rosbags' iteration on another core.
         while len(self.pending) >= 2:  # bound the memory held by queued batches
             self.pending.pop(0).result()
-        self.pending.append(pool.submit(self._process, raws, first))
+        self.pending.append(pool.submit(self._process, raws, first, HASHER.get()))
 
-    def _process(self, raws: list[bytes], first: int) -> None:
+    def _process(self, raws: list[bytes], first: int, hasher: _Hasher | None = None) -> None:
+        if hasher is not None:
+            hasher.step(sum(map(len, raws)) + (1 << 20))  # keep pace with the reading
         try:
             out = decode.FAST[self.kind](raws, self.ros1)
         except decode.FastPathError as err:
@@ -185,6 +189,43 @@ class _Stream:
         self.chunks = []
         out["t"] = t
         return out
+
+
+class _Hasher:
+    """SHA-256 of a log (file, or every file of a bag directory in sorted order, as
+    :func:`revtool.modelfile.sha256_file`), computed piecewise on the decode worker
+    between batches so provenance adds no thread of its own."""
+
+    def __init__(self, path: Path) -> None:
+        self.files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+        self.h = hashlib.sha256()
+        self.fh: Any = None
+        self.lock = threading.Lock()
+
+    def step(self, nbytes: int = 8 << 20) -> bool:
+        """Hash up to ``nbytes`` more; False when done."""
+        with self.lock:
+            while nbytes > 0:
+                if self.fh is None:
+                    if not self.files:
+                        return False
+                    self.fh = self.files.pop(0).open("rb")
+                block = self.fh.read(min(nbytes, 1 << 20))
+                if not block:
+                    self.fh.close()
+                    self.fh = None
+                    continue
+                self.h.update(block)
+                nbytes -= len(block)
+            return True
+
+    def hexdigest(self) -> str:
+        while self.step(1 << 26):
+            pass
+        return self.h.hexdigest()
+
+
+HASHER: contextvars.ContextVar[_Hasher | None] = contextvars.ContextVar("revtool_logs_hasher", default=None)
 
 
 def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
@@ -358,14 +399,19 @@ def _drop_nan(table_kw: dict[str, Any]) -> int:
 
 
 def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
-    # The SHA-256 of the source is computed beside the reading (hashlib and file reads
-    # release the GIL), so provenance costs no extra time on a machine with 2 cores.
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        digest = pool.submit(sha256_file, path) if path.exists() else None
-        try:
-            table, fmt = _read_tables(path, tm, on_progress)
-        finally:
-            sha = digest.result() if digest is not None else ""
+    # The SHA-256 of the source is computed piecewise by the decode worker while rosbags
+    # iterates (hashlib and file reads release the GIL).
+    hasher = _Hasher(path) if path.exists() else None
+    token = HASHER.set(hasher)
+    try:
+        table, fmt = _read_tables(path, tm, on_progress)
+    except BaseException:
+        if hasher is not None and hasher.fh is not None:
+            hasher.fh.close()
+        raise
+    finally:
+        HASHER.reset(token)
+    sha = hasher.hexdigest() if hasher is not None else ""
     from dataclasses import replace
 
     return replace(table, sources=(SourceFile(str(path), sha, fmt),))
