@@ -258,3 +258,15 @@ def test_bad_inputs():
         P(eps_orig=-1)
     with pytest.raises(UsageError, match="distance"):
         P(distance="cosine")
+
+
+@pytest.mark.parametrize("proj_min", [40, 10**9], ids=["pca-tree", "gram"])
+def test_fast_equals_naive_many_beams(monkeypatch, proj_min):
+    from revtool.reversibility.synthetic import scan_room
+
+    monkeypatch.setattr(fast_mod, "PROJ_MIN", proj_min)
+    tab = scan_room(700, seed=3, n_beams=61)
+    _naive, fast = _compare(tab, P(k=2))
+    assert fast.stats["escalated"] >= 0
+    _compare(tab, P(distance="scaled", k=4))
+    _compare(tab, P(eps_orig=1e12, eps_rev=2e6, distance="sqeuclidean", k=1))

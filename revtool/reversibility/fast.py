@@ -38,13 +38,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from revtool.reversibility.distances import Distance
+from revtool.reversibility.distances import ROW_MAJOR_CHANNELS, Distance
 from revtool.reversibility.naive import Memory, weighted_vrev
 
 _U = float(np.finfo(np.float64).eps)
 GROWTH = 1.25
 MIN_TREE = 256
 CHUNK_ELEMS = 1 << 22
+GRAM_MIN_CHANNELS = ROW_MAJOR_CHANNELS
+PROJ_DIMS = 12
+PROJ_MIN = 3000
 
 
 def _workers() -> int:
@@ -61,7 +64,7 @@ class _ActionPass:
                  exact: bool, k: int, h: np.ndarray, coord_max: float, stats: dict[str, Any]) -> None:
         self.X, self.dr, self.dist = X, dr, dist
         self.T = dist.transform(X)
-        self.XT = np.ascontiguousarray(X.T)
+        self.XT = np.ascontiguousarray(X.T) if X.shape[1] <= ROW_MAJOR_CHANNELS else None
         self.eps_orig, self.eps_rev, self.power = eps_orig, eps_rev, power
         self.exact, self.k = exact, k
         self.h = h  # h[n] = Σ_{i<=n} i^-p
@@ -70,6 +73,24 @@ class _ActionPass:
         self.stats = stats
         self.tree: cKDTree | None = None
         self.n_tree = 0
+        # Many channels (laser scans): k-d trees degrade, screen with BLAS Gram blocks instead.
+        # Many channels: BLAS Gram screening over small prefixes, then k-d trees on a PCA
+        # projection once the prefix is large (Gram costs O(prefix) per query).
+        self.gram = X.shape[1] > GRAM_MIN_CHANNELS and dist.minkowski_p == 2
+        if self.gram:
+            self.sqn = np.einsum("ij,ij->i", self.T, self.T)
+            self.gamma = 8.0 * (X.shape[1] + 4) * _U
+        self.proj = self.gram and len(X) > PROJ_MIN
+        if self.proj:
+            # Many channels: k-d trees on a PCA projection. ||V^T (x - q)|| <= ||x - q|| for an
+            # orthonormal V, so the projected k-th distance is still a certified lower bound β.
+            sample = self.T[:: max(1, len(self.T) // 20000)]
+            self.center = sample.mean(axis=0)
+            _, vecs = np.linalg.eigh(np.cov((sample - self.center).T))
+            self.V = np.ascontiguousarray(vecs[:, ::-1][:, :PROJ_DIMS])
+            self.P = (self.T - self.center) @ self.V
+            norms = np.sqrt(np.einsum("ij,ij->i", self.T - self.center, self.T - self.center))
+            self.proj_abs = 1e-9 * float(norms.max() + 1.0)
 
     def _tree_for(self, m: int) -> int:
         """Make sure a tree covers the first m entries; return its size."""
@@ -80,7 +101,10 @@ class _ActionPass:
         while n < m:
             n = max(n + MIN_TREE, math.ceil(n * GROWTH))
         n = min(n, M)
-        if n > MIN_TREE:
+        if self.proj and n > PROJ_MIN:
+            self.tree = cKDTree(self.P[:n], balanced_tree=False, compact_nodes=False)
+            self.stats["trees"] += 1
+        elif n > MIN_TREE and not self.gram:
             self.tree = cKDTree(self.T[:n], balanced_tree=False, compact_nodes=False)
             self.stats["trees"] += 1
         self.n_tree = n
@@ -101,7 +125,13 @@ class _ActionPass:
             start = stop
 
     def _block(self, rows: np.ndarray, Q: np.ndarray, m: np.ndarray, n_tree: int, out_v, out_n, out_nx, out_p) -> None:
-        kq = n_tree if (self.exact or n_tree <= MIN_TREE) else min(n_tree, self.k + 8)
+        if self.gram and len(rows) * n_tree > CHUNK_ELEMS:  # bound the Gram block's memory
+            step = max(1, CHUNK_ELEMS // n_tree)
+            for a in range(0, len(rows), step):
+                self._block(rows[a : a + step], Q, m, n_tree, out_v, out_n, out_nx, out_p)
+            return
+        small = n_tree <= (self.k + 8 if self.gram else MIN_TREE)  # Gram screening needs no tree build
+        kq = n_tree if (self.exact or small) else min(n_tree, self.k + 8)
         todo = rows
         while len(todo):
             if kq >= n_tree:
@@ -117,6 +147,29 @@ class _ActionPass:
                 self.stats["escalated"] += len(todo)
             kq = min(n_tree, kq * 8)
 
+    def _gram_screen(self, q: np.ndarray, mr: np.ndarray, n_tree: int, kq: int) -> tuple[np.ndarray, np.ndarray]:
+        """kq nearest available entries by ||q||² + ||x||² − 2 q·x, and β (certified lower bound).
+
+        The Gram value's rounding error is at most γ·(||q||² + ||x||²) (γ = 8(D+4)u covers
+        the dot product, both squared norms and the canonical sum), so every entry not
+        returned has exact squared norm ≥ kth − γ·(||q||² + max||x||²).
+        """
+        tq = self.dist.transform(q)
+        qn = np.einsum("ij,ij->i", tq, tq)
+        g = tq @ self.T[:n_tree].T
+        g *= -2.0
+        g += qn[:, None]
+        g += self.sqn[None, :n_tree]
+        cols = np.arange(n_tree)
+        g[cols[None, :] >= mr[:, None]] = np.inf  # not yet available
+        ii = np.argpartition(g, kq - 1, axis=1)[:, :kq]
+        kth = np.take_along_axis(g, ii, axis=1).max(axis=1)
+        slack = self.gamma * (qn + float(self.sqn[:n_tree].max()))
+        r = np.sqrt(np.maximum(kth - slack, 0.0)) * (1.0 - self.rel) - self.abs
+        beta = self.dist.from_norm(np.maximum(r, 0.0)) * (1.0 - 4 * _U)
+        beta[~np.isfinite(kth)] = np.inf  # fewer than kq available: all of them were returned
+        return ii, beta
+
     def _level(self, rows: np.ndarray, Q: np.ndarray, m: np.ndarray, n_tree: int, kq: int,
                out_v, out_n, out_nx, out_p) -> np.ndarray:
         q = Q[rows]
@@ -125,6 +178,15 @@ class _ActionPass:
         if kq >= n_tree:  # whole covering prefix: exact distances to every entry
             ii = np.broadcast_to(np.arange(n_tree), (nr, n_tree))
             beta = np.full(nr, np.inf)
+        elif self.gram and not (self.proj and n_tree > PROJ_MIN):
+            ii, beta = self._gram_screen(q, mr, n_tree, kq)
+        elif self.proj:
+            pq = (self.dist.transform(q) - self.center) @ self.V
+            dd, ii = self.tree.query(pq, k=kq, workers=_workers())
+            dd = dd.reshape(nr, kq)
+            ii = ii.reshape(nr, kq)
+            r = np.maximum(dd[:, -1] * (1.0 - 1e-9) - self.proj_abs - self.abs, 0.0)
+            beta = self.dist.from_norm(r) * (1.0 - 4 * _U)
         else:
             dd, ii = self.tree.query(self.dist.transform(q), k=kq, p=self.dist.minkowski_p, workers=_workers())
             dd = dd.reshape(nr, kq)
@@ -132,10 +194,9 @@ class _ActionPass:
             r = np.maximum(dd[:, -1] * (1.0 - self.rel) - self.abs, 0.0)
             beta = self.dist.from_norm(r) * (1.0 - 4 * _U)
         width = ii.shape[1]
-        # canonical distances (memory - query, channel-ordered sum), as in naive.to_point
-        diff_t = self.XT[:, ii.reshape(-1)]
-        diff_t -= np.ascontiguousarray(q.T)[:, np.repeat(np.arange(nr), width)]
-        d_ex = self.dist._reduce(diff_t).reshape(nr, width)
+        # canonical distances (memory - query), the same values as naive's to_point
+        d_ex = self.dist.gathered(self.X, self.XT, np.asarray(ii).reshape(-1), q,
+                                  np.repeat(np.arange(nr), width)).reshape(nr, width)
         valid = ii < mr[:, None]
         limit = np.minimum(beta, self.eps_orig)
         sel = valid & (d_ex < limit[:, None])

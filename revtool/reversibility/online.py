@@ -76,12 +76,15 @@ def _prior_memory(prior: ReversibilityModel, names: tuple[str, ...], n_channels:
 
 def online_assess(table: StepTable, params: ReversibilityParams | None = None, *,
                   prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
-                  on_progress: Callable[[int, int], None] | None = None) -> OnlineResult:
+                  on_progress: Callable[[int, int], None] | None = None,
+                  resolved: Resolved | None = None) -> OnlineResult:
     """Predict at every step of ``table`` from reversibilities completed before it.
 
     With ``prior`` (a model learned from other logs: pre-loaded experience), its
     reversibilities are in memory from the first step and ``auto`` thresholds are derived
-    from the prior's reversibilities (not from this log).
+    from the prior's reversibilities (not from this log). ``resolved`` (e.g.
+    ``ReversibilityModel.fit(table, params).resolved``) skips re-deriving the distance and
+    thresholds; it must come from the same table and params (or the prior).
     """
     params = params or ReversibilityParams()
     prep = prepare(table, params, reverse_ids, require_reversal=prior is None)
@@ -90,10 +93,10 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
         prior_rev = _prior_memory(prior, prep.action_set.names, table.n_channels, prep.scale)
         if len(prior_rev) == 0:
             raise ModelError("prior model has no reversibility for the log's actions")
-        resolved = resolve(params, prior_rev)
+        resolved = resolved or resolve(params, prior_rev)
         rev = mem.concat(prior_rev, rev)
     else:
-        resolved = resolve(params, rev)
+        resolved = resolved or resolve(params, rev)
     d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
     memory = Memory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
     times = np.arange(len(table), dtype=np.int64)

@@ -23,27 +23,38 @@ def _segments(poly: list[tuple[float, float]]) -> np.ndarray:
     return np.concatenate([p, np.roll(p, -1, axis=0)], axis=1)  # (S, 4): x1 y1 x2 y2
 
 
-def _clearance(segs: np.ndarray, x: float, y: float) -> float:
-    ax, ay, bx, by = segs[:, 0], segs[:, 1], segs[:, 2], segs[:, 3]
-    dx, dy = bx - ax, by - ay
-    t = np.clip(((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
-    return float(np.min(np.hypot(ax + t * dx - x, ay + t * dy - y)))
+def _clearance(segs: list[tuple[float, float, float, float, float]], x: float, y: float) -> float:
+    """Distance from (x, y) to the nearest segment (plain Python: called once per step)."""
+    best = math.inf
+    for ax, ay, dx, dy, inv in segs:
+        t = ((x - ax) * dx + (y - ay) * dy) * inv
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        d = math.hypot(ax + t * dx - x, ay + t * dy - y)
+        if d < best:
+            best = d
+    return best
 
 
 def _ray_cast(segs: np.ndarray, x: np.ndarray, y: np.ndarray, ang: np.ndarray, max_dist: float) -> np.ndarray:
-    """Distance from (x, y) along angles ``ang`` (N, B) to the first segment (or inf)."""
-    out = np.full(ang.shape, np.inf)
-    ux, uy = np.cos(ang), np.sin(ang)
-    px, py = x[:, None], y[:, None]
-    for ax, ay, bx, by in segs:
-        ex, ey = bx - ax, by - ay
-        den = ux * ey - uy * ex
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((ax - px) * ey - (ay - py) * ex) / den
-            s = ((ax - px) * uy - (ay - py) * ux) / den
-        hit = (np.abs(den) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
-        out = np.where(hit & (t < out), t, out)
-    return np.minimum(out, max_dist)
+    """Distance from (x, y) along angles ``ang`` (N, B) to the first segment (capped at max_dist)."""
+    out = np.full(ang.shape, float(max_dist), dtype=np.float32)
+    for a in range(0, len(ang), 4096):
+        sl = slice(a, a + 4096)
+        # float32 is plenty for synthetic ranges (sub-millimetre) and twice as fast
+        ux, uy = np.cos(ang[sl]).astype(np.float32), np.sin(ang[sl]).astype(np.float32)
+        px, py = x[sl, None].astype(np.float32), y[sl, None].astype(np.float32)
+        o = out[sl]
+        for ax, ay, bx, by in segs.astype(np.float32):
+            ex, ey = bx - ax, by - ay
+            rx, ry = ax - px, ay - py  # (n, 1)
+            den = ux * ey - uy * ex
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / den
+                t = (rx * ey - ry * ex) * inv
+                u = (rx * uy - ry * ux) * inv
+            hit = (t >= 0) & (u >= 0) & (u <= 1) & (t < o)
+            np.copyto(o, t, where=hit)
+    return out.astype(np.float64)
 
 
 def simulate(n_steps: int, *, seed: int = 0, polygons: list[list[tuple[float, float]]], start: tuple[float, float],
@@ -52,6 +63,7 @@ def simulate(n_steps: int, *, seed: int = 0, polygons: list[list[tuple[float, fl
     """Simulate ``n_steps`` and return the step table (states in metres × ``unit_scale``)."""
     rng = np.random.default_rng(seed)
     segs = np.concatenate([_segments(p) for p in polygons])
+    psegs = [(float(a), float(b), float(c - a), float(d - b), 1.0 / float((c - a) ** 2 + (d - b) ** 2)) for a, b, c, d in segs]
     names = list(actions)
     vecs = np.array([actions[n] for n in names], dtype=np.float64)
     rev_idx = np.array([names.index(reverse[n]) for n in names])
@@ -60,28 +72,34 @@ def simulate(n_steps: int, *, seed: int = 0, polygons: list[list[tuple[float, fl
         idx = np.arange(n_steps)
         follow = idx % 3 == 1
         choice[follow] = rev_idx[choice[idx[follow] - 1]]
-    pose = np.zeros((n_steps + 1, 3))
     coll = np.zeros(n_steps, dtype=bool)
+    vec_l = vecs.tolist()
+    choice_l = choice.tolist()
+    xs, ys, ths = [0.0] * (n_steps + 1), [0.0] * (n_steps + 1), [0.0] * (n_steps + 1)
     x, y, th = float(start[0]), float(start[1]), 0.0
-    pose[0] = (x, y, th)
+    xs[0], ys[0], ths[0] = x, y, th
+    two_pi, pi = 2 * math.pi, math.pi
     for i in range(n_steps):
-        m, r = vecs[choice[i]]
+        m, r = vec_l[choice_l[i]]
         if m != 0.0:
-            nx, ny = x + m * math.cos(th), y + m * math.sin(th)
-            if _clearance(segs, nx, ny) >= radius:
+            c, sn = math.cos(th), math.sin(th)
+            nx, ny = x + m * c, y + m * sn
+            if _clearance(psegs, nx, ny) >= radius:
                 x, y = nx, ny
             else:  # stop at contact (bisection on the fraction of the motion)
                 lo, hi = 0.0, 1.0
                 for _ in range(12):
                     mid = 0.5 * (lo + hi)
-                    if _clearance(segs, x + mid * m * math.cos(th), y + mid * m * math.sin(th)) >= radius:
+                    if _clearance(psegs, x + mid * m * c, y + mid * m * sn) >= radius:
                         lo = mid
                     else:
                         hi = mid
-                x, y = x + lo * m * math.cos(th), y + lo * m * math.sin(th)
+                x, y = x + lo * m * c, y + lo * m * sn
                 coll[i] = True
-        th = (th + r + math.pi) % (2 * math.pi) - math.pi
-        pose[i + 1] = (x, y, th)
+        if r != 0.0:
+            th = (th + r + pi) % two_pi - pi
+        xs[i + 1], ys[i + 1], ths[i + 1] = x, y, th
+    pose = np.column_stack([xs, ys, ths])
     ang = pose[:, 2:3] + np.asarray(sensor_angles)[None, :]
     ranges = _ray_cast(segs, pose[:, 0], pose[:, 1], ang, max_range + radius) - radius
     if noise > 0:

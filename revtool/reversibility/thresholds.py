@@ -90,15 +90,16 @@ def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG
         n_take = min(len(idx) - 1, max(1, round(sample * len(idx) / len(rev))))
         pos = np.sort(rng.choice(np.arange(1, len(idx)), size=n_take, replace=False))
         xs = dist.transform(rev.s_init[idx])
-        sq = np.einsum("ij,ij->i", xs, xs) if dist.minkowski_p == 2 else None
-        for p in pos:
-            q = xs[p]
-            if sq is not None:
-                r2 = np.maximum(sq[:p] + sq[p] - 2.0 * (xs[:p] @ q), 0.0)
-                r = float(np.sqrt(r2.min()))
-            else:
-                r = float(np.abs(xs[:p] - q).sum(axis=1).min())
-            out.append(float(dist.from_norm(r)))
+        if dist.minkowski_p == 2:  # Gram blocks of 256 samples against their prefix (BLAS-3)
+            sq = np.einsum("ij,ij->i", xs, xs)
+            for b in range(0, len(pos), 256):
+                pb = pos[b : b + 256]
+                g = sq[None, : pb[-1]] + sq[pb][:, None] - 2.0 * (xs[pb] @ xs[: pb[-1]].T)
+                g[np.arange(pb[-1])[None, :] >= pb[:, None]] = np.inf
+                out.extend(float(dist.from_norm(np.sqrt(max(v, 0.0)))) for v in g.min(axis=1))
+        else:
+            for p in pos:
+                out.append(float(dist.from_norm(np.abs(xs[:p] - xs[p]).sum(axis=1).min())))
     return np.asarray(out)
 
 

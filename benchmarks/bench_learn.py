@@ -1,0 +1,125 @@
+"""Speed and memory of the reversibility model (SPEC §11, issue 4 item 9).
+
+In one run:
+1. naive (per-step brute force, revtool/reversibility/naive.py) and fast (online.py /
+   fast.py) on the same 10⁵-step prefix of an 8-channel Khepera-like log; asserts
+   identical decisions (and identical "no prediction" steps) and prints the speed-up;
+2. fast on 10⁶ steps (8 channels): learn (extract + auto thresholds) + assess every step
+   online, seconds and peak memory;
+3. fast on 10⁵ steps of 421 laser beams, likewise;
+4. (hook) ``revtool.evaluation.evaluate`` of both reversibility predictors and
+   Q-learning on the 10⁶-step log, when revtool/evaluation.py is present.
+
+Logs come from revtool.reversibility.synthetic (a circular robot in the thesis' 196/125/
+233 mm triangle, 8 sensors of 100 mm, readings ×1000; a 5 × 4 m room with furniture and
+a 421-beam laser over ±105°), pattern `pairs`, seeds fixed. Generation is not timed.
+Peak memory: tracemalloc peak of the timed call (numpy reports its buffers) and the
+process's max RSS; both are printed beside the size of the step table.
+
+    .venv/bin/python benchmarks/bench_learn.py                   # the bars
+    .venv/bin/python benchmarks/bench_learn.py --steps 200000 --prefix 20000 --beam-steps 20000
+    taskset -c 0,1 .venv/bin/python benchmarks/bench_learn.py   # pin to 2 cores
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+import tracemalloc
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from revtool.reversibility import ReversibilityModel, ReversibilityParams, online_assess
+from revtool.reversibility.synthetic import khepera_like, scan_room
+from revtool.steptable import StepTable
+
+
+def mb(n: float) -> str:
+    return f"{n / 2**20:.0f} MiB"
+
+
+def table_bytes(t: StepTable) -> int:
+    return sum(a.nbytes for a in (t.state_before, t.state_after, t.action_id, t.action_vec, t.collision, t.t, t.episode))
+
+
+def timed(fn: Callable[[], Any]) -> tuple[Any, float, int]:
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    out = fn()
+    dt = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return out, dt, peak
+
+
+def learn_and_assess(tab: StepTable, params: ReversibilityParams) -> tuple[ReversibilityModel, Any]:
+    model = ReversibilityModel.fit(tab, params)
+    return model, online_assess(tab, params, resolved=model.resolved)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--prefix", type=int, default=100_000)
+    ap.add_argument("--beam-steps", type=int, default=100_000)
+    ap.add_argument("--paper", action="store_true", help="also compare naive/fast with the paper's thresholds")
+    ap.add_argument("--no-evaluate", action="store_true")
+    args = ap.parse_args()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(f"cores available: {cores}")
+
+    t0 = time.perf_counter()
+    big = khepera_like(args.steps, seed=1)
+    print(f"generated {args.steps} Khepera-like steps in {time.perf_counter() - t0:.1f} s "
+          f"(collisions {big.collision.mean():.1%}; step table {mb(table_bytes(big))})")
+
+    # 1. naive vs fast on the prefix
+    prefix = big.select(np.arange(min(args.prefix, len(big))))
+    settings = [("auto", ReversibilityParams())]
+    if args.paper:
+        settings.append(("paper", ReversibilityParams(eps_orig=11000, eps_rev=10000, distance="sqeuclidean", scale=1000)))
+    for name, params in settings:
+        naive, t_naive, _ = timed(lambda p=params: online_assess(prefix, ReversibilityParams(**{**p.to_dict(), "method": "naive"})))
+        fast, t_fast, _ = timed(lambda p=params: online_assess(prefix, p))
+        same = np.array_equal(naive.prediction, fast.prediction)
+        assert same, f"{name}: fast and naive decisions differ on {int((naive.prediction != fast.prediction).sum())} steps"
+        has = ~np.isnan(naive.v_rev)
+        err = float(np.max(np.abs(naive.v_rev[has] - fast.v_rev[has]))) if has.any() else 0.0
+        print(f"[prefix {len(prefix)} steps, {name} thresholds eps_orig={fast.eps_orig:.4g} eps_rev={fast.eps_rev:.4g}] "
+              f"naive {t_naive:.2f} s, fast {t_fast:.2f} s, speed-up {t_naive / t_fast:.1f}x; decisions identical: {same}; "
+              f"max |v_fast - v_naive| {err:.3g} <= certified bound {fast.stats['max_bound']:.3g}")
+
+    # 2. 10^6 steps, 8 channels
+    (model, res), dt, peak = timed(lambda: learn_and_assess(big, ReversibilityParams()))
+    print(f"[{len(big)} steps x 8 channels] learn + assess every step: {dt:.1f} s "
+          f"({len(big) / dt:,.0f} steps/s); {len(model)} reversibilities; predictions {int((res.prediction >= 0).sum())}; "
+          f"trees {res.stats['trees']}, escalated {res.stats['escalated']}; peak traced {mb(peak)} "
+          f"(step table {mb(table_bytes(big))})")
+
+    # 3. 421 beams
+    t0 = time.perf_counter()
+    beams = scan_room(args.beam_steps, seed=2)
+    print(f"generated {args.beam_steps} steps x 421 beams in {time.perf_counter() - t0:.1f} s (step table {mb(table_bytes(beams))})")
+    (model_b, res_b), dt, peak = timed(lambda b=beams: learn_and_assess(b, ReversibilityParams()))
+    print(f"[{len(beams)} steps x 421 beams] learn + assess every step: {dt:.1f} s; {len(model_b)} reversibilities; "
+          f"escalated {res_b.stats['escalated']}; peak traced {mb(peak)} (step table {mb(table_bytes(beams))})")
+    del beams, model_b, res_b
+
+    # 4. hook: the evaluation of both methods (revtool/evaluation.py, another module's owner)
+    if not args.no_evaluate:
+        try:
+            from revtool import evaluation
+        except ImportError:
+            print("[evaluate] revtool.evaluation not present: skipped")
+        else:
+            out, dt, peak = timed(lambda: evaluation.evaluate(big))
+            print(f"[{len(big)} steps] evaluation.evaluate of {', '.join(out.runs)}: {dt:.1f} s; peak traced {mb(peak)}")
+    print(f"max RSS of the process: {mb(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)}")
+
+
+if __name__ == "__main__":
+    main()
