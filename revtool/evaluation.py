@@ -321,6 +321,7 @@ def evaluate(
 
     def run_one(i: int) -> tuple[MethodRun, dict[str, Any], QTable | None]:
         name = names[i]
+        out: tuple[MethodRun, dict[str, Any], QTable | None]
         if name == "qlearning":
             res = online_qlearning(rescaled(table, state_scale), q_params, prior=prior_q)
             extra = {**res.table.params.to_dict(), "cells": len(res.table),

@@ -169,8 +169,9 @@ def rewards(table: StepTable, params: QParams) -> np.ndarray:
     if not table.has_ground_truth and params.reward != "logged":
         raise EvaluationError("the Q-learning reward needs ground-truth collisions, which this log does not have")
     coll = table.collision
+    nan = np.full(len(table), np.nan)
     if params.reward == "appB":
-        comp = np.clip(table.completed, 0.0, 1.0)
+        comp = np.clip(nan if table.completed is None else table.completed, 0.0, 1.0)
         known = np.isfinite(comp)
         penalty = np.maximum(np.where(known, 1.0 - comp, 1.0), APPB_MIN_PENALTY)
         return np.where(coll, -penalty, np.where(known, comp, 1.0))
@@ -180,7 +181,7 @@ def rewards(table: StepTable, params: QParams) -> np.ndarray:
         w1 = (m_trans - half) / params.wheel_unit
         w2 = (m_trans + half) / params.wheel_unit
         return np.where(coll, -5.0, (np.abs(w1) + np.abs(w2)) / 100.0)
-    r = table.reward
+    r = nan if table.reward is None else np.asarray(table.reward, np.float64)
     bad = ~np.isfinite(r)
     if bad.any():
         raise EvaluationError(f"--reward logged: {int(bad.sum())} of {len(r)} steps have no logged reward (step {int(np.argmax(bad))} first)")
@@ -197,17 +198,17 @@ def online_q(keys: np.ndarray, reward: np.ndarray, q0: np.ndarray, *, variant: s
     reward = np.ascontiguousarray(reward, dtype=np.float64)
     q = np.array(q0, dtype=np.float64).tolist()
     out = np.empty(len(keys), dtype=np.float64)
-    mo = memoryview(out)
+    mo = out.data
     a = float(alpha)
     i = 0
     if variant == "appB":
-        for k, r in zip(memoryview(keys), memoryview(reward), strict=True):
+        for k, r in zip(keys.data, reward.data, strict=True):
             qk = q[k]
             mo[i] = qk
             q[k] = qk + a * (r - qk)
             i += 1
     elif variant == "appA":
-        for k, r in zip(memoryview(keys), memoryview(reward), strict=True):
+        for k, r in zip(keys.data, reward.data, strict=True):
             qk = q[k]
             mo[i] = qk
             q[k] = a * r + qk

@@ -97,7 +97,7 @@ def _tile(text: str) -> float | tuple[float, ...]:
 def _q_params(prior: QTable | None, path: Path | None, tile: str | None, variant: str | None, reward: str | None,
               alpha: float | None) -> QParams:
     """Flags over defaults; a loaded --qtable brings its own tiling, update and reward."""
-    given = {k: v for k, v in (("tile", None if tile is None else _tile(tile)), ("variant", variant), ("reward", reward),
+    given: dict[str, Any] = {k: v for k, v in (("tile", None if tile is None else _tile(tile)), ("variant", variant), ("reward", reward),
                                ("alpha", alpha)) if v is not None}
     if prior is None:
         return QParams(**given)
