@@ -104,7 +104,8 @@ def command(
         emit_json(summary)
     else:
         sys.stdout.write(markdown_table(result))
-    info(f"wrote {out}/ ({len(files)} files) in {result.wall_s:.1f} s", quiet=quiet)
+    parts = ", ".join(f"{k.removesuffix('_s').replace('_', ' ')} {v:.1f} s" for k, v in result.timings.items())
+    info(f"wrote {out}/ ({len(files)} files) in {result.wall_s:.1f} s ({parts})", quiet=quiet)
 
 
 def _write_outputs(result: Any, folder: Path) -> list[str]:
@@ -138,6 +139,7 @@ def _summary(result: Any, out: Path, files: list[str]) -> dict[str, Any]:
         "config": result.config.to_dict(),
         "setup": result.setup.to_dict(),
         "wall_s": result.wall_s,
+        "timings_s": result.timings,
         "summary": result.summary(),
         "runs": result.metrics(),
         "files": files,

@@ -110,6 +110,7 @@ class BenchmarkResult:
     wall_s: float = 0.0
     learned_model: Path | None = None
     built_cycle_table: Path | None = None
+    timings: dict[str, float] = field(default_factory=dict)  # seconds: cycle_table_s, model_free_learn_s, runs_s
 
     def metrics(self) -> dict[str, list[dict[str, Any]]]:
         return {g: [r.metrics for r in rs] for g, rs in self.runs.items()}
@@ -212,17 +213,21 @@ def run_benchmark(
     ``model_dir/model-free.rmodel`` (or a temporary file) and shared by every run.
     """
     config.validate()
+    t_start = time.perf_counter()
     setup = coverage_setup(config.scenario)
     if "reversibility" in config.governors and config.cycle_table is None:
         import tempfile
 
         table = build_cycle_table(setup, workers=config.workers)
+        t_built = time.perf_counter() - t_start
         with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
             path = (model_dir or Path(tmp)) / "cycles.rvt"
             table.save(path, force=True)
             res = run_benchmark(replace(config, cycle_table=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
         res.config = replace(res.config, cycle_table=None)
         res.built_cycle_table = path if model_dir is not None else None
+        res.timings["cycle_table_s"] = t_built
+        res.wall_s = time.perf_counter() - t_start
         return res
     if "model-free" in config.governors and config.model is None:
         if config.world != "sim":
@@ -232,12 +237,15 @@ def run_benchmark(
         from revtool.coverage.acquisition import learn_model_free
 
         model = learn_model_free(setup, seed=config.seed)
+        t_learned = time.perf_counter() - t_start
         with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
             path = (model_dir or Path(tmp)) / "model-free.rmodel"
             model.save(path, force=True)
             res = run_benchmark(replace(config, model=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
         res.config = replace(res.config, model=None)
         res.learned_model = path if model_dir is not None else None
+        res.timings["model_free_learn_s"] = t_learned
+        res.wall_s = time.perf_counter() - t_start
         return res
     # Fail early, in the parent, on a bad cycle table or model (one clean error line).
     for g in config.governors:
@@ -260,7 +268,8 @@ def run_benchmark(
             outputs.append(out)
             if on_progress:
                 on_progress(k + 1, len(tasks))
-    res = BenchmarkResult(config, setup, wall_s=time.perf_counter() - t0)
+    res = BenchmarkResult(config, setup, wall_s=time.perf_counter() - t_start)
+    res.timings["runs_s"] = time.perf_counter() - t0
     for out in outputs:
         res.runs.setdefault(out.governor, []).append(out)
     for rs in res.runs.values():
