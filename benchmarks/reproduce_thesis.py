@@ -69,7 +69,7 @@ ROW_LABELS = {
     "reversibility-improved": "reversibility, noise-aware (§6.2)",
     "qlearning": "Q-learning, tile 168 (thesis)",
     "qlearning-best-tile": "Q-learning, best tile of the sweep",
-    "qlearning-appA": "Q-learning, App. A variant (Q ← αr + Q, α = 0.1, reward (|w1|+|w2|)/100 or −5), tile 168",
+    "qlearning-appA": "Q-learning, App. A variant (Q ← αr + Q, α = 0.1, App. A reward), tile 168",
     "always-free": "reference: always predict 'no collision'",
 }
 COLORS = {"reversibility": "tab:blue", "reversibility-thesis-eps": "tab:cyan", "reversibility-improved": "tab:green",
