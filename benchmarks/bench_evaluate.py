@@ -134,13 +134,16 @@ def main() -> None:
 
     per_method = {}
     total = 0.0
+    cpu_total = 0.0
     for name in ev.METHODS:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = ev.evaluate(table, methods=[name], rev_params=rev_params, q_params=qp)
         per_method[name] = time.perf_counter() - t0
+        cpu = time.process_time() - c0  # CPU time: what the wall time would be on an idle core
+        cpu_total += cpu
         total += per_method[name]
         m = r.summary()["methods"][name]
-        print(f"  {name:24s} {per_method[name]:6.1f} s ({len(table) / per_method[name]:>9,.0f} steps/s)  final window "
+        print(f"  {name:24s} {per_method[name]:6.1f} s wall, {cpu:6.1f} s CPU ({len(table) / per_method[name]:>9,.0f} steps/s)  final window "
               f"{m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  no prediction {m['no_prediction']}")
     t0 = time.perf_counter()
     ev.evaluate(table, rev_params=rev_params, q_params=qp, workers=2)
@@ -149,7 +152,8 @@ def main() -> None:
           f"ratio to the ≈60 s budget {t_par / 60:.2f}; {total / t_par:.2f}x the sequential run")
     # The brute force is O(N * M) with M ~ N/3 reversibilities: its cost grows ~ quadratically.
     naive_full = t_rev_ref * (len(table) / len(prefix)) ** 2
-    print(f"full evaluation, methods one after another: {total:.1f} s for {len(table)} steps = {len(table) / total:,.0f} steps/s")
+    print(f"full evaluation, methods one after another: {total:.1f} s wall ({cpu_total:.1f} s CPU) for {len(table)} steps "
+          f"= {len(table) / total:,.0f} steps/s")
     print(f"reversibility speed-up over the naive brute force: {naive_full / per_method['reversibility']:,.0f}x "
           f"(naive measured on {len(prefix)} steps: {t_rev_ref:.1f} s, extrapolated quadratically to {len(table)} steps)")
     try:
