@@ -93,3 +93,19 @@ def test_step_table_without_poses_is_a_clear_error(geom):
                       np.zeros(n, bool), np.arange(n), np.zeros(n), ("s0",), action_set=geom.action_set)
     with pytest.raises(ModelError, match="no pose_before, pose_after, object_before, object_after"):
         OutcomeModel.from_steps(geom, table)
+
+
+def test_acquisition_in_the_simulator(geom):
+    from revtool.rmm.acquire import acquire
+
+    m = acquire("coverage-room-v1", steps=400, seed=3)
+    again = acquire("coverage-room-v1", steps=400, seed=3)
+    assert np.array_equal(m.mean, again.mean) and np.array_equal(m.slide_mean, again.slide_mean)  # seeded
+    vec = geom.action_set.vectors()
+    assert m.source == "acquisition"
+    assert np.allclose(m.mean[:, 0], vec[:, 0], atol=0.01) and np.allclose(m.mean[:, 2], vec[:, 1], atol=0.02)
+    trans = vec[:, 0] != 0
+    assert np.all(m.n_contacts[trans] > 5)  # staged encounters push the object
+    assert np.all(m.std[trans, 0] > 0)  # the scenario's actuation noise is measured
+    with pytest.raises(ModelError, match="steps must be >= 1"):
+        acquire(steps=0)

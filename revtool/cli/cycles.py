@@ -19,6 +19,11 @@ def command(
         Path | None,
         typer.Option("--log", help="Data-acquisition log (random pattern) for the outcome model; default: the scenario's nominal actions.", show_default=False),
     ] = None,
+    acquire: Annotated[
+        int | None,
+        typer.Option("--acquire", min=1, help="Outcome model from STEPS staged random actions in the simulator (data acquisition without a log).", show_default=False),
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of --acquire.")] = 1,
     max_depth: Annotated[int, typer.Option("--max-depth", min=1, max=20, help="Longest cycle, actions (App. E: 14).")] = 14,
     grid: Annotated[float, typer.Option("--grid", min=0.001, help="Spacing of the analyzed object positions, m (§4.2: 0.03).")] = 0.03,
     c_min: Annotated[float, typer.Option("--c-min", max=0.0, help="C_min: cycles with C >= C_min are super-reversible.")] = -2.0,
@@ -48,9 +53,10 @@ def command(
     is exact (branch and bound over lattice states, action-set symmetry); the RMM later
     re-simulates these cycles online with walls and noise.
 
-    The outcome model comes from --log (a random-pattern coverage-room log: per action
-    the mean/std of the robot's displacement and the object's slide) or, without it,
-    from the scenario's nominal action set and its actuation noise.
+    The outcome model (per action the mean/std of the robot's displacement and how far a
+    pushed object slides) comes from --log (a random-pattern coverage-room log), from
+    --acquire STEPS (random actions run in the simulator now), or, by default, from the
+    scenario's nominal action set and its actuation noise.
 
     Examples:
 
@@ -58,7 +64,7 @@ def command(
 
       revtool cycles --scenario coverage-room-v1 --max-depth 10 -o short.rvt --json
 
-      revtool cycles --log runs/acquisition.mcap -o cycles.rvt --force
+      revtool cycles --acquire 2000 --seed 1 -o measured.rvt --workers 2
 
     Two more modes use a table instead of building one:
 
@@ -83,7 +89,14 @@ def command(
     assert output is not None
     check_writable(output, force=force)
     geom = load_geometry(scenario)
-    if log is not None:
+    if log is not None and acquire is not None:
+        raise UsageError("--log and --acquire are two sources of the outcome model: give one")
+    if acquire is not None:
+        from revtool.rmm.acquire import acquire as run_acquisition
+
+        with progress_bar("data acquisition", quiet=quiet) as bar:
+            model = run_acquisition(scenario, steps=acquire, seed=seed, on_progress=bar)
+    elif log is not None:
         from revtool.logs import read_steps
 
         with progress_bar("reading log", quiet=quiet) as bar:
@@ -96,7 +109,10 @@ def command(
         table = CycleTable.build(model, max_len=max_depth, grid=grid, c_min=c_min, workers=workers, on_progress=bar)
     wall = time.perf_counter() - t0
     table.save(output, force=force)
-    summary = {"output": str(output), **table.summary(), "wall_s": round(wall, 3), "workers": workers}
+    outcome = {k: {f: v[f] for f in ("mean", "std", "slide_mean", "slide_std", "n_steps", "n_contacts")}
+               for k, v in model.to_dict()["actions"].items()}
+    summary = {"output": str(output), **table.summary(), "wall_s": round(wall, 3), "workers": workers,
+               "outcome": outcome}
     if json_out:
         emit_json(summary)
     else:

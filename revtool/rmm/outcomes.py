@@ -104,6 +104,7 @@ class OutcomeModel:
         *,
         collision: np.ndarray | None = None,
         provenance: tuple[dict[str, str], ...] = (),
+        source: str = "log",
     ) -> OutcomeModel:
         """Statistics of measured steps (data acquisition, §4.2).
 
@@ -164,7 +165,7 @@ class OutcomeModel:
                     slide_std[a] = float(sl.std(ddof=1)) if len(sl) > 1 else 0.0
         return cls(
             geometry.action_set, mean, std, slide_mean, slide_std, geometry.robot_radius, geometry.object_radius,
-            scenario=geometry.scenario, source="log", n_steps=n_free, n_contacts=n_contact, object_mean=om,
+            scenario=geometry.scenario, source=source, n_steps=n_free, n_contacts=n_contact, object_mean=om,
             object_std=osd, provenance=tuple(provenance),
         )
 

@@ -32,7 +32,8 @@ that starts with ``a``, simulated in continuous coordinates (vectorized numpy ov
    - when the object is not yet back: the robot must first touch it where it lies now and
      then come home, so it still travels at least ``|P-O'| - ρ + |O'| - ρ``
      (``ρ = r_robot + r_object``, triangle inequality) and turns at least back to heading
-     0; the same gives a bound on the number of steps left.
+     0 — via a heading of another line of travel when the object is off its current line
+     (``turns_detour``); the same gives a bound on the number of steps left.
    A state with ``g + bound >=`` the best cycle found so far, or too many steps from
    completion, is dropped.
 4. *Symmetry of the action set* (used by :mod:`revtool.rmm.table`): mirroring the world
@@ -167,6 +168,20 @@ class CycleSearch:
         lat = self.lattice
         tr = lat.k != 0
         self.rho = float(np.max((lat.cost[tr] + self.slide[tr]) / lat.cost[tr]))
+        # Turn bounds in rotation units (2π/n): home from heading h, and home via a heading
+        # on another line of travel (to reach an object off its current line the robot must
+        # translate along another line first).
+        n = lat.n
+        self.max_r = max(1, int(np.abs(lat.r).max()) if len(lat.r) else 1)
+        t = np.array([[min((b - a) % n, (a - b) % n) for b in range(n)] for a in range(n)])
+        line = np.arange(n) % (n // 2) if n % 2 == 0 else np.arange(n)
+        has_rot = bool(np.any(lat.r != 0))
+        self.turns_home = t[:, 0].astype(np.float64)
+        detour = np.zeros(n)
+        for h in range(n):
+            other = [t[h, g] + t[g, 0] for g in range(n) if line[g] != line[h]]
+            detour[h] = max(t[h, 0], min(other)) if has_rot and other else np.inf
+        self.turns_detour = detour
 
     def best(self, obj: tuple[float, float], first: int, *, upper: float = math.inf) -> SearchResult:
         """Cheapest cycle starting with action id ``first`` with the object at ``obj``.
@@ -261,9 +276,14 @@ class CycleSearch:
                     np.maximum(np.hypot(qox - px, qoy - py) - reach, 0.0) + np.maximum(np.hypot(qox, qoy) - reach, 0.0),
                     0.0,
                 )
-                turns = np.minimum(qh, lat.n - qh)
+                turns = self.turns_home[qh]
+                # Object off the robot's current line of travel: it must turn before it can
+                # touch it, and turn back (the detour's turns, precomputed per heading).
+                ux, uy = lat.dirs[qh, 0], lat.dirs[qh, 1]
+                off_line = away & (np.abs(ux * (qoy - py) - uy * (qox - px)) >= reach)
+                turns = np.where(off_line, self.turns_detour[qh], turns)
                 b2 = np.maximum(travel + turns * rot_unit * (lat.n > 1), np.where(away, (off - tol) / self.rho, 0.0))
-                steps_needed = np.ceil(np.maximum(travel - EPS, 0.0) / lat.max_trans) + turns
+                steps_needed = np.ceil(np.maximum(travel - EPS, 0.0) / lat.max_trans) + np.ceil(turns / self.max_r)
                 idx = idx[(cg[idx] + b2 < best + EPS) & (steps_needed <= rem)]
             if not len(idx):
                 break

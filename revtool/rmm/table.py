@@ -165,6 +165,8 @@ class CycleTable:
                     cell=cell, sector=2.0 * math.pi / sectors)  # validates the lattice early
         ix, iy, act = analyzed_points(model, grid)
         reflect, mirror = _symmetry_maps(model.action_set) if symmetry else (None, None)
+        if reflect is not None and not np.array_equal(model.slide_mean[reflect], model.slide_mean):
+            reflect = None  # forward and backward pushes slide differently: no f <-> b symmetry
         vec = model.action_set.vectors()
         # Canonical image of each problem: forward action, object on the left.
         cix, ciy, cact = ix.copy(), iy.copy(), act.copy()
