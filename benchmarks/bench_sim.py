@@ -49,22 +49,25 @@ def logged_rate(sid: str, pattern: str, n: int, out: Path) -> float:
 
 
 def _job(sid: str, pattern: str, n: int, seed: int, path: str) -> float:
-    return run(sid, pattern, n, seed, path, force=True).seconds
+    """CPU seconds of one logged run (in whichever process runs it)."""
+    c = time.process_time()
+    run(sid, pattern, n, seed, path, force=True)
+    return time.process_time() - c
 
 
-def scaling(sid: str, pattern: str, n: int, tmp: Path) -> tuple[float, float]:
+def scaling(sid: str, pattern: str, n: int, tmp: Path) -> tuple[float, float, float, float]:
+    """(wall 1 worker, wall 2 workers, CPU s per run 1 worker, CPU s per run 2 workers)."""
     from joblib import Parallel, delayed
 
     par = Parallel(n_jobs=2)
     par(delayed(_job)(sid, pattern, 50, s, str(tmp / f"warm{s}.mcap")) for s in (0, 1))  # warm the pool
     t = time.perf_counter()
-    for s in (0, 1):
-        _job(sid, pattern, n, s, str(tmp / f"seq{s}.mcap"))
+    cpu1 = [_job(sid, pattern, n, s, str(tmp / f"seq{s}.mcap")) for s in (0, 1)]
     t1 = time.perf_counter() - t
     t = time.perf_counter()
-    par(delayed(_job)(sid, pattern, n, s, str(tmp / f"par{s}.mcap")) for s in (0, 1))
+    cpu2 = par(delayed(_job)(sid, pattern, n, s, str(tmp / f"par{s}.mcap")) for s in (0, 1))
     t2 = time.perf_counter() - t
-    return t1, t2
+    return t1, t2, sum(cpu1) / 2, sum(cpu2) / 2
 
 
 def main() -> int:
@@ -93,12 +96,15 @@ def main() -> int:
         print(f"bar: khepera-triangle-v1 >= 10^4 actions/s/core: {rc:.0f} per CPU second ({r:.0f} per wall second) "
               f"-> {'PASS' if bar else 'FAIL'}")
         n = max(500, int(8_000 * scale))
-        t1, t2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
+        t1, t2, c1, c2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
         speedup = t1 / t2
         bar = speedup >= 1.8
         ok &= bar
-        print(f"2 runs x {n} logged khepera actions: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s")
-        print(f"bar: speed-up of 2 workers over 1 >= 1.8x: {speedup:.2f}x -> {'PASS' if bar else 'FAIL'}")
+        print(f"2 runs x {n} logged khepera actions: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s (wall)")
+        print(f"CPU seconds per run: 1 worker {c1:.2f}, 2 workers {c2:.2f} -> work efficiency {c1 / c2:.2f} "
+              f"(speed-up on 2 free cores <= {2 * c1 / c2:.2f}x)")
+        print(f"bar: speed-up of 2 workers over 1 >= 1.8x: {speedup:.2f}x -> {'PASS' if bar else 'FAIL'}"
+              + ("" if bar else " (needs 2 free cores: see the load average)"))
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0 if ok else 1
 
