@@ -301,3 +301,22 @@ def test_sigterm_keeps_completed_runs_and_leaves_no_partial_file(tmp_path):
     for p in done:  # every file at a final path is complete
         with p.open("rb") as f:
             assert make_reader(f).get_summary().statistics.message_count > 2500
+
+
+def test_model_pairs_pattern_from_a_model_file(cli, tmp_path):
+    import numpy as np
+
+    from revtool import modelfile
+
+    model = tmp_path / "m.revmodel"
+    manifest = {"actions": {"actions": [{"name": n, "vec": [0.0, 0.0]} for n in "FBLR"],
+                            "reverse": {"F": "B", "B": "F", "L": "R", "R": "L"}}}
+    modelfile.save(model, "reversibility", manifest, {"a_fwd": np.array([0, 0, 1], dtype=np.int64)})
+    out = tmp_path / "mp.mcap"
+    code, _, err = cli("collect", "--scenario", K, "--pattern", "model-pairs", "--model", str(model), "--steps", "60",
+                       "-o", str(out), "-q")
+    assert code == 0, err
+    code, stdout, _ = cli("inspect", str(out), "--json")
+    info = json.loads(stdout)["logs"][0]
+    assert info["run_info"]["pattern"] == "model-pairs" and info["run_info"]["model"]["sha256"] == sha(model)
+    assert info["steps"]["actions"]["F"] + info["steps"]["actions"]["B"] >= 40  # forward F/B and their reverses
