@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from logfactory import write_log
 
-from revtool.errors import LogError, TopicError
-from revtool.logs import read_steps
+from revtool.errors import LogError, StepTableError, TopicError
+from revtool.logs import TopicMap, read_steps
 
 
 def _ok(cli, *args):
@@ -49,9 +49,11 @@ def test_leg_tracker_topic_without_leading_slash(cli, real_data):
     s = json.loads(_ok(cli, bag, "--json"))["logs"][0]
     assert s["scans"]["right_scan"]["messages"] == 243
     for name in ("right_scan", "/right_scan"):
-        with pytest.raises(Exception, match="no odometry") as info:
-            read_steps(bag, __import__("revtool.logs", fromlist=["TopicMap"]).TopicMap(scan_topic=name))
-        assert "no topic" not in str(info.value)
+        # The topic is found either way; what is missing then is a motion source.
+        with pytest.raises(StepTableError, match="no odometry or cmd_vel topic"):
+            read_steps(bag, TopicMap(scan_topic=name))
+    with pytest.raises(TopicError, match="no topic '/left_scan'"):
+        read_steps(bag, TopicMap(scan_topic="/left_scan"))
     out = _ok(cli, bag, "--scan-topic", "/right_scan")
     assert "right_scan" in out
 
@@ -89,6 +91,15 @@ def test_revtool_log_shows_actions_and_collisions(cli, tmp_path):
     assert {t["topic"] for t in s["topics"]} >= {"/scan", "/revtool/action", "/revtool/run", "/odom", "/tf", "/cmd_vel"}
     out = _ok(cli, str(path))
     assert "F 3" in out and "collisions: 2" in out
+
+
+def test_several_real_bags_at_once(real_data):
+    bag = real_data / "fuse_turtlebot3_gazebo.bag"
+    one = read_steps(bag, TopicMap(max_step_s=2.0))
+    two = read_steps([bag, bag], TopicMap(max_step_s=2.0))
+    assert len(two) == 2 * len(one) and set(two.episode.tolist()) == {0, 1}
+    assert [s.sha256 for s in two.sources] == [one.sources[0].sha256] * 2
+    assert two.meta["replaced_pos_inf"] == 2 * one.meta["replaced_pos_inf"]
 
 
 # -- bad input: one error line, exit 1, nothing written -------------------------------
