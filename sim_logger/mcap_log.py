@@ -168,7 +168,7 @@ class RunLogWriter:
         self.run_info = info
         self._run_json = json.dumps(info, allow_nan=False, separators=(",", ":"))
         self._path = Path(path) if isinstance(path, str | Path) else None
-        self._stream: IO[bytes] = open(self._path, "wb") if self._path else path
+        self._stream: IO[bytes] = open(self._path, "wb") if self._path else path  # type: ignore[assignment]
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=comp)
         self._writer.start(profile=PROFILE, library=LIBRARY)
@@ -208,12 +208,12 @@ class RunLogWriter:
         self._writer.add_message(cid, log_time=t, data=data, publish_time=t, sequence=seq)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def _header(self, t_ns: int, frame_id: str) -> object:
+    def _header(self, t_ns: int, frame_id: str) -> Any:
         T = self._store.types
         sec, nsec = _stamp(t_ns)
         return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame_id)
 
-    def _pose(self, x: float, y: float, yaw: float) -> tuple[object, object]:
+    def _pose(self, x: float, y: float, yaw: float) -> tuple[Any, Any]:
         T = self._store.types
         pos = T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
         q = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
@@ -280,7 +280,7 @@ class RunLogWriter:
         )
         self._write(topic, T_ODOM, t_ns, self._ser(msg, T_ODOM))
 
-    def _twist(self, v: float, w: float) -> object:
+    def _twist(self, v: float, w: float) -> Any:
         T = self._store.types
         V = T["geometry_msgs/msg/Vector3"]
         return T[T_TWIST](linear=V(x=float(v), y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=float(w)))
@@ -293,7 +293,7 @@ class RunLogWriter:
         """A ``tf2_msgs/msg/TFMessage`` with the odom -> base_link transform."""
         T = self._store.types
         pos, q = self._pose(x, y, yaw)
-        tr = T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=pos.x, y=pos.y, z=0.0), rotation=q)  # type: ignore[attr-defined]
+        tr = T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=pos.x, y=pos.y, z=0.0), rotation=q)
         stamped = T["geometry_msgs/msg/TransformStamped"](header=self._header(t_ns, "odom"), child_frame_id="base_link", transform=tr)
         self._write("/tf", T_TF, t_ns, self._ser(T[T_TF](transforms=[stamped]), T_TF))
 

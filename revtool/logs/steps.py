@@ -485,7 +485,8 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
 
 
 def _read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any] | None, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
-    run_state = (run or {}).get("state") if isinstance((run or {}).get("state"), dict) else {}
+    state_obj = (run or {}).get("state")
+    run_state: dict[str, Any] = state_obj if isinstance(state_obj, dict) else {}
     scan_name = tm.scan_topic or run_state.get("topic")
     scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
     if scan is None:
