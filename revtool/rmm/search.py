@@ -164,6 +164,7 @@ class CycleSearch:
         # "robot": only the exact robot-only table; "none": plain DP over states (for checking).
         self.bounds = bounds
         self.tol = cell / 2.0
+        self.tol_r = self.tol * math.sqrt(2.0)  # farthest a returned object can lie from O
         self.table, self.w = self.lattice.home_table(max(self.max_len - 1, 0))
         lat = self.lattice
         tr = lat.k != 0
@@ -217,31 +218,33 @@ class CycleSearch:
             rem = self.max_len - depth - 1
             ids = [first] if depth == 0 else list(range(n_act))
             x, y = lat.xy(si, sj)
+            dist_obj = np.hypot(sox - x, soy - y)
+            coef_i, coef_j = lat.coef[sh, 0], lat.coef[sh, 1]
+            all_src = np.arange(len(si))
             parts = []
             for a in ids:
-                # A rotation right after its inverse only returns to a cheaper, earlier state.
-                ok = ~inverse_rot[last, a]
-                src = np.flatnonzero(ok)
-                if not len(src):
-                    continue
                 if lat.k[a]:
-                    ni = si[src] + lat.k[a] * lat.coef[sh[src], 0]
-                    nj = sj[src] + lat.k[a] * lat.coef[sh[src], 1]
-                    nh = sh[src]
-                    nox, noy = sox[src], soy[src]
+                    src = all_src
+                    ni = si + lat.k[a] * coef_i
+                    nj = sj + lat.k[a] * coef_j
+                    nh = sh
+                    nox, noy = sox, soy
                     # Only robots near the object can touch it: simulate those.
-                    near = np.hypot(nox - x[src], noy - y[src]) < reach + abs(lat.k[a]) * lat.step
-                    if near.any():
-                        nb = np.flatnonzero(near)
+                    nb = np.flatnonzero(dist_obj < reach + abs(lat.k[a]) * lat.step)
+                    if len(nb):
                         _, _, _, px_, py_, _, _ = step(
-                            x[src][nb], y[src][nb], sh[src][nb] * rot_unit, nox[nb], noy[nb], lat.k[a] * lat.step, 0.0,
+                            x[nb], y[nb], sh[nb] * rot_unit, sox[nb], soy[nb], lat.k[a] * lat.step, 0.0,
                             0.0, r_robot=self.r_robot, r_object=self.r_object, slide=self.slide[a],
                         )
-                        nox = nox.copy()
-                        noy = noy.copy()
+                        nox = sox.copy()
+                        noy = soy.copy()
                         nox[nb] = px_
                         noy[nb] = py_
                 else:
+                    # A rotation right after its inverse only returns to a cheaper, earlier state.
+                    src = np.flatnonzero(~inverse_rot[last, a])
+                    if not len(src):
+                        continue
                     ni, nj, nh, nox, noy = si[src], sj[src], (sh[src] + lat.r[a]) % lat.n, sox[src], soy[src]
                 parts.append((ni, nj, nh, nox, noy, g[src] + lat.cost[a], src, np.full(len(src), a)))
             if not parts:
@@ -271,11 +274,13 @@ class CycleSearch:
                 qox, qoy, qh = cox[idx], coy[idx], ch[idx]
                 off = np.maximum(np.abs(qox - ox0), np.abs(qoy - oy0))
                 away = off >= tol
-                travel = np.where(
-                    away,
-                    np.maximum(np.hypot(qox - px, qoy - py) - reach, 0.0) + np.maximum(np.hypot(qox, qoy) - reach, 0.0),
-                    0.0,
-                )
+                to_obj = np.maximum(np.hypot(qox - px, qoy - py) - reach, 0.0)
+                # Touch it where it is, then (last contact near its start O) come home; the
+                # pushing in between moves the robot at least |O'-O|/ρ_slide.
+                via = np.maximum(np.hypot(qox, qoy) - reach, 0.0)
+                back_push = np.maximum(np.hypot(qox - ox0, qoy - oy0) - self.tol_r, 0.0) / self.rho
+                home_from_o = max(math.hypot(ox0, oy0) - reach - self.tol_r, 0.0)
+                travel = np.where(away, to_obj + np.maximum(via, back_push + home_from_o), 0.0)
                 turns = self.turns_home[qh]
                 # Object off the robot's current line of travel: it must turn before it can
                 # touch it, and turn back (the detour's turns, precomputed per heading).
