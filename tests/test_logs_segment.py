@@ -157,3 +157,21 @@ def test_aces3_steps_from_odom(real_data):
 def test_no_motion_source_says_so(real_data):
     with pytest.raises(StepTableError, match="no odometry or cmd_vel topic"):
         read_steps(real_data / "ccny_laser_scan_matcher_demo_ros1.bag")
+
+
+def test_simulator_reference_log_segmented_from_cmd_vel():
+    """The embedded simulator's own log: strip nothing, ignore /revtool/action, segment /cmd_vel."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "datasets" / "logs" / "scitos-box-v1-pairs-s1.mcap"
+    if not path.exists():
+        pytest.skip("reference log not generated yet")
+    ref = read_steps(path)
+    seg = read_steps(path, TopicMap(cmd_vel_topic="/cmd_vel", snap_actions=ref.action_set))
+    assert seg.meta["source"] == "segmented" and not seg.collision_known.any()
+    names_ref, names_seg = ref.action_names(), seg.action_names()
+    hits = 0
+    for i in range(len(ref)):
+        k = np.flatnonzero(np.abs(seg.t - ref.t[i]) <= 100_000_000)
+        hits += len(k) == 1 and names_seg[k[0]] == names_ref[i]
+    assert hits >= 0.95 * len(ref)
