@@ -201,3 +201,13 @@ def test_large_state_array_is_mapped_and_writable():
     a = _alloc(5000, 421)  # > 16 MB: the MAP_POPULATE path on Linux
     a[...] = 2.5
     assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421
+
+
+def test_scans_without_ranges(tmp_path):
+    path = tmp_path / "empty_scans.mcap"
+    with RunLogWriter(path, {"actions": [{"name": "F", "vec": [0.1, 0.0]}]}) as log:
+        log.scan(0, [], -1.0, 0.1, 0.0, 4.0)
+        log.scan(10, [], -1.0, 0.1, 0.0, 4.0)
+        log.action(0, 10, step=0, action="F", action_id=0)
+    with pytest.raises(StepTableError, match="has no ranges"):
+        read_steps(path)

@@ -305,6 +305,8 @@ class _ScanPrep:
         m = len(r)
         if self.index is None:
             self.beams = r.shape[1]
+            if self.beams == 0:
+                raise StepTableError(f"{self.path}: {self.topic}: LaserScan message {first_index} has no ranges")
             if self.spec:
                 self.index, self.names = parse_channels(self.spec, self.beams, float(out["angle_min"][0]), float(out["angle_increment"][0]) or 1.0)
             else:
