@@ -206,3 +206,32 @@ def test_builtin_channels():
     assert channel_value(s, "object_dist") == pytest.approx(1.0)
     assert channel_value(s, "object_bearing") == pytest.approx(0.0)
     assert channel_value(s, "theta") == pytest.approx(math.pi / 2)
+
+
+def test_with_the_real_model_free_model(tmp_path):
+    """The learn issue's ReversibilityModel (and its numpy-only runtime) as the sub-module."""
+    from revtool.reversibility.model import ReversibilityModel
+    from revtool.reversibility.synthetic import khepera_like
+
+    table = khepera_like(1500, seed=2)
+    model = ReversibilityModel.fit(table)
+    sm = SafetyModule.from_rules({"sub_module": "model-free", "unknown": "allow"}, model)
+    assert sm.actions == tuple(table.action_set.names)
+    decisions = [sm.query(table.state_before[i], table.action_set.names[table.action_id[i]]) for i in range(200)]
+    for i, d in enumerate(decisions):
+        a = model.assess(table.state_before[i], int(table.action_id[i]))
+        if a.prediction == 1:
+            assert not d.allowed and d.post_action == ()
+        elif a.prediction == 0:
+            assert d.allowed and d.post_action == a.undo
+        else:
+            assert d.allowed and d.post_action == () and "no prediction" in d.reason
+    assert any(d.allowed and d.post_action for d in decisions)
+    # The same through a saved model file and the numpy-only runtime, chosen in the rules file.
+    model.save(tmp_path / "k.rvt")
+    rules = tmp_path / "rules.toml"
+    rules.write_text('sub_module = "model-free"\nunknown = "allow"\n[model_free]\nmodel = "k.rvt"\n')
+    rt = SafetyModule.from_rules(rules)
+    for i in range(50):
+        name = table.action_set.names[table.action_id[i]]
+        assert rt.query(table.state_before[i], name) == sm.query(table.state_before[i], name)

@@ -54,19 +54,22 @@ def _free_travel(px: np.ndarray, py: np.ndarray, ux: np.ndarray, uy: np.ndarray,
     return np.maximum(np.minimum(tx, ty), 0.0)
 
 
+Num = np.ndarray | float
+
+
 def step(
-    x: np.ndarray,
-    y: np.ndarray,
-    th: np.ndarray,
-    ox: np.ndarray,
-    oy: np.ndarray,
-    dx: np.ndarray,
-    dy: np.ndarray,
-    dth: np.ndarray,
+    x: Num,
+    y: Num,
+    th: Num,
+    ox: Num,
+    oy: Num,
+    dx: Num,
+    dy: Num,
+    dth: Num,
     *,
     r_robot: float,
     r_object: float,
-    slide: np.ndarray | float = 0.0,
+    slide: Num = 0.0,
     room: Room | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Advance robot pose ``(x, y, th)`` and object ``(ox, oy)`` by one action.

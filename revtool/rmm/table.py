@@ -266,7 +266,8 @@ class CycleTable:
     # -- files ---------------------------------------------------------------------------
 
     def save(self, path: Path | str, *, force: bool = False) -> Path:
-        arrays = {
+        """Write the table (revtool model file, kind "cycle-table") atomically."""
+        arrays: dict[str, np.ndarray] = {
             "points": self.points, "action": self.action, "cost": self.cost, "paths": self.paths.astype(np.int8),
             "length": self.length, "super_reversible": self.super_reversible, "n_states": self.n_states,
         }
