@@ -235,3 +235,13 @@ def test_with_the_real_model_free_model(tmp_path):
     for i in range(50):
         name = table.action_set.names[table.action_id[i]]
         assert rt.query(table.state_before[i], name) == sm.query(table.state_before[i], name)
+
+
+def test_imports_numpy_only():
+    import subprocess
+    import sys
+
+    code = ("import sys, revtool.safety; print(','.join(m for m in ('scipy', 'sklearn', 'matplotlib', 'rosbags', "
+            "'typer', 'joblib', 'pymunk', 'mcap', 'revtool.rmm') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == ""
