@@ -293,8 +293,7 @@ def test_sigterm_keeps_completed_runs_and_leaves_no_partial_file(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    # typer turns the interrupt into a silent exit 130; at most one "error: interrupted" line.
-    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
+    assert "Traceback" not in err and err.strip().splitlines() == ["error: interrupted"], err
     done = sorted(out.glob("*.mcap"))
     assert 1 <= len(done) < 20
     assert not list(out.glob("*.part"))
