@@ -298,7 +298,8 @@ def provenance() -> str:
 
     def git(*a: str) -> str:
         try:
-            return subprocess.run(["git", *a], capture_output=True, text=True, check=False, timeout=10).stdout.strip()
+            return subprocess.run(["git", *a], capture_output=True, text=True, check=False, timeout=10,
+                                  cwd=Path(__file__).resolve().parents[1]).stdout.strip()
         except (OSError, subprocess.SubprocessError):
             return ""
 
