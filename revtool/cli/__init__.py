@@ -101,9 +101,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = app(args=args, prog_name="revtool", standalone_mode=False)
         code = int(result) if isinstance(result, int) else 0
+        if code == 130:  # typer turns Ctrl-C / SIGTERM (KeyboardInterrupt) into a silent exit 130
+            code = _error("interrupted", 130)
     except typer.Exit as exc:
-        # typer turns Ctrl-C / SIGTERM (KeyboardInterrupt) into a silent Exit(130).
-        code = _error("interrupted", 130) if exc.exit_code == 130 else exc.exit_code
+        code = exc.exit_code
     except click_exc.UsageError as exc:
         if debug:
             raise
