@@ -38,5 +38,6 @@ def test_wheel_has_packages_and_data(wheel: Path):
     assert "sim_logger/msg/revtool_msgs/msg/ActionStep.msg" in names
     for scenario in SCENARIOS:
         assert any(n.startswith("sim_logger/scenarios/") and scenario in n for n in names), scenario
+    assert any(n.endswith(".data/data/share/revtool/recipes/fig4.4-khepera-pairs.toml") for n in names)
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "revtool = revtool.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -34,8 +35,8 @@ class Job:
 
 
 def recipe_dirs() -> list[Path]:
-    """Where ``--recipe NAME`` is looked up: ./datasets/recipes, then the checkout's."""
-    dirs = [Path.cwd() / "datasets" / "recipes", CHECKOUT_RECIPES]
+    """Where ``--recipe NAME`` is looked up: ./datasets/recipes, the checkout's, the installed copy."""
+    dirs = [Path.cwd() / "datasets" / "recipes", CHECKOUT_RECIPES, Path(sys.prefix) / "share" / "revtool" / "recipes"]
     out: list[Path] = []
     for d in dirs:
         if d.is_dir() and d.resolve() not in [o.resolve() for o in out]:
