@@ -128,6 +128,11 @@ def test_bad_options(cli, tmp_path):
     assert "--scale" in one_error_line(code, err, expect=2)
     code, _, err = cli("evaluate", str(log), "--qtable", str(tmp_path / "missing.revtool"))
     assert "missing.revtool" in one_error_line(code, err)
+    junk = tmp_path / "junk.rmodel"
+    junk.write_bytes(b"not a model")
+    code, _, err = cli("evaluate", str(log), "--model", str(junk), "--predictions", str(tmp_path / "p.csv"))
+    assert "junk.rmodel" in one_error_line(code, err)
+    assert not (tmp_path / "p.csv").exists()
 
 
 def test_help_has_examples(cli):
