@@ -3,14 +3,16 @@
 The loop (thesis §4.2 "Test Runs"): take the next uncovered cell in lawnmower order; rank
 the actions towards it; query the governor with each in turn until one is allowed; execute
 it and then its post-action (if any); update the covered cells from the centre's path.
-A target the robot does not enter within ``patience`` decisions (executed actions plus
-denials) is skipped ("tried many times from different positions, before it is skipped").
+An action that stalls (the pose does not change) is remembered like a denial, so the
+planner does not repeat it from the same place. A target the robot does not enter within
+``patience`` decisions (executed actions plus denials) is skipped ("tried many times from different positions, before it is skipped").
 The run stops when every cell is covered or skipped, when no action at all is allowed,
 or after ``max_actions`` executed actions.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -149,6 +151,11 @@ def run_episode(
         action, decision = chosen
         obj_before = world.object_position()
         execute(action, False)
+        moved = steps[-1].pose_after
+        if math.dist(moved[:2], pose[:2]) < 0.01 and abs(math.remainder(moved[2] - pose[2], math.tau)) < 0.02:
+            # The action stalled (a wall or the object blocked it): it cost time and did
+            # nothing; do not plan it from here again.
+            planner.remember_denial(pose, action)
         t_post = world.time_ns()
         for extra in decision.post_action:
             execute(extra, True)
