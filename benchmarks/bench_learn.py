@@ -13,8 +13,9 @@ In one run:
 Logs come from revtool.reversibility.synthetic (a circular robot in the thesis' 196/125/
 233 mm triangle, 8 sensors of 100 mm, readings ×1000; a 5 × 4 m room with furniture and
 a 421-beam laser over ±105°), pattern `pairs`, seeds fixed. Generation is not timed.
-Peak memory: tracemalloc peak of the timed call (numpy reports its buffers) and the
-process's max RSS; both are printed beside the size of the step table.
+Peak memory: the process's peak RSS during each timed call (Linux VmHWM, reset before
+the call; it includes the step table and the interpreter), printed beside the size of
+the step table.
 
     .venv/bin/python benchmarks/bench_learn.py                   # the bars
     .venv/bin/python benchmarks/bench_learn.py --steps 200000 --prefix 20000 --beam-steps 20000
@@ -27,7 +28,6 @@ import argparse
 import os
 import resource
 import time
-import tracemalloc
 from collections.abc import Callable
 from typing import Any
 
@@ -46,14 +46,33 @@ def table_bytes(t: StepTable) -> int:
     return sum(a.nbytes for a in (t.state_before, t.state_after, t.action_id, t.action_vec, t.collision, t.t, t.episode))
 
 
+def _hwm() -> int:
+    """Peak resident memory of this process in bytes (Linux VmHWM; else ru_maxrss)."""
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _reset_hwm() -> bool:
+    try:  # Linux >= 4.0: writing 5 resets the peak RSS to the current RSS
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, int]:
-    tracemalloc.start()
+    """(result, seconds, peak RSS during the call in bytes). No tracemalloc: it slows numpy."""
+    _reset_hwm()
     t0 = time.perf_counter()
     out = fn()
     dt = time.perf_counter() - t0
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return out, dt, peak
+    return out, dt, _hwm()
 
 
 def learn_and_assess(tab: StepTable, params: ReversibilityParams) -> tuple[ReversibilityModel, Any]:
@@ -66,7 +85,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--prefix", type=int, default=100_000)
     ap.add_argument("--beam-steps", type=int, default=100_000)
-    ap.add_argument("--paper", action="store_true", help="also compare naive/fast with the paper's thresholds")
+    ap.add_argument("--paper-prefix", type=int, default=0,
+                    help="also compare naive/fast with the paper's thresholds on this many steps")
     ap.add_argument("--no-evaluate", action="store_true")
     args = ap.parse_args()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -78,13 +98,14 @@ def main() -> None:
           f"(collisions {big.collision.mean():.1%}; step table {mb(table_bytes(big))})")
 
     # 1. naive vs fast on the prefix
-    prefix = big.select(np.arange(min(args.prefix, len(big))))
-    settings = [("auto", ReversibilityParams())]
-    if args.paper:
-        settings.append(("paper", ReversibilityParams(eps_orig=11000, eps_rev=10000, distance="sqeuclidean", scale=1000)))
-    for name, params in settings:
-        naive, t_naive, _ = timed(lambda p=params: online_assess(prefix, ReversibilityParams(**{**p.to_dict(), "method": "naive"})))
-        fast, t_fast, _ = timed(lambda p=params: online_assess(prefix, p))
+    settings = [("auto", ReversibilityParams(), args.prefix)]
+    if args.paper_prefix:
+        settings.append(("paper", ReversibilityParams(eps_orig=11000, eps_rev=10000, distance="sqeuclidean", scale=1000),
+                         args.paper_prefix))
+    for name, params, n_prefix in settings:
+        prefix = big.select(np.arange(min(n_prefix, len(big))))
+        naive, t_naive, _ = timed(lambda p=params, t=prefix: online_assess(t, ReversibilityParams(**{**p.to_dict(), "method": "naive"})))
+        fast, t_fast, _ = timed(lambda p=params, t=prefix: online_assess(t, p))
         same = np.array_equal(naive.prediction, fast.prediction)
         assert same, f"{name}: fast and naive decisions differ on {int((naive.prediction != fast.prediction).sum())} steps"
         has = ~np.isnan(naive.v_rev)
@@ -97,7 +118,7 @@ def main() -> None:
     (model, res), dt, peak = timed(lambda: learn_and_assess(big, ReversibilityParams()))
     print(f"[{len(big)} steps x 8 channels] learn + assess every step: {dt:.1f} s "
           f"({len(big) / dt:,.0f} steps/s); {len(model)} reversibilities; predictions {int((res.prediction >= 0).sum())}; "
-          f"trees {res.stats['trees']}, escalated {res.stats['escalated']}; peak traced {mb(peak)} "
+          f"trees {res.stats['trees']}, escalated {res.stats['escalated']}; peak RSS {mb(peak)} "
           f"(step table {mb(table_bytes(big))})")
 
     # 3. 421 beams
@@ -106,7 +127,7 @@ def main() -> None:
     print(f"generated {args.beam_steps} steps x 421 beams in {time.perf_counter() - t0:.1f} s (step table {mb(table_bytes(beams))})")
     (model_b, res_b), dt, peak = timed(lambda b=beams: learn_and_assess(b, ReversibilityParams()))
     print(f"[{len(beams)} steps x 421 beams] learn + assess every step: {dt:.1f} s; {len(model_b)} reversibilities; "
-          f"escalated {res_b.stats['escalated']}; peak traced {mb(peak)} (step table {mb(table_bytes(beams))})")
+          f"escalated {res_b.stats['escalated']}; peak RSS {mb(peak)} (step table {mb(table_bytes(beams))})")
     del beams, model_b, res_b
 
     # 4. hook: the evaluation of both methods (revtool/evaluation.py, another module's owner)
@@ -117,7 +138,7 @@ def main() -> None:
             print("[evaluate] revtool.evaluation not present: skipped")
         else:
             out, dt, peak = timed(lambda: evaluation.evaluate(big))
-            print(f"[{len(big)} steps] evaluation.evaluate of {', '.join(out.runs)}: {dt:.1f} s; peak traced {mb(peak)}")
+            print(f"[{len(big)} steps] evaluation.evaluate of {', '.join(out.runs)}: {dt:.1f} s; peak RSS {mb(peak)}")
     print(f"max RSS of the process: {mb(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)}")
 
 
