@@ -105,7 +105,10 @@ def as_state(value: Any) -> State:
     try:
         if isinstance(value, Mapping):
             pose, obj = value["pose"], value["object"]
-            extra = {str(k): float(v) for k, v in value.items() if k not in ("pose", "object")}
+            extra = {}
+            for k, v in value.items():
+                if k not in ("pose", "object") and isinstance(v, int | float | np.floating | np.integer):
+                    extra[str(k)] = float(v)  # scalar channels ride along; vectors are ignored
         else:
             pose, obj = value
             extra = {}

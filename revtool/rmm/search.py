@@ -211,33 +211,45 @@ class CycleSearch:
         rot_unit = 2.0 * math.pi / lat.n
         size = 2 * self.w + 1
         last = np.full(1, -1, np.int64)  # action that led to each state
+        touched = np.ones(1, dtype=bool)  # did that action move the object?
         inverse_rot = np.array([[lat.k[a] == 0 and lat.k[b] == 0 and lat.r[a] + lat.r[b] == 0 for b in range(n_act)]
                                 for a in range(n_act)] + [[False] * n_act])
+        inverse_trans = np.array([[lat.k[a] != 0 and lat.k[a] + lat.k[b] == 0 for b in range(n_act)]
+                                  for a in range(n_act)] + [[False] * n_act])
         seen = _Visited()
         for depth in range(self.max_len):
             rem = self.max_len - depth - 1
             ids = [first] if depth == 0 else list(range(n_act))
             x, y = lat.xy(si, sj)
             dist_obj = np.hypot(sox - x, soy - y)
-            coef_i, coef_j = lat.coef[sh, 0], lat.coef[sh, 1]
             all_src = np.arange(len(si))
             parts = []
             for a in ids:
                 if lat.k[a]:
-                    src = all_src
-                    ni = si + lat.k[a] * coef_i
-                    nj = sj + lat.k[a] * coef_j
-                    nh = sh
-                    nox, noy = sox, soy
+                    # Driving back along a segment that touched nothing touches nothing either
+                    # and returns to a cheaper, earlier state: skip it.
+                    back = inverse_trans[last, a] & ~touched
+                    if back.any():
+                        src = np.flatnonzero(~back)
+                        if not len(src):
+                            continue
+                        bi, bj, bh, box_, boy_, bd, bx, by = si[src], sj[src], sh[src], sox[src], soy[src], dist_obj[src], x[src], y[src]
+                    else:
+                        src = all_src
+                        bi, bj, bh, box_, boy_, bd, bx, by = si, sj, sh, sox, soy, dist_obj, x, y
+                    ni = bi + lat.k[a] * lat.coef[bh, 0]
+                    nj = bj + lat.k[a] * lat.coef[bh, 1]
+                    nh = bh
+                    nox, noy = box_, boy_
                     # Only robots near the object can touch it: simulate those.
-                    nb = np.flatnonzero(dist_obj < reach + abs(lat.k[a]) * lat.step)
+                    nb = np.flatnonzero(bd < reach + abs(lat.k[a]) * lat.step)
                     if len(nb):
                         _, _, _, px_, py_, _, _ = step(
-                            x[nb], y[nb], sh[nb] * rot_unit, sox[nb], soy[nb], lat.k[a] * lat.step, 0.0,
+                            bx[nb], by[nb], bh[nb] * rot_unit, box_[nb], boy_[nb], lat.k[a] * lat.step, 0.0,
                             0.0, r_robot=self.r_robot, r_object=self.r_object, slide=self.slide[a],
                         )
-                        nox = sox.copy()
-                        noy = soy.copy()
+                        nox = box_.copy()
+                        noy = boy_.copy()
                         nox[nb] = px_
                         noy[nb] = py_
                 else:
@@ -307,6 +319,7 @@ class CycleSearch:
             sel = sel[fresh]
             if not len(sel):
                 break
+            touched = (cox[sel] != sox[cpar[sel]]) | (coy[sel] != soy[cpar[sel]])
             si, sj, sh, sox, soy, g = ci[sel], cj[sel], ch[sel], cox[sel], coy[sel], cg[sel]
             last = cact[sel]
             parents.append(cpar[sel])
