@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from revtool.coverage.episode import run_episode
 from revtool.coverage.geometry import CoverageArea, segments_hit_box
@@ -199,3 +201,26 @@ def test_obstacle_avoidance_never_moves_the_object_and_no_safety_does():
     assert oa.denied > 0
     assert 70 <= oa.cells_covered <= 80
     assert oa.navigation_time_s > ns.navigation_time_s
+
+
+# -- properties of the cell count ----------------------------------------------------------
+
+_pts = st.lists(st.tuples(st.floats(-1.0, 6.0), st.floats(-1.0, 5.0)), min_size=1, max_size=8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_pts, st.integers(2, 7))
+def test_cells_do_not_depend_on_direction_or_subdivision(points, k):
+    p = np.array(points)
+    base = covered_cells(AREA, p)
+    assert (covered_cells(AREA, p[::-1]) == base).all()
+    # Inserting points on the segments (not at cell edges) changes nothing.
+    t = (np.arange(1, k) / k)[:, None, None]
+    mids = (p[:-1][None] * (1 - t) + p[1:][None] * t).transpose(1, 0, 2).reshape(-1, 2)
+    fine = np.vstack([np.insert(mids.reshape(len(p) - 1, k - 1, 2), 0, p[:-1], axis=1).reshape(-1, 2), p[-1:]]) if len(p) > 1 else p
+    assert (covered_cells(AREA, fine) == base).all()
+    # Every cell that holds a path point strictly inside is covered.
+    inside = AREA.cell_of(p)
+    frac = np.mod(p - np.array(AREA.origin), AREA.cell) / AREA.cell
+    interior = (frac > 1e-6).all(axis=1) & (frac < 1 - 1e-6).all(axis=1) & (inside >= 0)
+    assert base[inside[interior]].all()

@@ -134,7 +134,7 @@ def segments_hit_box(p0: np.ndarray, p1: np.ndarray, box: tuple[float | np.ndarr
         v = d[..., axis]
         parallel = np.abs(v) < 1e-12
         ok = ok & (~parallel | ((q >= lo) & (q <= hi)))
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ta = (lo - q) / v
             tb = (hi - q) / v
         tlo = np.where(parallel, -np.inf, np.minimum(ta, tb))
