@@ -189,7 +189,7 @@ class CycleSearch:
 
         ``upper``: only cycles cheaper than this are of interest (a known bound).
         Returns cost inf and an empty path when no cycle of <= max_len actions exists, and
-        ``None``-like cost nan when ``first`` does not move the object.
+        cost nan when ``first`` does not move the object (nothing to undo).
         """
         lat = self.lattice
         ox0, oy0 = float(obj[0]), float(obj[1])

@@ -157,7 +157,7 @@ class CycleTable:
         on_progress: Callable[[int, int], None] | None = None,
         limit: int | None = None,
     ) -> CycleTable:
-        """Search every analyzed point (``limit``: only the first N canonical problems, for tests)."""
+        """Search every analyzed point (``limit``: only the first N canonical problems, a quick preview)."""
         if not grid > 0:
             raise ModelError(f"grid must be > 0, got {grid}")
         t0 = time.perf_counter()
