@@ -18,6 +18,7 @@ the safety module's query (§3.2, Fig. 3.1) seen from the coverage task:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,11 +93,23 @@ class Reversibility:
     undo path of its best cycle. For an action that does not touch the object (the kinematic
     model sees no contact) there is nothing to undo, and the post-action is dropped — the
     planner's own next steps are the "undo" of plain driving.
+
+    Footprint guard (``footprint_guard=True``): the RMM's world model is a disc robot, so it
+    does not see the rear passive-wheel compartment push the object (backing into it, or
+    turning next to it). When the RMM allows an action with no undo path (to it, the object
+    stays within its grid cell) but revtool's footprint model predicts the object to move by
+    at least half an RMM cell (``guard_tol``, 0.05 m), the action is denied: an object push
+    the world model cannot represent cannot be undone by it. The thesis' RMM simulated the
+    real robot's shape; without the guard the Scitos pushes the object metres backwards
+    with every move "super-reversible" (measured: docs/coverage.md).
     """
 
     name = "reversibility"
 
-    def __init__(self, setup: CoverageSetup, *, cycle_table: Path | None = None, seed: int = 0, clearance: float = 0.0) -> None:
+    def __init__(self, setup: CoverageSetup, *, cycle_table: Path | None = None, seed: int = 0, clearance: float = 0.0,
+                 footprint_guard: bool = True, guard_tol: float = 0.05) -> None:
+        self.footprint_guard = footprint_guard
+        self.guard_tol = guard_tol
         if cycle_table is not None and not Path(cycle_table).is_file():
             raise CoverageError(f"{cycle_table}: cycle table not found (--cycle-table; make one with `revtool cycles`)")
         from revtool.rmm import RMM, CycleTable, OutcomeModel, RMMParams, State, load_geometry
@@ -128,8 +141,13 @@ class Reversibility:
         if not d.allowed:
             return Decision(False, (), str(d.reason))
         post = tuple(d.post_action)
-        if post and not self._contact.object_moves(pose, obj, world.actions[action]):
+        out = self._contact.simulate(pose, obj, world.actions[action])
+        moved = math.dist(out.object, obj)
+        if post and moved <= 1e-3:
             post = ()
+        if self.footprint_guard and not post and moved >= self.guard_tol:
+            return Decision(False, (), f"reversibility: {action} would move the object {moved:.2f} m with the robot's "
+                                       f"rear compartment, which the RMM's disc model does not see ({d.reason})")
         return Decision(True, post, str(d.reason))
 
 
