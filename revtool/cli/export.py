@@ -18,11 +18,13 @@ def command(
     quiet: QuietOpt = False,
     force: ForceOpt = False,
 ) -> None:
-    """Export a model file as JSON or npz for a C++/ROS node (schema: docs/export.md).
+    """Export a model file as JSON or npz for a C++/ROS node.
 
-    Works for every revtool model-file kind; the manifest is kept whole and every array
-    is written (npz: plain arrays plus a uint8 ``__manifest__`` holding JSON). Python
-    robots can read all forms with ``revtool.runtime.load(path).assess(state, action)``.
+    Works for every revtool model-file kind (reversibility, qtable,
+    cycle-table): the manifest is kept whole and every array is written
+    (npz: plain arrays plus a uint8 __manifest__ holding JSON). Schema:
+    docs/export.md. Python robots read every form with
+    revtool.runtime.load(path).assess(state, action).
 
     Examples:
 

@@ -62,19 +62,20 @@ def command(
 ) -> None:
     """Learn a reversibility model from logs and save it.
 
-    Every pair of consecutive steps where the second undoes the first becomes a
-    reversibility (s_init, a_fwd, s_interim, a_rev, s_final). The model file keeps them
-    with the distance and the thresholds (auto: chosen from the log, reported), and the
-    online success of the model over the log itself (predicting each step only from
-    reversibilities completed before it).
+    Two consecutive steps where the second undoes the first form a
+    reversibility (s_init, a_fwd, s_interim, a_rev, s_final). The model keeps
+    them with the distance and thresholds (auto: chosen from the log and
+    reported) and reports its online success over the log itself.
 
     Examples:
 
       revtool learn runs/k.mcap -o k.rmodel
 
-      revtool learn runs/k.mcap -o paper.rmodel --eps-orig 11000 --eps-rev 10000 --distance sqeuclidean --scale 1000
+      revtool learn runs/k.mcap -o paper.rmodel --eps-orig 11000
+      --eps-rev 10000 --distance sqeuclidean --scale 1000
 
-      revtool learn bag_dir --topic-map topics.toml --pairs pairs.json -o real.rmodel --json
+      revtool learn bag_dir --topic-map topics.toml --pairs pairs.json
+      -o real.rmodel --json
     """
     from revtool.cli.inspect import topic_map_from_options
 
