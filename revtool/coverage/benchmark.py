@@ -172,7 +172,8 @@ def make_governor(name: str, config: BenchmarkConfig, setup: CoverageSetup, run:
     if name == "reversibility":
         from revtool.coverage.governors import Reversibility
 
-        return Reversibility(setup, cycle_table=config.cycle_table, seed=config.seed * 1000 + run)
+        # In the RMM's own world the robot is the RMM's disc: no compartment to guard against.
+        return Reversibility(setup, cycle_table=config.cycle_table, seed=config.seed * 1000 + run, footprint_guard=config.world != "model")
     if name == "model-free":
         from revtool.coverage.governors import ModelFree
 
