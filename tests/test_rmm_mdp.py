@@ -189,7 +189,7 @@ def test_noise_free_costs_are_exact(geom):
 def test_query_outside_the_grid(rmm):
     with pytest.raises(ModelError, match="outside the RMM grid"):
         rmm.assess(((30.0, 3.0, 0.0), (5.0, 5.0)), "F")
-    with pytest.raises(ModelError, match="object .* outside"):
+    with pytest.raises(ModelError, match=r"object .* outside"):
         rmm.assess(((3.0, 3.0, 0.0), (5.0, -1.0)), "F")
     with pytest.raises(ModelError, match="unknown action"):
         rmm.assess(((3.0, 3.0, 0.0), (5.0, 5.0)), "X")
