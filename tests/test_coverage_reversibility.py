@@ -111,3 +111,17 @@ def test_reversibility_run_in_the_cli_with_a_table(cli, one_point_table, tmp_pat
     assert (out / "trajectory-reversibility.png").is_file()
     assert (out / "logs" / "reversibility-run0.mcap").is_file()
     assert not (out / "cycles.rvt").exists()  # a given table is not copied
+
+
+def test_footprint_guard_denies_rear_compartment_pushes(one_point_table):
+    table, _, _ = one_point_table
+    obj = (START[0] - 0.60, START[1])  # behind the robot: only the rear compartment reaches it
+    guarded = Reversibility(SETUP, cycle_table=table)
+    plain = Reversibility(SETUP, cycle_table=table, footprint_guard=False)
+    world = SimWorld(SETUP, obj, seed=0, noise=False, start=START)
+    d = guarded.decide(world, "b")
+    assert not d.allowed and "rear compartment" in d.reason
+    assert plain.decide(world, "b").allowed  # the RMM's disc robot does not touch it ...
+    world.step("b")
+    assert math.dist(world.object_position(), obj) > 0.05  # ... but the Scitos does
+    assert guarded.decide(SimWorld(SETUP, obj, seed=0, noise=False, start=START), "f").allowed
