@@ -127,3 +127,15 @@ def test_log_without_object_positions(tmp_path, cli):
 def test_help_has_examples(cli):
     code, out, _ = cli("cycles", "--help")
     assert code == 0 and "revtool cycles -o cycles.rvt" in out
+
+
+def test_log_with_ground_truth_builds_the_outcome_model(tmp_path, cli):
+    from pathlib import Path
+
+    log = Path(__file__).resolve().parents[1] / "datasets" / "logs" / "coverage-room-v1-random-s1.mcap"
+    out = tmp_path / "from-log.rvt"
+    code, stdout, err = cli("cycles", "--log", str(log), "--max-depth", "4", "-o", str(out), "--json", "--quiet")
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["outcome_model"] != "nominal" and summary["points"] > 1000
+    assert CycleTable.load(out, scenario="coverage-room-v1", grid=0.03)

@@ -185,6 +185,15 @@ def twists(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarr
     return {"v": vals[:, 0].copy(), "w": vals[:, 5].copy()}
 
 
+def points(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
+    """Decode geometry_msgs/PointStamped: stamp, x, y (M,)."""
+    c = _Cursor(raws, ros1)
+    stamp = c.header()
+    xyz = c.take("<f8", 3)
+    c.done()
+    return {"stamp": stamp, "x": xyz[:, 0].copy(), "y": xyz[:, 1].copy()}
+
+
 def action_steps(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
     """Decode revtool_msgs/ActionStep (fields of sim_logger/msg/.../ActionStep.msg)."""
     c = _Cursor(raws, ros1)
@@ -245,6 +254,12 @@ def from_objects(kind: str, msgs: Sequence[Any]) -> dict[str, np.ndarray]:
             "y": np.array([x.pose.pose.position.y for x in msgs], np.float64),
             "yaw": np.array([yaw(x.pose.pose.orientation) for x in msgs], np.float64),
         }
+    if kind == "point":
+        return {
+            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
+            "x": np.array([x.point.x for x in msgs], np.float64),
+            "y": np.array([x.point.y for x in msgs], np.float64),
+        }
     if kind == "twist":
         tw = [x.twist if hasattr(x, "twist") else x for x in msgs]  # TwistStamped too
         return {"v": np.array([t.linear.x for t in tw], np.float64), "w": np.array([t.angular.z for t in tw], np.float64)}
@@ -266,6 +281,6 @@ def from_objects(kind: str, msgs: Sequence[Any]) -> dict[str, np.ndarray]:
     raise ValueError(kind)
 
 
-FAST = {"scan": laser_scans, "odom": odometry, "twist": twists, "action": action_steps}
+FAST = {"scan": laser_scans, "odom": odometry, "twist": twists, "action": action_steps, "point": points}
 
-__all__ = ["FAST", "FastPathError", "action_steps", "beam_counts", "from_objects", "laser_scans", "odometry", "twists"]
+__all__ = ["FAST", "FastPathError", "action_steps", "beam_counts", "from_objects", "laser_scans", "odometry", "points", "twists"]

@@ -48,7 +48,10 @@ T_ODOM = "nav_msgs/msg/Odometry"
 T_TWIST = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 T_ACTION = "revtool_msgs/msg/ActionStep"
 T_STRING = "std_msgs/msg/String"
+T_POINT = "geometry_msgs/msg/PointStamped"
 RUN_TOPIC = "/revtool/run"
+GROUND_TRUTH_TOPIC = "/ground_truth"
+OBJECT_TOPIC = "/revtool/object"
 ACTION_TOPIC = "/revtool/action"
 BATCH = 4096
 THREADED = True  # decode batches on a worker thread while rosbags iterates
@@ -445,7 +448,11 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
     action_topic = next(t for t in types if norm_topic(t) == ACTION_TOPIC)
     assert scan is not None
     prep = _ScanPrep(path, scan, tm.channels)
-    data = _collect(reader, path, {scan: "scan", action_topic: "action"}, on_progress, prep)
+    # Simulator ground truth at the step boundaries, for world-model learning (revtool.rmm):
+    # the robot pose (/ground_truth) and, in the coverage room, the object (/revtool/object).
+    extra = {t: k for t in types for want, k, typ in ((GROUND_TRUTH_TOPIC, "odom", T_ODOM), (OBJECT_TOPIC, "point", T_POINT))
+             if norm_topic(t) == want and types[t] == typ}  # fmt: skip
+    data = _collect(reader, path, {scan: "scan", action_topic: "action", **extra}, on_progress, prep)
     sc, ac = data[scan], data[action_topic]
     if "action_id" not in ac or len(ac["action_id"]) == 0:
         raise StepTableError(f"{path}: {action_topic} has no steps")
@@ -478,12 +485,36 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
         "episode": ac["episode"], "reward": ac["reward"], "completed": ac["completed"],
     }  # fmt: skip
     _states(sc, ib, ia, scale, kw)
+    ground = {}
+    for topic, kind in extra.items():
+        name, cols = ("pose", ("x", "y", "yaw")) if kind == "odom" else ("object", ("x", "y"))
+        ground[f"{name}_before"] = _at_times(data[topic], ac["start"])
+        ground[f"{name}_after"] = _at_times(data[topic], ac["end"])
+        for key in (f"{name}_before", f"{name}_after"):
+            if ground[key] is not None:
+                kw[key] = np.column_stack([ground[key][c] for c in cols])
     dropped = _drop_nan(kw)
     meta = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
         "dropped_nan_steps": dropped, **prep.meta(),
+        # (N, 3) x, y, yaw and (N, 2) x, y in the world frame, where the log has them
+        **{k: kw.pop(k) for k in ("pose_before", "pose_after", "object_before", "object_after") if k in kw},
     }  # fmt: skip
     return StepTable(**kw, channels=names, scale=scale, action_set=aset, meta=meta)
+
+
+def _at_times(stream: dict[str, np.ndarray], times: np.ndarray) -> dict[str, np.ndarray] | None:
+    """The stream's fields at exactly ``times`` (log time), or None where it lacks any of them."""
+    t = stream.get("t")
+    if t is None or len(t) == 0 or "x" not in stream:
+        return None
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    k = np.clip(np.searchsorted(ts, times), 0, len(ts) - 1)
+    if np.any(ts[k] != times):
+        return None
+    idx = order[k]
+    return {c: v[idx] for c, v in stream.items() if c not in ("t", "stamp")}
 
 
 def _read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any] | None, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
@@ -611,8 +642,9 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
     for key in ("dropped_nan_steps", "replaced_pos_inf", "replaced_neg_inf", "above_range_max", "dropped_partial_steps", "dropped_tiny_steps"):
         if any(key in t.meta for t in tables):
             merged[key] = sum(int(t.meta.get(key, 0) or 0) for t in tables)
-    if all("step_end" in t.meta for t in tables):
-        merged["step_end"] = np.concatenate([t.meta["step_end"] for t in tables])
+    for key in ("step_end", "pose_before", "pose_after", "object_before", "object_after"):
+        if all(key in t.meta for t in tables):
+            merged[key] = np.concatenate([t.meta[key] for t in tables])
     merged["per_file"] = [dict(t.meta) for t in tables]
     return replace(out, meta=merged)
 
