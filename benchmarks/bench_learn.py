@@ -112,10 +112,12 @@ def main() -> None:
         same = np.array_equal(naive.prediction, fast.prediction)
         assert same, f"{name}: fast and naive decisions differ on {int((naive.prediction != fast.prediction).sum())} steps"
         has = ~np.isnan(naive.v_rev)
-        err = float(np.max(np.abs(naive.v_rev[has] - fast.v_rev[has]))) if has.any() else 0.0
+        diff = np.abs(naive.v_rev[has] - fast.v_rev[has])
+        err = float(diff.max()) if has.any() else 0.0
+        mean_err = float(diff.mean()) if has.any() else 0.0
         print(f"[prefix {len(prefix)} steps, {name} thresholds eps_orig={fast.eps_orig:.4g} eps_rev={fast.eps_rev:.4g}] "
               f"naive {t_naive:.2f} s, fast {t_fast:.2f} s, speed-up {t_naive / t_fast:.1f}x; decisions identical: {same}; "
-              f"max |v_fast - v_naive| {err:.3g} <= certified bound {fast.stats['max_bound']:.3g}")
+              f"|v_fast - v_naive| mean {mean_err:.3g}, max {err:.3g} <= certified bound {fast.stats['max_bound']:.3g}")
 
     # 2. 10^6 steps, 8 channels
     (model, res), dt, peak = timed(lambda: learn_and_assess(big, ReversibilityParams()))

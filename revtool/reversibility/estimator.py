@@ -53,7 +53,7 @@ class ReversibilityEstimator(BaseEstimator):
     """The world-model-free reversibility model as a scikit-learn estimator (see the module)."""
 
     def __init__(self, eps_orig: float | str = "auto", eps_rev: float | str = "auto", distance: str = "euclidean",
-                 predictor: str = "faithful", power: float = 3.0, action_column: bool = False, k: int = 16) -> None:
+                 predictor: str = "faithful", power: float = 3.0, action_column: bool = False, k: int = 6) -> None:
         self.eps_orig = eps_orig
         self.eps_rev = eps_rev
         self.distance = distance

@@ -48,6 +48,7 @@ CHUNK_ELEMS = 1 << 22
 GRAM_MIN_CHANNELS = ROW_MAJOR_CHANNELS
 PROJ_DIMS = 12
 PROJ_MIN = 3000
+KQ_EXTRA = 2
 
 
 def _workers() -> int:
@@ -130,8 +131,8 @@ class _ActionPass:
             for a in range(0, len(rows), step):
                 self._block(rows[a : a + step], Q, m, n_tree, out_v, out_n, out_nx, out_p)
             return
-        small = n_tree <= (self.k + 8 if self.gram else MIN_TREE)  # Gram screening needs no tree build
-        kq = n_tree if (self.exact or small) else min(n_tree, self.k + 8)
+        small = n_tree <= (self.k + KQ_EXTRA if self.gram else MIN_TREE)  # Gram screening needs no tree build
+        kq = n_tree if (self.exact or small) else min(n_tree, self.k + KQ_EXTRA)
         todo = rows
         while len(todo):
             if kq >= n_tree:
@@ -258,7 +259,7 @@ class _ActionPass:
 
 
 def fast_assess(memory: Memory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, dist: Distance,
-                eps_orig: float, eps_rev: float, power: float = 3.0, *, k: int = 16, exact: bool = False,
+                eps_orig: float, eps_rev: float, power: float = 3.0, *, k: int = 6, exact: bool = False,
                 on_progress: Callable[[int, int], None] | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
     """``(v_rev, prediction, n_selected, n_selected_exact, stats)``; decisions identical to naive."""

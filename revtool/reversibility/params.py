@@ -44,7 +44,9 @@ class ReversibilityParams:
     - ``method``: ``fast`` (online.py) or ``naive`` (the brute-force reference).
     - ``scale``: rescale states to metres × ``scale`` (None: as the log gives them).
     - ``power``: rank weight exponent (1/i^power; 3 in the thesis).
-    - ``k``: size of the exact nearest prefix in the fast pass (tail bound ~1/(2k²)).
+    - ``k``: nearest neighbours per query in the fast pass's first level (it asks the
+      tree for k + 2; the unknown tail weighs ≤ ~1/(2k²)). Larger k: tighter ``v_rev``
+      bound, slower; decisions are exact for every k.
     - ``weights``: per-channel weights for ``distance="scaled"`` (None: 1/std per channel).
     """
 
@@ -56,7 +58,7 @@ class ReversibilityParams:
     method: str = "fast"
     scale: float | None = None
     power: float = 3.0
-    k: int = 16
+    k: int = 6
     weights: tuple[float, ...] | None = field(default=None)
 
     def __post_init__(self) -> None:

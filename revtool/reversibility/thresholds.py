@@ -13,7 +13,7 @@ second mode: ε_rev = max(d_rev) (nothing in the log failed).
 
 ε_orig — neighbour distances. A prediction needs a reversibility whose initial state is
 "near"; how near the nearest one usually is depends on the log (sensor count, scale,
-room). For up to 2000 reversibilities sampled with a fixed seed, take ``d_orig`` from its
+room). For up to 1000 reversibilities sampled with a fixed seed, take ``d_orig`` from its
 initial state to the nearest *earlier* reversibility of the same forward action (what
 the online pass would have found); ε_orig = the 95th percentile of those distances, so
 that about 95 % of the queries like them find support while far-away states get no
@@ -35,7 +35,7 @@ from revtool.reversibility.distances import Distance
 from revtool.reversibility.memory import Reversibilities
 
 EPS_ORIG_QUANTILE = 0.95
-EPS_ORIG_SAMPLE = 2000
+EPS_ORIG_SAMPLE = 1000
 OTSU_BINS = 256
 
 
