@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from logfactory import write_log
 
-from revtool.errors import LogError, StepTableError, TopicError, UsageError
+from revtool.errors import LogError, RevtoolError, StepTableError, TopicError, UsageError
 from revtool.logs import TopicMap, parse_channels, read_steps
 from sim_logger.mcap_log import RunLogWriter
 
@@ -90,6 +90,21 @@ def test_rep117_inf_replaced_and_nan_steps_dropped(tmp_path):
     assert t.state_after[0, 0] == pytest.approx(5.0) and t.state_before[1, 0] == pytest.approx(5.0)
     assert t.state_before[2, 1] == pytest.approx(0.05)
     assert np.isfinite(t.state_before).all() and np.isfinite(t.state_after).all()
+    # steps 2 and 5 were not consecutive: the gap starts a new episode
+    assert t.episode.tolist() == [0, 0, 0, 1]
+
+
+def test_no_reversal_across_dropped_nan_steps(tmp_path):
+    from revtool.reversibility import ReversibilityParams, online_assess
+
+    aset = {"F": (0.1, 0.0), "B": (-0.1, 0.0)}
+    states = np.full((5, 3), 2.0)
+    states[2, 0] = np.nan  # steps 1 and 2 go: F then B meet across the gap
+    path = write_log(tmp_path / "gap.mcap", states, ["F", "F", "B", "B"], action_set=aset, reverse={"F": "B", "B": "F"})
+    t = read_steps(path)
+    assert t.action_names().tolist() == ["F", "B"] and t.episode.tolist() == [0, 1]
+    with pytest.raises(RevtoolError, match="revers"):
+        online_assess(t, ReversibilityParams(eps_orig=1.0, eps_rev=1.0))
 
 
 def test_beam_count_change_names_the_message(tmp_path):

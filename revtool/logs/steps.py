@@ -390,10 +390,19 @@ def _states(sc: dict[str, np.ndarray], idx_b: np.ndarray, idx_a: np.ndarray, sca
 
 
 def _drop_nan(table_kw: dict[str, Any]) -> int:
+    """Drop the steps with a NaN reading; count them.
+
+    The steps on either side of a dropped step were not consecutive, so each dropped run
+    starts a new episode: no reversal is ever formed across the gap.
+    """
     bad = table_kw.pop("nan_step")
     n = int(bad.sum())
     if n:
         keep = ~bad
+        episode = np.asarray(table_kw["episode"], np.int64)
+        new_episode = np.zeros(len(bad), bool)
+        new_episode[1:] = (episode[1:] != episode[:-1]) | (bad[:-1] & ~bad[1:])
+        table_kw["episode"] = np.cumsum(new_episode)
         for k, v in list(table_kw.items()):
             if isinstance(v, np.ndarray) and v.shape[:1] == bad.shape:
                 table_kw[k] = v[keep]
