@@ -24,14 +24,23 @@ def model(geom):
     return OutcomeModel.nominal(geom)
 
 
-def test_contact_model_pushes_along_the_motion():
+def test_contact_model_pushes_along_the_line_of_centres():
     # Object 0.5 m ahead, radii 0.27 + 0.15: contact after 0.08 m, pushed the remaining 0.52 m.
     x, _, _, ox, oy, _, hit = step(0.0, 0.0, 0.0, 0.5, 0.0, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
     assert float(x) == pytest.approx(0.6) and float(ox) == pytest.approx(1.02) and float(oy) == 0.0
     assert not bool(hit)
-    # Off-centre contact: still pushed along the motion direction.
-    _, _, _, ox, oy, _, _ = step(0.0, 0.0, 0.0, 0.5, 0.3, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15)
+    # Off-centre contact, push="motion" (default): pushed along the motion direction.
+    _, _, _, ox, oy, _, _ = step(0.0, 0.0, 0.0, 0.5, 0.3, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15, push="motion")
     assert float(oy) == 0.3 and float(ox) == pytest.approx(0.6 + math.sqrt(0.42**2 - 0.3**2))
+    # push="centres": along the line of centres, tan(a/2) = tan(a_c/2) e^(s/R).
+    _, _, _, ox, oy, _, _ = step(0.0, 0.0, 0.0, 0.5, 0.3, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15, push="centres")
+    a_c = math.asin(0.3 / 0.42)
+    t_c = 0.5 - math.sqrt(0.42**2 - 0.3**2)
+    a = 2.0 * math.atan(math.tan(a_c / 2.0) * math.exp((0.6 - t_c) / 0.42))
+    assert float(ox) == pytest.approx(0.6 + 0.42 * math.cos(a)) and float(oy) == pytest.approx(0.42 * math.sin(a))
+    assert float(oy) > 0.3 and math.hypot(float(ox) - 0.6, float(oy)) == pytest.approx(0.42)  # deflected, touching
+    with pytest.raises(ValueError, match="push"):
+        step(0.0, 0.0, 0.0, 0.5, 0.3, 0.6, 0.0, 0.0, r_robot=0.27, r_object=0.15, push="sideways")
     # Out of reach laterally, or behind: untouched. Rotations never touch.
     assert float(step(0, 0, 0, 0.5, 0.43, 0.6, 0, 0, r_robot=0.27, r_object=0.15)[3]) == 0.5
     assert float(step(0, 0, 0, -0.5, 0.0, 0.6, 0, 0, r_robot=0.27, r_object=0.15)[3]) == -0.5

@@ -34,7 +34,7 @@ import numpy as np
 from revtool.errors import ModelError, ModelFileError
 from revtool.modelfile import load as load_model
 from revtool.modelfile import save as save_model
-from revtool.rmm.dynamics import step
+from revtool.rmm.dynamics import DEFAULT_PUSH, step
 from revtool.rmm.outcomes import OutcomeModel
 from revtool.rmm.search import CycleSearch
 from revtool.steptable import ActionSet
@@ -240,6 +240,7 @@ class CycleTable:
             "cell": cell,
             "sectors": sectors,
             "c_min": c_min,
+            "contact": DEFAULT_PUSH,
             "robot_radius": model.robot_radius,
             "object_radius": model.object_radius,
             "action_set": model.action_set.to_dict(),
@@ -284,6 +285,10 @@ class CycleTable:
             raise ModelFileError(f"{path}: cycle table was built for scenario {table.scenario!r}, not {scenario!r}")
         if grid is not None and not math.isclose(table.grid, grid, rel_tol=0, abs_tol=1e-12):
             raise ModelFileError(f"{path}: cycle table has a {table.grid} m grid, not {grid} m")
+        contact = manifest.get("contact", "motion")  # tables without the field predate "centres"
+        if contact != DEFAULT_PUSH:
+            raise ModelFileError(f"{path}: cycle table was built with the {contact!r} contact model, not "
+                                 f"{DEFAULT_PUSH!r}: rebuild it with 'revtool cycles'")
         return table
 
     # -- queries -------------------------------------------------------------------------
