@@ -47,6 +47,29 @@ ChannelsOpt = Annotated[
 RosDistroOpt = Annotated[
     str, typer.Option("--ros-distro", help="Typestore for bags without embedded message definitions.")
 ]
+ScaleOpt = Annotated[
+    float | None,
+    typer.Option("--scale", help="States = ranges in metres x SCALE (the paper: 1000, mm); default: the log's own scale.", show_default=False),
+]
+
+
+def topic_map_from_options(
+    topic_map: Path | None,
+    scan_topic: str | None,
+    odom_topic: str | None,
+    cmd_vel_topic: str | None,
+    channels: str | None,
+    ros_distro: str | None,
+    scale: float | None = None,
+) -> Any:
+    """A :class:`revtool.logs.TopicMap` from a TOML file (if any) with the flags applied on top."""
+    from revtool.logs import TopicMap
+
+    base = TopicMap.from_toml(topic_map) if topic_map is not None else TopicMap()
+    return base.merged(
+        scan_topic=scan_topic, odom_topic=odom_topic, cmd_vel_topic=cmd_vel_topic, channels=channels, scale=scale,
+        ros_distro=ros_distro if ros_distro != "humble" or topic_map is None else None,
+    )  # fmt: skip
 
 
 def _to_jsonable(value: Any) -> Any:
@@ -83,7 +106,7 @@ def info(message: str, *, quiet: bool) -> None:
 @contextlib.contextmanager
 def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> Iterator[ProgressCallback]:
     """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr."""
-    if quiet or not err_console.is_terminal and not _force_progress():
+    if quiet or (not err_console.is_terminal and not _force_progress()):
         yield lambda done, tot: None
         return
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
@@ -112,6 +135,7 @@ __all__ = [
     "ProgressCallback",
     "QuietOpt",
     "RosDistroOpt",
+    "ScaleOpt",
     "ScanTopicOpt",
     "TopicMapOpt",
     "emit_json",
@@ -119,4 +143,5 @@ __all__ = [
     "info",
     "out_console",
     "progress_bar",
+    "topic_map_from_options",
 ]

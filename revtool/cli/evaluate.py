@@ -20,12 +20,14 @@ from revtool.cli.common import (
     OdomTopicOpt,
     QuietOpt,
     RosDistroOpt,
+    ScaleOpt,
     ScanTopicOpt,
     TopicMapOpt,
     emit_json,
     info,
     out_console,
     progress_bar,
+    topic_map_from_options,
 )
 from revtool.errors import EvaluationError, UsageError
 from revtool.qlearning import QParams, QTable, fit_qtable
@@ -70,10 +72,6 @@ AlphaOpt = Annotated[float | None, typer.Option("--alpha", help="Q-learning rate
 EpsOrigOpt = Annotated[str | None, typer.Option("--eps-orig", help="ε_orig: a number (the thesis: 11000) or 'auto' (default: learn's default).", show_default=False)]
 EpsRevOpt = Annotated[str | None, typer.Option("--eps-rev", help="ε_rev: a number (the thesis: 10000) or 'auto' (default: learn's default).", show_default=False)]
 DistanceOpt = Annotated[str | None, typer.Option("--distance", help="Hemimetric for d_orig and d_rev (as in `revtool learn`).", show_default=False)]
-ScaleOpt = Annotated[
-    float | None,
-    typer.Option("--scale", help="Rescale states to metres x SCALE for both methods (as `revtool learn`; the paper: 1000). The --tile is in these units.", show_default=False),
-]
 PairsOpt = Annotated[
     Path | None, typer.Option("--pairs", help="Reverse-pair table (from identify-pairs); default: the log's own pairs.", show_default=False)
 ]
@@ -180,7 +178,6 @@ def command(
 
       revtool evaluate bag_dir --topic-map t.toml --model k.rmodel --predictions p.csv
     """
-    from revtool.cli.inspect import topic_map_from_options
     from revtool.logs import read_steps
 
     names = ev.check_methods(methods or list(ev.METHODS))

@@ -21,6 +21,7 @@ from revtool.cli.common import (
     OdomTopicOpt,
     QuietOpt,
     RosDistroOpt,
+    ScaleOpt,
     ScanTopicOpt,
     TopicMapOpt,
     _to_jsonable,
@@ -28,6 +29,7 @@ from revtool.cli.common import (
     info,
     out_console,
     progress_bar,
+    topic_map_from_options,
 )
 from revtool.errors import UsageError
 from revtool.pairs import DISTANCES, MODES, SETS, PairParams, PairsResult, identify_pairs
@@ -39,7 +41,6 @@ DistanceOpt = Annotated[str, typer.Option("--distance", help=f"d_rev between sta
 ModeOpt = Annotated[str, typer.Option("--mode", help=f"Analysis: {', '.join(MODES)} (auto: discrete when every step has a discrete action).")]
 TransTolOpt = Annotated[float, typer.Option("--trans-tol", help="|m_trans| at or below this (m) counts as zero when sorting steps into T/R.")]
 RotTolOpt = Annotated[float, typer.Option("--rot-tol", help="|m_rot| at or below this (rad) counts as zero when sorting steps into T/R.")]
-ScaleOpt = Annotated[float | None, typer.Option("--scale", help="Multiply ranges by this (real bags; 1000 = the paper's mm).", show_default=False)]
 
 
 def command(
@@ -90,13 +91,9 @@ def command(
     except Exception as err:
         raise UsageError(str(err)) from err
     check_writable(output, force=force)
-    from revtool.logs import TopicMap, read_steps
+    from revtool.logs import read_steps
 
-    base = TopicMap.from_toml(topic_map) if topic_map is not None else TopicMap(ros_distro=ros_distro)
-    tmap = base.merged(
-        scan_topic=scan_topic, odom_topic=odom_topic, cmd_vel_topic=cmd_vel_topic, channels=channels, scale=scale,
-        ros_distro=ros_distro if ros_distro != "humble" else None,
-    )  # fmt: skip
+    tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
     source = ", ".join(str(p) for p in logs)
     with progress_bar("reading", quiet=quiet) as bar:
         table = read_steps(logs, tmap, on_progress=bar)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from rich.table import Table
@@ -20,24 +19,9 @@ from revtool.cli.common import (
     emit_json,
     out_console,
     progress_bar,
+    topic_map_from_options,
 )
-from revtool.logs import TopicMap, inspect_log
-
-
-def topic_map_from_options(
-    topic_map: Path | None,
-    scan_topic: str | None,
-    odom_topic: str | None,
-    cmd_vel_topic: str | None,
-    channels: str | None,
-    ros_distro: str | None,
-) -> TopicMap:
-    """A TopicMap from a TOML file (if any) with the flags applied on top."""
-    base = TopicMap.from_toml(topic_map) if topic_map is not None else TopicMap()
-    return base.merged(
-        scan_topic=scan_topic, odom_topic=odom_topic, cmd_vel_topic=cmd_vel_topic, channels=channels,
-        ros_distro=ros_distro if ros_distro != "humble" or topic_map is None else None,
-    )  # fmt: skip
+from revtool.logs import inspect_log
 
 
 def _render(s: dict[str, Any]) -> None:

@@ -18,11 +18,13 @@ from revtool.cli.common import (
     OdomTopicOpt,
     QuietOpt,
     RosDistroOpt,
+    ScaleOpt,
     ScanTopicOpt,
     TopicMapOpt,
     emit_json,
     info,
     progress_bar,
+    topic_map_from_options,
 )
 from revtool.reversibility.learn import learn_model
 from revtool.reversibility.params import ReversibilityParams
@@ -47,7 +49,7 @@ def command(
     eps_orig: Annotated[str, typer.Option("--eps-orig", help="ε_orig: 'auto' or a number (units of --distance).")] = "auto",
     eps_rev: Annotated[str, typer.Option("--eps-rev", help="ε_rev: 'auto' or a number (units of --distance).")] = "auto",
     distance: Annotated[str, typer.Option("--distance", help="d_orig = d_rev: euclidean, sqeuclidean, manhattan, scaled.")] = "euclidean",
-    scale: Annotated[float | None, typer.Option("--scale", help="Rescale states to metres x SCALE (the paper: 1000).", show_default=False)] = None,
+    scale: ScaleOpt = None,
     predictor: Annotated[str, typer.Option("--predictor", help="faithful (thesis) or noise-aware (§6.2).")] = "faithful",
     exact: Annotated[bool, typer.Option("--exact", help="Compute every v_rev as the full sum (slower; decisions are exact anyway).")] = False,
     topic_map: TopicMapOpt = None,
@@ -77,7 +79,6 @@ def command(
       revtool learn bag_dir --topic-map topics.toml --pairs pairs.json
       -o real.rmodel --json
     """
-    from revtool.cli.inspect import topic_map_from_options
 
     params = ReversibilityParams(eps_orig=_eps("--eps-orig", eps_orig), eps_rev=_eps("--eps-rev", eps_rev),
                                  distance=distance, predictor=predictor, exact=exact, scale=scale)
