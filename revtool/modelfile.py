@@ -63,7 +63,7 @@ def save(path: Path | str, kind: str, manifest: Mapping[str, Any], arrays: Mappi
         if a.dtype == object:
             raise ModelFileError(f"array {name!r}: object arrays cannot be stored")
         clean[name] = a
-    np.savez(buf, **clean)
+    np.savez(buf, **clean)  # type: ignore[arg-type]  # numpy's stubs type **kwds as allow_pickle
     npz = buf.getvalue()
     full = {
         "format": FORMAT_NAME,

@@ -14,7 +14,7 @@ def test_version(cli):
 
 
 def test_unknown_command_is_one_error_line(cli):
-    code, out, err = cli("no-such-command")
+    code, _, err = cli("no-such-command")
     assert code == 2
     assert err.startswith("error: ")
     assert len(err.strip().splitlines()) == 1

@@ -108,6 +108,7 @@ class ReversibilityEstimator(BaseEstimator):
         S, a = self._split(X)
         q = S[:, : self.n_channels_]
         r = self.resolved_
+        assert r is not None  # set by fit (check_is_fitted above)
         v, pred, _, _, _ = fast_assess(self.memory_, q, a, np.full(len(q), FAR_FUTURE, dtype=np.int64), r.dist,
                                        r.eps_orig, r.eps_rev, r.power, k=int(self.k))
         return v, pred

@@ -54,8 +54,9 @@ def export_model(model_path: Path | str, fmt: str, output: Path | str, *, force:
         data = (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8")
     else:
         buf = io.BytesIO()
-        np.savez(buf, **{MANIFEST_ARRAY: np.frombuffer(json.dumps(head, allow_nan=False).encode("utf-8"), dtype=np.uint8)},
-                 **{n: np.asarray(a) for n, a in arrays.items()})
+        payload = {MANIFEST_ARRAY: np.frombuffer(json.dumps(head, allow_nan=False).encode("utf-8"), dtype=np.uint8),
+                   **{n: np.asarray(a) for n, a in arrays.items()}}
+        np.savez(buf, **payload)  # type: ignore[arg-type]  # numpy's stubs type **kwds as allow_pickle
         data = buf.getvalue()
     write_bytes(output, data, force=force)
     return {"output": str(output), "format": fmt, "kind": head["kind"], "bytes": len(data),

@@ -182,6 +182,7 @@ class _ActionPass:
         elif self.gram and not (self.proj and n_tree > PROJ_MIN):
             ii, beta = self._gram_screen(q, mr, n_tree, kq)
         elif self.proj:
+            assert self.tree is not None  # built by _ensure for every n_tree > 0
             pq = (self.dist.transform(q) - self.center) @ self.V
             dd, ii = self.tree.query(pq, k=kq, workers=_workers())
             dd = dd.reshape(nr, kq)
@@ -189,6 +190,7 @@ class _ActionPass:
             r = np.maximum(dd[:, -1] * (1.0 - 1e-9) - self.proj_abs - self.abs, 0.0)
             beta = self.dist.from_norm(r) * (1.0 - 4 * _U)
         else:
+            assert self.tree is not None
             dd, ii = self.tree.query(self.dist.transform(q), k=kq, p=self.dist.minkowski_p, workers=_workers())
             dd = dd.reshape(nr, kq)
             ii = ii.reshape(nr, kq)

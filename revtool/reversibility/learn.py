@@ -59,8 +59,9 @@ def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topi
     table = read_steps(list(logs), topic_map, on_progress=on_progress)
     rev_ids = None
     if pairs is not None:
-        rev_ids = reverse_ids_from_pairs(table, pairs)
-        names = table.action_set.names if table.action_set else ()
+        rev_ids = reverse_ids_from_pairs(table, pairs)  # raises unless the log has an action set
+        assert table.action_set is not None
+        names = table.action_set.names
         table = replace(table, action_set=ActionSet(table.action_set.actions, {
             names[i]: names[j] for i, j in enumerate(rev_ids) if j >= 0}))
     model = ReversibilityModel.fit(table, params, reverse_ids=rev_ids)

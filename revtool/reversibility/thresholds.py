@@ -82,7 +82,7 @@ def auto_eps_rev(d_rev: np.ndarray) -> tuple[float, dict[str, Any]]:
 def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG_SAMPLE, seed: int = 0) -> np.ndarray:
     """d_orig from sampled reversibilities to their nearest earlier one of the same action."""
     rng = np.random.default_rng(seed)
-    out = []
+    out: list[float] = []
     for a in np.unique(rev.a_fwd):
         idx = np.flatnonzero(rev.a_fwd == a)
         if len(idx) < 2:

@@ -116,7 +116,7 @@ def step(
     contact = (perp2 < inner * inner) & (along > 0.0) & (t_c < dist - CONTACT_TOL)
     t_c = np.maximum(t_c, 0.0)
     travel = dist.copy()
-    push = np.where(contact, dist - t_c + slide, 0.0)
+    s_push = np.where(contact, dist - t_c + slide, 0.0)
     collided = np.zeros(dist.shape, dtype=bool)
     if room is not None:
         t_wall = _free_travel(x, y, ux, uy, room, r_robot)
@@ -124,16 +124,16 @@ def step(
         pushed_to_wall = contact & (dist - t_c > o_wall)
         # The object stops at the wall; the robot stops against it.
         travel = np.where(pushed_to_wall, np.minimum(travel, t_c + o_wall), travel)
-        push = np.where(contact, np.minimum(push, o_wall), push)
+        s_push = np.where(contact, np.minimum(s_push, o_wall), s_push)
         hit_wall = t_wall < travel
         travel = np.minimum(travel, t_wall)
         # A robot stopped by the wall before reaching the object does not push it as far.
-        push = np.where(contact & hit_wall, np.clip(travel - t_c, 0.0, None), push)
+        s_push = np.where(contact & hit_wall, np.clip(travel - t_c, 0.0, None), s_push)
         collided = hit_wall | pushed_to_wall
     nx = x + travel * ux
     ny = y + travel * uy
-    nox = ox + push * ux
-    noy = oy + push * uy
+    nox = ox + s_push * ux
+    noy = oy + s_push * uy
     nth = th + dth
     return nx, ny, nth, nox, noy, travel, collided
 
