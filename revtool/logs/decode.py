@@ -31,7 +31,7 @@ class _Cursor:
     def __init__(self, raws: Sequence[bytes | memoryview], ros1: bool) -> None:
         if not raws:
             raise FastPathError("empty batch")
-        lens = np.fromiter((len(r) for r in raws), np.int64, len(raws))
+        lens = np.fromiter(map(len, raws), np.int64, len(raws))
         self.lens = lens
         self.buf = np.frombuffer(b"".join(raws), np.uint8)
         self.start = np.zeros(len(raws), np.int64)

@@ -23,10 +23,9 @@ the message index.
 
 from __future__ import annotations
 
-import contextvars
+import gc
 import hashlib
 import json
-import mmap
 import threading
 from array import array
 from collections.abc import Callable, Sequence
@@ -53,8 +52,11 @@ RUN_TOPIC = "/revtool/run"
 GROUND_TRUTH_TOPIC = "/ground_truth"
 OBJECT_TOPIC = "/revtool/object"
 ACTION_TOPIC = "/revtool/action"
-BATCH = 4096
-THREADED = True  # decode batches on a worker thread while rosbags iterates
+BATCH = 8192
+# Decode whole batches on a worker thread too? Measured slower (bench_read.py): the decoder's
+# many small numpy calls each hand the GIL back and forth with rosbags' pure-Python loop.
+# Only the bulk copy into the state array runs on a worker (_ScanPrep).
+THREADED = False
 
 ProgressFn = Callable[[int, int], None]
 
@@ -126,11 +128,9 @@ class _Stream:
         # numpy releases the GIL: decoding overlaps rosbags' iteration on another core.
         while len(self.pending) >= 2:  # bound the memory held by queued batches
             self.pending.pop(0).result()
-        self.pending.append(pool.submit(self._process, raws, first, HASHER.get()))
+        self.pending.append(pool.submit(self._process, raws, first))
 
-    def _process(self, raws: list[bytes], first: int, hasher: _Hasher | None = None) -> None:
-        if hasher is not None:
-            hasher.step(sum(map(len, raws)) + (1 << 20))  # keep pace with the reading
+    def _process(self, raws: list[bytes], first: int) -> None:
         try:
             out = decode.FAST[self.kind](raws, self.ros1)
         except decode.FastPathError as err:
@@ -196,39 +196,41 @@ class _Stream:
 
 class _Hasher:
     """SHA-256 of a log (file, or every file of a bag directory in sorted order, as
-    :func:`revtool.modelfile.sha256_file`), computed piecewise on the decode worker
-    between batches so provenance adds no thread of its own."""
+    :func:`revtool.modelfile.sha256_file`), computed on a thread of its own from the start
+    of the read: large ``readinto`` blocks and ``hashlib`` updates release the GIL, so the
+    hash runs beside rosbags' iteration at the cost of a few GIL hand-overs."""
+
+    BLOCK = 16 << 20
 
     def __init__(self, path: Path) -> None:
         self.files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
         self.h = hashlib.sha256()
-        self.fh: Any = None
-        self.lock = threading.Lock()
+        self.stop = False
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="revtool-sha256", daemon=True)
+        self.thread.start()
 
-    def step(self, nbytes: int = 8 << 20) -> bool:
-        """Hash up to ``nbytes`` more; False when done."""
-        with self.lock:
-            while nbytes > 0:
-                if self.fh is None:
-                    if not self.files:
-                        return False
-                    self.fh = self.files.pop(0).open("rb")
-                block = self.fh.read(min(nbytes, 1 << 20))
-                if not block:
-                    self.fh.close()
-                    self.fh = None
-                    continue
-                self.h.update(block)
-                nbytes -= len(block)
-            return True
+    def _run(self) -> None:
+        try:
+            buf = bytearray(self.BLOCK)
+            view = memoryview(buf)
+            for f in self.files:
+                with f.open("rb", buffering=0) as fh:
+                    while not self.stop and (n := fh.readinto(view)):
+                        self.h.update(view[:n])
+        except BaseException as err:  # re-raised by hexdigest on the caller's thread
+            self.error = err
+
+    def close(self) -> None:
+        """Stop early (the read failed); the digest is then meaningless."""
+        self.stop = True
+        self.thread.join()
 
     def hexdigest(self) -> str:
-        while self.step(1 << 26):
-            pass
+        self.thread.join()
+        if self.error is not None:
+            raise LogError(f"{self.files[0] if self.files else ''}: cannot read for its SHA-256 ({self.error})") from self.error
         return self.h.hexdigest()
-
-
-HASHER: contextvars.ContextVar[_Hasher | None] = contextvars.ContextVar("revtool_logs_hasher", default=None)
 
 
 def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
@@ -241,6 +243,11 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
     # The hot loop: two appends per message, nothing decoded here (see decode.py).
     sinks = {t: (s.raws.append, s.times.append) for t, s in streams.items()}
     n = 0
+    # rosbags' iteration allocates GC-tracked objects for every message; the cyclic
+    # collections they trigger cost ~10% of the read (bench_read.py). Nothing here makes
+    # reference cycles, so the collector is paused for the loop.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     with ThreadPoolExecutor(max_workers=1) as pool:
         try:
             if conns:
@@ -260,6 +267,8 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
                     fut.result()
                 s.pending = []
         finally:
+            if gc_was_enabled:
+                gc.enable()
             for s in streams.values():
                 for fut in s.pending:
                     fut.cancel()
@@ -273,24 +282,22 @@ def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: Progr
 
 
 def _alloc(rows: int, cols: int) -> np.ndarray:
-    """An uninitialised float64 (rows, cols) array, its pages mapped up front where possible.
+    """An uninitialised float64 (rows, cols) array.
 
-    Faulting in hundreds of MB page by page can cost seconds on virtual machines that
-    return freed memory to the host; one ``MAP_POPULATE`` mapping costs a fraction.
+    Plain ``np.empty``: its pages are faulted in as the batches are written, which measured
+    half the cost of pre-faulting them with one ``MAP_POPULATE`` mapping (bench_read.py).
     """
-    nbytes = rows * cols * 8
-    flags = getattr(mmap, "MAP_POPULATE", 0)
-    if nbytes >= 1 << 24 and flags and hasattr(mmap, "MAP_ANONYMOUS"):
-        try:
-            mm = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | flags)
-            return np.frombuffer(mm, np.float64).reshape(rows, cols)
-        except (OSError, ValueError):
-            pass
     return np.empty((rows, cols), np.float64)
 
 
 class _ScanPrep:
-    """Selects channels and applies REP 117 treatment to each decoded scan batch."""
+    """Selects channels and applies REP 117 treatment to each decoded scan batch.
+
+    The batch's bulk work (two float32 reductions and the float32 -> float64 copy into the
+    state array, which also faults its pages in) runs on a worker thread: three numpy calls
+    that release the GIL for milliseconds each, so it overlaps rosbags' iteration on the
+    main thread with only a few GIL hand-overs per batch.
+    """
 
     def __init__(self, path: Path, topic: str, spec: str | None) -> None:
         self.path, self.topic, self.spec = path, topic, spec
@@ -301,6 +308,8 @@ class _ScanPrep:
         self.count = 0
         self.states = np.zeros((0, 0))
         self.nan_rows = np.zeros(0, bool)
+        self.pool: ThreadPoolExecutor | None = None
+        self.pending: list[Future[None]] = []
 
     def __call__(self, out: dict[str, np.ndarray], first_index: int, expected: int) -> dict[str, np.ndarray]:
         """Write the batch's selected channels into the float64 state array, treat inf/NaN."""
@@ -318,39 +327,59 @@ class _ScanPrep:
             self.states = _alloc(max(expected, m), len(self.index))
             self.nan_rows = np.zeros(max(expected, m), bool)
         if first_index + m > len(self.states):  # more messages than the index said
+            self._wait()  # no batch may still be writing into the old array
             grow = max(first_index + m, 2 * len(self.states))
             self.states = np.concatenate([self.states, np.empty((grow - len(self.states), self.states.shape[1]))])
             self.nan_rows = np.concatenate([self.nan_rows, np.zeros(grow - len(self.nan_rows), bool)])
-        dst = self.states[first_index : first_index + m]
         src = r[:, self.index] if self.spec else r
+        if self.pool is None:
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="revtool-scans")
+        while len(self.pending) >= 2:  # bound the batches held in memory
+            self.pending.pop(0).result()
+        self.pending.append(self.pool.submit(self._fill, src, first_index, out["range_min"], out["range_max"]))
+        self.count = first_index + m
+        return out
+
+    def _fill(self, src: np.ndarray, first_index: int, rmin: np.ndarray, rmax: np.ndarray) -> None:
+        m = len(src)
+        dst = self.states[first_index : first_index + m]
         # Two float32 reductions find the rows needing attention (NaN propagates through
-        # max; +inf is a max, -inf a min); clean batches need nothing more.
+        # max and min; +inf is a max, -inf a min); clean batches need nothing more.
         hi = src.max(axis=1)
         lo = src.min(axis=1)
         dst[...] = src  # float32 -> float64 in one pass
-        rmax = out["range_max"]
-        nan_rows = np.isnan(hi) | np.isnan(lo)
-        check = np.flatnonzero(nan_rows | (hi > rmax.astype(np.float32)) | np.isposinf(hi) | np.isneginf(lo))
+        # NaN fails every comparison: such rows are checked too.
+        check = np.flatnonzero(~((lo > -np.inf) & (hi <= rmax.astype(np.float32)) & (hi < np.inf)))
         if len(check):
+            self.nan_rows[first_index + check] = np.isnan(hi[check]) | np.isnan(lo[check])
             sub = dst[check]
             pos = np.isposinf(sub)
             neg = np.isneginf(sub)
             self.pos_inf += int(pos.sum())
             self.neg_inf += int(neg.sum())
             np.copyto(sub, np.broadcast_to(rmax[check, None], sub.shape), where=pos)
-            np.copyto(sub, np.broadcast_to(out["range_min"][check, None], sub.shape), where=neg)
+            np.copyto(sub, np.broadcast_to(rmin[check, None], sub.shape), where=neg)
             self.above += int(np.count_nonzero(sub > rmax[check, None]))
             dst[check] = sub
-        self.nan_rows[first_index : first_index + m] = nan_rows
-        self.count = first_index + m
-        return out
+
+    def _wait(self) -> None:
+        """Finish the queued batches, in order (the first failure is raised here)."""
+        try:
+            while self.pending:
+                self.pending.pop(0).result()
+        finally:
+            if self.pool is not None and not self.pending:
+                self.pool.shutdown()
+                self.pool = None
 
     def ranges(self) -> tuple[np.ndarray, np.ndarray]:
+        self._wait()
         if self.index is None:
             return np.zeros((0, 0)), np.zeros(0, bool)
         return self.states[: self.count], self.nan_rows[: self.count]
 
     def meta(self) -> dict[str, Any]:
+        self._wait()
         return {"replaced_pos_inf": self.pos_inf, "replaced_neg_inf": self.neg_inf, "above_range_max": self.above, "beams": self.beams}
 
 
@@ -413,18 +442,14 @@ def _drop_nan(table_kw: dict[str, Any]) -> int:
 
 
 def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
-    # The SHA-256 of the source is computed piecewise by the decode worker while rosbags
-    # iterates (hashlib and file reads release the GIL).
+    # The SHA-256 of the source is computed on its own thread while rosbags iterates.
     hasher = _Hasher(path) if path.exists() else None
-    token = HASHER.set(hasher)
     try:
         table, fmt = _read_tables(path, tm, on_progress)
     except BaseException:
-        if hasher is not None and hasher.fh is not None:
-            hasher.fh.close()
+        if hasher is not None:
+            hasher.close()
         raise
-    finally:
-        HASHER.reset(token)
     sha = hasher.hexdigest() if hasher is not None else ""
     from dataclasses import replace
 
