@@ -28,6 +28,15 @@ class FastPathError(Exception):
 
 
 class _Cursor:
+    """Walks a batch of messages field by field.
+
+    When every message of the batch has the same length and the cursor sits at the same
+    offset in each (the usual case: fixed ``frame_id``, fixed beam count), the batch is one
+    (M, length) view and the offset a Python int (``self.off``): each field is one slice,
+    no per-message offset arrays. A field that differs between messages (a string length)
+    switches to per-message offsets (``self.pos``).
+    """
+
     def __init__(self, raws: Sequence[bytes | memoryview], ros1: bool) -> None:
         if not raws:
             raise FastPathError("empty batch")
@@ -38,25 +47,53 @@ class _Cursor:
         np.cumsum(lens[:-1], out=self.start[1:])
         self.end = self.start + lens
         self.ros1 = ros1
-        if ros1:
-            self.base = self.start
-        else:
+        self.hdr = 0 if ros1 else 4
+        if not ros1:
             if lens.min() < 4:
                 raise FastPathError("message shorter than the CDR header")
             b0, b1 = self.buf[self.start], self.buf[self.start + 1]
             if not (np.all(b0 == 0) and np.all(b1 == 1)):
                 raise FastPathError("not little-endian CDR")
-            self.base = self.start + 4
-        self.pos = self.base.copy()
+        self.base = self.start + self.hdr
+        self.length = int(lens[0])
+        self.off: int | None = None
+        self._pos = self.base.copy()
+        if np.all(lens == self.length):
+            self.rows = self.buf.reshape(len(lens), self.length)
+            self.off = self.hdr
+
+    @property
+    def pos(self) -> np.ndarray:
+        """(M,) absolute offsets of the cursor in the joined buffer."""
+        return self.start + self.off if self.off is not None else self._pos
+
+    @pos.setter
+    def pos(self, value: np.ndarray) -> None:
+        self._pos = value
+        self.off = None
 
     def align(self, size: int) -> None:
         if not self.ros1 and size > 1:
-            off = self.pos - self.base
-            self.pos = self.base + (off + size - 1) // size * size
+            if self.off is not None:
+                self.off = self.hdr + (self.off - self.hdr + size - 1) // size * size
+                return
+            off = self._pos - self.base
+            self._pos = self.base + (off + size - 1) // size * size
 
     def _check(self, nbytes: np.ndarray | int) -> None:
-        if np.any(self.pos + nbytes > self.end):
+        if self.off is not None:
+            if np.any(self.off + np.asarray(nbytes) > self.length):
+                raise FastPathError("message ends early")
+        elif np.any(self._pos + nbytes > self.end):
             raise FastPathError("message ends early")
+
+    def advance(self, nbytes: np.ndarray) -> None:
+        """Move on by (M,) per-message byte counts (checked)."""
+        self._check(nbytes)
+        if self.off is not None and np.all(nbytes == nbytes[0]):
+            self.off += int(nbytes[0])
+        else:
+            self.pos = self.pos + nbytes
 
     def take(self, dtype: str, count: int = 1) -> np.ndarray:
         """(M, count) values of ``dtype`` at the cursor, aligned (CDR) and advanced.
@@ -67,13 +104,13 @@ class _Cursor:
         self.align(size)
         nbytes = size * count
         self._check(nbytes)
-        if np.all(self.lens == self.lens[0]) and np.all(self.pos - self.start == self.pos[0] - self.start[0]):
-            off = int(self.pos[0] - self.start[0])
-            rows = self.buf.reshape(len(self.lens), int(self.lens[0]))[:, off : off + nbytes]
+        if self.off is not None:
+            # No copy on the common path: a (read-only) view into the joined buffer.
+            rows = self.rows[:, self.off : self.off + nbytes]
+            self.off += nbytes
         else:
-            rows = self.buf[self.pos[:, None] + np.arange(nbytes)]
-        self.pos = self.pos + nbytes
-        # No copy on the common path: a (read-only) view into the joined buffer.
+            rows = self.buf[self._pos[:, None] + np.arange(nbytes)]
+            self._pos = self._pos + nbytes
         return rows.view(dtype)
 
     def scalar(self, dtype: str) -> np.ndarray:
@@ -83,13 +120,10 @@ class _Cursor:
         """Skip a string; return its byte length (without NUL)."""
         n = self.scalar("<u4").astype(np.int64)
         self._check(n)
-        if not self.ros1:
-            if np.any(n < 1):
-                raise FastPathError("CDR string without NUL")
-            self.pos = self.pos + n
-            return n - 1
-        self.pos = self.pos + n
-        return n
+        if not self.ros1 and np.any(n < 1):
+            raise FastPathError("CDR string without NUL")
+        self.advance(n)
+        return n if self.ros1 else n - 1
 
     def strings(self) -> list[str]:
         """Decode a string field (one Python str per message: use for small batches only)."""
@@ -140,8 +174,7 @@ def laser_scans(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.
     beams = int(n[0])
     ranges = c.take("<f4", beams) if beams else np.zeros((len(n), 0), np.float32)
     ni = c.scalar("<u4").astype(np.int64)
-    c._check(ni * 4)
-    c.pos = c.pos + ni * 4
+    c.advance(ni * 4)
     c.done()
     return {
         "stamp": stamp,
