@@ -26,6 +26,7 @@ from __future__ import annotations
 import gc
 import hashlib
 import json
+import mmap
 import threading
 from array import array
 from collections.abc import Callable, Sequence
@@ -197,7 +198,7 @@ class _Stream:
 class _Hasher:
     """SHA-256 of a log (file, or every file of a bag directory in sorted order, as
     :func:`revtool.modelfile.sha256_file`), computed on a thread of its own from the start
-    of the read: large ``readinto`` blocks and ``hashlib`` updates release the GIL, so the
+    of the read: ``hashlib`` updates of 16 MB slices of the mapped file release the GIL, so the
     hash runs beside rosbags' iteration at the cost of a few GIL hand-overs."""
 
     BLOCK = 16 << 20
@@ -212,14 +213,25 @@ class _Hasher:
 
     def _run(self) -> None:
         try:
-            buf = bytearray(self.BLOCK)
-            view = memoryview(buf)
             for f in self.files:
                 with f.open("rb", buffering=0) as fh:
-                    while not self.stop and (n := fh.readinto(view)):
-                        self.h.update(view[:n])
+                    try:  # hash the page cache in place: no copy into a buffer
+                        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+                    except (OSError, ValueError):  # empty or unmappable: read it
+                        self._read(fh)
+                        continue
+                    with mm, memoryview(mm) as view:
+                        for i in range(0, len(view), self.BLOCK):
+                            if self.stop:
+                                return
+                            self.h.update(view[i : i + self.BLOCK])
         except BaseException as err:  # re-raised by hexdigest on the caller's thread
             self.error = err
+
+    def _read(self, fh: Any) -> None:
+        view = memoryview(bytearray(self.BLOCK))
+        while not self.stop and (n := fh.readinto(view)):
+            self.h.update(view[:n])
 
     def close(self) -> None:
         """Stop early (the read failed); the digest is then meaningless."""
