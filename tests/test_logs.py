@@ -210,10 +210,10 @@ def test_small_batches_give_the_same_table(tmp_path, monkeypatch, batch):
     assert small.meta["replaced_pos_inf"] == ref.meta["replaced_pos_inf"] == 1
 
 
-def test_large_state_array_is_mapped_and_writable():
+def test_large_state_array_is_writable_float64():
     from revtool.logs.steps import _alloc
 
-    a = _alloc(5000, 421)  # > 16 MB: the MAP_POPULATE path on Linux
+    a = _alloc(5000, 421)  # > 16 MB
     a[...] = 2.5
     assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421
 

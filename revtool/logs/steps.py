@@ -531,16 +531,14 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
         "episode": ac["episode"], "reward": ac["reward"], "completed": ac["completed"],
     }  # fmt: skip
     _states(sc, ib, ia, scale, kw)
-    ground = {}
     for topic, kind in extra.items():
         name, cols = ("pose", ("x", "y", "yaw")) if kind == "odom" else ("object", ("x", "y"))
-        ground[f"{name}_before"] = _at_times(data[topic], ac["start"])
-        ground[f"{name}_after"] = _at_times(data[topic], ac["end"])
-        for key in (f"{name}_before", f"{name}_after"):
-            if ground[key] is not None:
-                kw[key] = np.column_stack([ground[key][c] for c in cols])
+        for when, times in (("before", ac["start"]), ("after", ac["end"])):
+            fields = _at_times(data[topic], times)
+            if fields is not None:
+                kw[f"{name}_{when}"] = np.column_stack([fields[c] for c in cols])
     dropped = _drop_nan(kw)
-    meta = {
+    meta: dict[str, Any] = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
         "dropped_nan_steps": dropped, **prep.meta(),
         # (N, 3) x, y, yaw and (N, 2) x, y in the world frame, where the log has them
