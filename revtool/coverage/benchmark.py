@@ -198,6 +198,37 @@ def run_one(config: BenchmarkConfig, setup: CoverageSetup, governor: str, run: i
     return RunOutput(governor, run, m, result.path(), result.objects(), result.covered, result.skipped, log)
 
 
+def _run_with_artefact(
+    config: BenchmarkConfig,
+    artefact: Any,
+    field_name: str,
+    filename: str,
+    result_attr: str,
+    timing_key: str,
+    t_start: float,
+    *,
+    log_dir: Path | None,
+    model_dir: Path | None,
+    on_progress: Callable[[int, int], None] | None,
+) -> BenchmarkResult:
+    """Save a once-made artefact (cycle table or model) as ``model_dir/filename`` (or a
+    temporary file), run the benchmark with it, and record where it went and its time."""
+    import tempfile
+
+    t_made = time.perf_counter() - t_start
+    with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
+        path = (model_dir or Path(tmp)) / filename
+        artefact.save(path, force=True)
+        with_path: dict[str, Any] = {field_name: path}
+        res = run_benchmark(replace(config, **with_path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
+    without: dict[str, Any] = {field_name: None}  # the report says it was made here, not given
+    res.config = replace(res.config, **without)
+    setattr(res, result_attr, path if model_dir is not None else None)
+    res.timings[timing_key] = t_made
+    res.wall_s = time.perf_counter() - t_start
+    return res
+
+
 def run_benchmark(
     config: BenchmarkConfig,
     *,
@@ -216,38 +247,17 @@ def run_benchmark(
     config.validate()
     t_start = time.perf_counter()
     setup = coverage_setup(config.scenario)
+    kw: dict[str, Any] = {"log_dir": log_dir, "model_dir": model_dir, "on_progress": on_progress}
     if "reversibility" in config.governors and config.cycle_table is None:
-        import tempfile
-
         table = build_cycle_table(setup, workers=config.workers)
-        t_built = time.perf_counter() - t_start
-        with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
-            path = (model_dir or Path(tmp)) / "cycles.rvt"
-            table.save(path, force=True)
-            res = run_benchmark(replace(config, cycle_table=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
-        res.config = replace(res.config, cycle_table=None)
-        res.built_cycle_table = path if model_dir is not None else None
-        res.timings["cycle_table_s"] = t_built
-        res.wall_s = time.perf_counter() - t_start
-        return res
+        return _run_with_artefact(config, table, "cycle_table", "cycles.rvt", "built_cycle_table", "cycle_table_s", t_start, **kw)
     if "model-free" in config.governors and config.model is None:
         if config.world != "sim":
             raise CoverageError("--governor model-free: needs a world with a laser scanner (--world sim)")
-        import tempfile
-
         from revtool.coverage.acquisition import learn_model_free
 
         model = learn_model_free(setup, seed=config.seed)
-        t_learned = time.perf_counter() - t_start
-        with tempfile.TemporaryDirectory(prefix="revtool-cov-") as tmp:
-            path = (model_dir or Path(tmp)) / "model-free.rmodel"
-            model.save(path, force=True)
-            res = run_benchmark(replace(config, model=path), log_dir=log_dir, model_dir=model_dir, on_progress=on_progress)
-        res.config = replace(res.config, model=None)
-        res.learned_model = path if model_dir is not None else None
-        res.timings["model_free_learn_s"] = t_learned
-        res.wall_s = time.perf_counter() - t_start
-        return res
+        return _run_with_artefact(config, model, "model", "model-free.rmodel", "learned_model", "model_free_learn_s", t_start, **kw)
     # Fail early, in the parent, on a bad cycle table or model (one clean error line).
     for g in config.governors:
         make_governor(g, config, setup)
