@@ -24,12 +24,13 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from revtool.errors import StepTableError
+from revtool.errors import LogError, StepTableError
 
 
 @dataclass(frozen=True)
@@ -104,13 +105,85 @@ class ActionSet:
         return cls(actions, reverse)
 
 
-@dataclass(frozen=True)
+class FileDigest:
+    """The SHA-256 of a log (a file, or every file of a bag directory in sorted order, as
+    :func:`revtool.modelfile.sha256_file`), computed when first asked for.
+
+    Reading a log does not need its hash; provenance (a model file's sources, the same log
+    given under two names) does. The reader records each file's size and modification time;
+    hashing later refuses a log that changed since it was read (a :class:`LogError`), so a
+    recorded digest is always the digest of the bytes that were read. Picklable (tables
+    read in worker processes carry it back).
+
+    >>> import tempfile
+    >>> f = Path(tempfile.mkdtemp()) / "run.mcap"
+    >>> _ = f.write_bytes(b"abc")
+    >>> d = FileDigest(f)
+    >>> d.size, d()[:12]
+    (3, 'ba7816bf8f01')
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.stats = self._stats()
+        self.size = sum(size for _, size, _ in self.stats)
+
+    def _stats(self) -> tuple[tuple[str, int, int], ...]:
+        files = sorted(p for p in self.path.rglob("*") if p.is_file()) if self.path.is_dir() else [self.path]
+        out = []
+        for f in files:
+            st = f.stat()
+            out.append((str(f), st.st_size, st.st_mtime_ns))
+        return tuple(out)
+
+    def __call__(self) -> str:
+        from revtool.modelfile import sha256_file
+
+        try:
+            digest = sha256_file(self.path)
+            same = self._stats() == self.stats
+        except OSError as err:
+            raise LogError(f"{self.path}: cannot read for its SHA-256 ({err.strerror or err})") from err
+        if not same:
+            raise LogError(f"{self.path}: changed since it was read; read it again")
+        return digest
+
+
+@dataclass(frozen=True, eq=False)
 class SourceFile:
-    """Provenance of one log read into a table."""
+    """Provenance of one log read into a table: its path, SHA-256 and format.
+
+    ``digest`` is the hex SHA-256, or a :class:`FileDigest` that computes it on first use of
+    :attr:`sha256` (the reading layer gives one: reading does not wait for the hash).
+    Equality compares path, SHA-256 and format.
+
+    >>> SourceFile("run.mcap", "0" * 64, "mcap").sha256 == "0" * 64
+    True
+    """
 
     path: str
-    sha256: str
+    digest: str | FileDigest
     format: str  # e.g. "mcap", "rosbag2-sqlite3", "rosbag2-mcap", "rosbag1"
+
+    @property
+    def sha256(self) -> str:
+        if not isinstance(self.digest, str):
+            object.__setattr__(self, "digest", self.digest())  # computed once
+        assert isinstance(self.digest, str)
+        return self.digest
+
+    @property
+    def size(self) -> int | None:
+        """Bytes read (None when only the digest is known, e.g. from a model file)."""
+        return None if isinstance(self.digest, str) else self.digest.size
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SourceFile):
+            return NotImplemented
+        return (self.path, self.format, self.sha256) == (other.path, other.format, other.sha256)
+
+    def __hash__(self) -> int:
+        return hash((self.path, self.format))
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,4 +352,4 @@ def concat(tables: list[StepTable]) -> StepTable:
     )
 
 
-__all__ = ["Action", "ActionSet", "SourceFile", "StepTable", "concat"]
+__all__ = ["Action", "ActionSet", "FileDigest", "SourceFile", "StepTable", "concat"]

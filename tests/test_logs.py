@@ -226,3 +226,19 @@ def test_scans_without_ranges(tmp_path):
         log.action(0, 10, step=0, action="F", action_id=0)
     with pytest.raises(StepTableError, match="has no ranges"):
         read_steps(path)
+
+
+def test_source_sha256_is_computed_on_first_use_and_refuses_a_changed_log(tmp_path):
+    from revtool.steptable import FileDigest
+
+    a, *_ = _log(tmp_path, n=10, name="a.mcap")
+    b, *_ = _log(tmp_path, n=12, name="b.mcap")
+    both = read_steps([a, b])
+    # Logs of different sizes cannot be the same log: reading did not hash them.
+    assert all(isinstance(s.digest, FileDigest) for s in both.sources)
+    assert both.sources[0].sha256 == hashlib.sha256(a.read_bytes()).hexdigest()
+    assert isinstance(both.sources[0].digest, str)  # computed once, then kept
+    with b.open("ab") as fh:  # the log changes after it was read
+        fh.write(b"\0")
+    with pytest.raises(LogError, match="changed since it was read"):
+        _ = both.sources[1].sha256

@@ -20,6 +20,7 @@ from mcap.reader import make_reader
 from revtool.errors import RevtoolError
 from revtool.logs import TopicMap, decode, inspect_log, mcap_fast, messages, read_steps
 from revtool.logs.reader import open_log
+from revtool.steptable import SourceFile
 from sim_logger.mcap_log import RunLogWriter, encode_laser_scan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,6 +39,8 @@ def assert_same(a: Any, b: Any, where: str = "table") -> None:
         assert set(a.keys()) == set(b.keys()), where
         for k in a:
             assert_same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, SourceFile):  # its digest may still be pending: compare the SHA-256 itself
+        assert isinstance(b, SourceFile) and (a.path, a.sha256, a.format) == (b.path, b.sha256, b.format), where
     elif dataclasses.is_dataclass(a) and not isinstance(a, type):
         assert type(a) is type(b), where
         for f in dataclasses.fields(a):

@@ -43,7 +43,7 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import SeekingReader
 from mcap.records import Chunk
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from revtool.logs.decode import Packed
 
@@ -166,6 +166,8 @@ def _plan(mem: memoryview, summary: Any, channels: Mapping[int, str]) -> list[_C
     for ci in indexes:
         if ci.compression not in ("", "zstd", "lz4"):
             raise NotCovered(f"chunk compression {ci.compression!r}")
+        if not any(c in channels for c in ci.message_index_offsets):
+            continue  # no wanted message here (rosbags selects chunks by these keys too)
         idx = _message_indexes(mem, ci)
         wanted = {c: e for c, e in idx.items() if c in channels and len(e)}
         if not wanted:
@@ -198,6 +200,25 @@ def _decompress(chunk: Chunk, size: int) -> bytes | memoryview:
 
         return lz4.frame.decompress(chunk.data)  # type: ignore[no-any-return]
     return bytes(chunk.data)  # a copy: nothing may view the map afterwards
+
+
+# The summary section parsed for a scope (an open reader): the log check and each topic
+# read of one read use it, parsed once.
+_summaries: weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], Any]] = weakref.WeakKeyDictionary()
+
+
+def read_summary(fh: Any, file: Path, scope: Any = None) -> Any:
+    """The ``mcap`` summary of the open file ``fh`` (None without one), parsed once per ``scope``."""
+    st = file.stat()
+    key = (str(file), st.st_size, st.st_mtime_ns)
+    cached = _summaries.get(scope) if scope is not None else None
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    fh.seek(0)
+    out = SeekingReader(fh).get_summary()
+    if scope is not None:
+        _summaries[scope] = (key, out)
+    return out
 
 
 # The last chunk decompressed for a scope (an open reader): the run info's chunk is read
@@ -290,7 +311,14 @@ class _Gather:
         if self.k + len(lens) > len(self.stage):
             self.flush()
             return self.add(buf, data_off, lens, times)
-        self.stage[self.k : self.k + len(lens)] = sliding_window_view(buf, length)[data_off] if length else 0
+        rows = self.stage[self.k : self.k + len(lens)]
+        step = int(data_off[1] - data_off[0]) if len(data_off) > 1 else length
+        if length and step >= length and np.all(np.diff(data_off) == step):
+            # Evenly spaced messages (one topic interleaved with others of fixed sizes, the
+            # usual layout): one strided view, copied in one pass.
+            rows[...] = as_strided(buf[int(data_off[0]) :], shape=rows.shape, strides=(step, 1), writeable=False)
+        else:
+            rows[...] = sliding_window_view(buf, length)[data_off] if length else 0
         self.times.append(times)
         self.k += len(lens)
 
@@ -327,7 +355,7 @@ def read_topics(file: Path, topics: Mapping[str, str], feeds: Mapping[str, Feed]
     with the same ``scope`` (the open reader of one read) share the last decompressed chunk."""
     with _mapped(file) as (fh, mem):
         file_id = (str(file),)
-        summary = SeekingReader(fh).get_summary()
+        summary = read_summary(fh, file, scope)
         if summary is None:
             raise NotCovered("no summary section")
         channels: dict[int, str] = {}
@@ -367,4 +395,4 @@ def first_message(file: Path, topic: str, msgtype: str, scope: Any = None) -> by
     return got[0] if got else None
 
 
-__all__ = ["Feed", "NotCovered", "first_message", "read_topics", "storage_file"]
+__all__ = ["Feed", "NotCovered", "first_message", "read_summary", "read_topics", "storage_file"]

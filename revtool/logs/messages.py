@@ -7,9 +7,6 @@ for the range treatment's rules.
 from __future__ import annotations
 
 import gc
-import hashlib
-import mmap
-import threading
 from array import array
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -185,56 +182,6 @@ class _Stream:
         self.chunks = []
         out["t"] = t
         return out
-
-
-class _Hasher:
-    """SHA-256 of a log (file, or every file of a bag directory in sorted order, as
-    :func:`revtool.modelfile.sha256_file`), computed on a thread of its own from the start
-    of the read: ``hashlib`` updates of 16 MB slices of the mapped file release the GIL, so the
-    hash runs beside rosbags' iteration at the cost of a few GIL hand-overs."""
-
-    BLOCK = 16 << 20
-
-    def __init__(self, path: Path) -> None:
-        self.files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-        self.h = hashlib.sha256()
-        self.stop = False
-        self.error: BaseException | None = None
-        self.thread = threading.Thread(target=self._run, name="revtool-sha256", daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            for f in self.files:
-                with f.open("rb", buffering=0) as fh:
-                    try:  # hash the page cache in place: no copy into a buffer
-                        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-                    except (OSError, ValueError):  # empty or unmappable: read it
-                        self._read(fh)
-                        continue
-                    with mm, memoryview(mm) as view:
-                        for i in range(0, len(view), self.BLOCK):
-                            if self.stop:
-                                return
-                            self.h.update(view[i : i + self.BLOCK])
-        except BaseException as err:  # re-raised by hexdigest on the caller's thread
-            self.error = err
-
-    def _read(self, fh: Any) -> None:
-        view = memoryview(bytearray(self.BLOCK))
-        while not self.stop and (n := fh.readinto(view)):
-            self.h.update(view[:n])
-
-    def close(self) -> None:
-        """Stop early (the read failed); the digest is then meaningless."""
-        self.stop = True
-        self.thread.join()
-
-    def hexdigest(self) -> str:
-        self.thread.join()
-        if self.error is not None:
-            raise LogError(f"{self.files[0] if self.files else ''}: cannot read for its SHA-256 ({self.error})") from self.error
-        return self.h.hexdigest()
 
 
 def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:

@@ -55,7 +55,6 @@ from revtool.logs.messages import (
     ProgressFn,
     _collect,
     _drop_nan,
-    _Hasher,
     _run_info,
     _run_scale,
     _ScanPrep,
@@ -68,24 +67,19 @@ from revtool.logs.reader import open_log
 from revtool.logs.segmented import read_segmented
 from revtool.logs.topicmap import TopicMap
 from revtool.logs.verify import check_log
-from revtool.steptable import ActionSet, SourceFile, StepTable, concat
+from revtool.steptable import ActionSet, FileDigest, SourceFile, StepTable, concat
 
 # -- one file ----------------------------------------------------------------------------
 
 
 def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
-    # The SHA-256 of the source is computed on its own thread while rosbags iterates.
-    hasher = _Hasher(path) if path.exists() else None
-    try:
-        table, fmt = _read_tables(path, tm, on_progress)
-    except BaseException:
-        if hasher is not None:
-            hasher.close()
-        raise
-    sha = hasher.hexdigest() if hasher is not None else ""
+    # The source's SHA-256 is computed when provenance first asks for it (FileDigest):
+    # its size and modification time are recorded now, before the read.
+    digest = FileDigest(path) if path.exists() else ""
+    table, fmt = _read_tables(path, tm, on_progress)
     from dataclasses import replace
 
-    return replace(table, sources=(SourceFile(str(path), sha, fmt),))
+    return replace(table, sources=(SourceFile(str(path), digest, fmt),))
 
 
 def _read_tables(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> tuple[StepTable, str]:
@@ -315,14 +309,18 @@ def _refuse_repeats(paths: list[Path]) -> None:
 
 
 def _refuse_same_content(tables: list[StepTable]) -> None:
-    """Two names for one log (a copy, a link): the same SHA-256 is refused like the same path."""
+    """Two names for one log (a copy, a link): the same SHA-256 is refused like the same path.
+    Only logs of equal size can have the same content: only those are hashed here."""
+    sources = [src for t in tables for src in t.sources]
+    sizes = [src.size for src in sources]
     seen: dict[str, str] = {}
-    for t in tables:
-        for src in t.sources:
-            if src.sha256 and src.sha256 in seen:
-                raise UsageError(f"{src.path}: the same log as {seen[src.sha256]} (SHA-256 {src.sha256[:12]}...); "
-                                 "its steps would be counted twice")
-            seen[src.sha256] = src.path
+    for src, size in zip(sources, sizes, strict=True):
+        if size is not None and sizes.count(size) == 1:
+            continue
+        if src.sha256 and src.sha256 in seen:
+            raise UsageError(f"{src.path}: the same log as {seen[src.sha256]} (SHA-256 {src.sha256[:12]}...); "
+                             "its steps would be counted twice")
+        seen[src.sha256] = src.path
 
 
 def _auto_actions(table: StepTable, tm: TopicMap, source: str) -> StepTable:

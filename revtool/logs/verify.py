@@ -58,10 +58,10 @@ class LogCheck:
 def check_log(path: Path, fmt: str, reader: Any) -> LogCheck:
     """Verify an opened log's summary and index (module docstring); LogError naming the file."""
     if fmt == "mcap":
-        return _check_mcap(path)
+        return _check_mcap(path, reader)
     if fmt == "rosbag2-mcap":
         files = sorted(path.glob("*.mcap")) if path.is_dir() else [path]
-        parts = [_check_mcap(f) for f in files]
+        parts = [_check_mcap(f, reader) for f in files]
         if len(parts) == 1:
             return parts[0]
         return LogCheck(tuple(w for p in parts for w in p.warnings), None, None, None,
@@ -74,8 +74,8 @@ def check_log(path: Path, fmt: str, reader: Any) -> LogCheck:
 # -- MCAP ---------------------------------------------------------------------------------
 
 
-def _check_mcap(path: Path) -> LogCheck:
-    from mcap.reader import SeekingReader
+def _check_mcap(path: Path, reader: Any) -> LogCheck:
+    from revtool.logs.mcap_fast import read_summary
 
     try:
         with path.open("rb") as fh:
@@ -99,8 +99,7 @@ def _check_mcap(path: Path) -> LogCheck:
                     raise InconsistentLogError(f"{path}: the MCAP summary section fails its CRC (it was modified or damaged): "
                                    "its statistics, channels and index cannot be trusted")
                 checked.append("summary CRC")
-            fh.seek(0)
-            summary = SeekingReader(fh).get_summary()
+            summary = read_summary(fh, path, reader)  # parsed once for the whole read
             if summary is None:
                 return LogCheck(checked=tuple(checked))
             per_channel, start, end = _index_counts(fh, summary, size, path)
