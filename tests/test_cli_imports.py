@@ -8,7 +8,7 @@ import sys
 
 from revtool.cli import COMMANDS, command_doc
 
-HEAVY = ("scipy.stats", "sklearn", "matplotlib", "rosbags", "markdown_it")
+HEAVY = ("scipy", "sklearn", "matplotlib", "rosbags", "markdown_it", "pymunk", "joblib")
 
 _PROBE = """
 import contextlib, io, json, sys

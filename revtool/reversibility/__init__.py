@@ -16,14 +16,49 @@ params, prepare (a table's states and reverse ids for learning), model (the mode
 file), learn (``revtool learn``), estimator (scikit-learn), synthetic (small kinematic
 worlds for tests and benchmarks). The distances are :mod:`revtool.distances` (shared with
 the runtime and the pair analysis); ``revtool export`` is :mod:`revtool.export`.
+Names are imported on first use, so reading :class:`ReversibilityParams` (a command's
+``--help``) does not load scipy.
 """
 
-from revtool.distances import MODEL_DISTANCES as DISTANCES
-from revtool.distances import Distance
-from revtool.reversibility.memory import Reversibilities, extract
-from revtool.reversibility.model import ReversibilityModel
-from revtool.reversibility.online import OnlineResult, online_assess
-from revtool.reversibility.params import PREDICTORS, ReversibilityParams
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from revtool.distances import MODEL_DISTANCES as DISTANCES
+    from revtool.distances import Distance
+    from revtool.reversibility.memory import Reversibilities, extract
+    from revtool.reversibility.model import ReversibilityModel
+    from revtool.reversibility.online import OnlineResult, online_assess
+    from revtool.reversibility.params import PREDICTORS, ReversibilityParams
+
+_WHERE = {  # name -> (module, its name there)
+    "DISTANCES": ("revtool.distances", "MODEL_DISTANCES"),
+    "Distance": ("revtool.distances", "Distance"),
+    "Reversibilities": ("revtool.reversibility.memory", "Reversibilities"),
+    "extract": ("revtool.reversibility.memory", "extract"),
+    "ReversibilityModel": ("revtool.reversibility.model", "ReversibilityModel"),
+    "OnlineResult": ("revtool.reversibility.online", "OnlineResult"),
+    "online_assess": ("revtool.reversibility.online", "online_assess"),
+    "PREDICTORS": ("revtool.reversibility.params", "PREDICTORS"),
+    "ReversibilityParams": ("revtool.reversibility.params", "ReversibilityParams"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attr = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module 'revtool.reversibility' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "DISTANCES",
