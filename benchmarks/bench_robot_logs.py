@@ -37,7 +37,7 @@ from joblib import Parallel, delayed
 
 from revtool.evaluation import evaluate
 from revtool.logs import TopicMap, read_steps
-from revtool.logs.messages import _collect
+from revtool.logs.messages import collect_topics
 from revtool.logs.reader import open_log
 from sim_logger.run import run
 
@@ -56,7 +56,7 @@ def _record(scenario: str, seed: int, steps: int, folder: str) -> tuple[str, str
 
 def _commanded(ref: str) -> dict[str, np.ndarray]:
     with open_log(Path(ref)) as (reader, _):
-        return _collect(reader, Path(ref), {"/revtool/action": "action"}, None)["/revtool/action"]
+        return collect_topics(reader, Path(ref), {"/revtool/action": "action"}, None)["/revtool/action"]
 
 
 def match(table: Any, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -211,9 +211,9 @@ def test_small_batches_give_the_same_table(tmp_path, monkeypatch, batch):
 
 
 def test_large_state_array_is_writable_float64():
-    from revtool.logs.messages import _alloc
+    from revtool.logs.messages import alloc_states
 
-    a = _alloc(5000, 421)  # > 16 MB
+    a = alloc_states(5000, 421)  # > 16 MB
     a[...] = 2.5
     assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421
 

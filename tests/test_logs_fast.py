@@ -103,7 +103,7 @@ def test_real_mcap_bag_directory(monkeypatch, real_data):
 
     def scans() -> dict[str, Any]:
         with open_log(bag) as (reader, _):
-            return messages._collect(reader, bag, {"/scan": "scan"}, None)
+            return messages.collect_topics(reader, bag, {"/scan": "scan"}, None)
 
     got, ref = both_ways(monkeypatch, scans)
     assert got[0] == "ok" and got[1]["/scan"]["ranges"].shape == (360, 681)

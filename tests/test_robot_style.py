@@ -76,11 +76,11 @@ def test_same_seed_same_bytes_and_the_reference_changes_nothing(tmp_path, scitos
 
 
 def _match(tab, ref_path, tol=100_000_000):
-    from revtool.logs.messages import _collect
+    from revtool.logs.messages import collect_topics
     from revtool.logs.reader import open_log
 
     with open_log(Path(ref_path)) as (r, _):
-        ac = _collect(r, Path(ref_path), {"/revtool/action": "action"}, None)["/revtool/action"]
+        ac = collect_topics(r, Path(ref_path), {"/revtool/action": "action"}, None)["/revtool/action"]
     ts, te = tab.t, tab.meta["step_end"]
     out = np.full(len(ac["start"]), -1)
     for i, (s, e) in enumerate(zip(ac["start"], ac["end"], strict=True)):

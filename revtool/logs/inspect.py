@@ -14,9 +14,9 @@ from revtool.logs.messages import (
     T_SCAN,
     T_TWIST,
     TREATMENTS,
-    _collect,
-    _run_info,
+    collect_topics,
     find_topic,
+    read_run_info,
     topic_types,
 )
 from revtool.logs.reader import open_log
@@ -85,11 +85,11 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
         ):
             if wanted:
                 find_topic(types, wanted, accept, role, path, flag)
-        run = _run_info(reader, path, types)
+        run = read_run_info(reader, path, types)
         scans: dict[str, Any] = {}
         scan_topics = sorted(t for t, ty in types.items() if ty == T_SCAN)
         try:
-            data = _collect(reader, path, dict.fromkeys(scan_topics, "scan"), None)
+            data = collect_topics(reader, path, dict.fromkeys(scan_topics, "scan"), None)
             scans = {t: _scan_summary(data[t]) for t in scan_topics}
         except StepTableError as err:
             scans = {t: {"error": str(err)} for t in scan_topics}

@@ -38,7 +38,7 @@ TREATMENTS = ("dropped_nan_steps", "dropped_zero_duration_steps", "negative_rang
               "dropped_zero_quaternion", "dropped_backwards_odometry", "dropped_nan_cmd_vel", "dropped_unlabelled_steps")
 # Decode whole batches on a worker thread too? Measured slower (bench_read.py): the decoder's
 # many small numpy calls each hand the GIL back and forth with rosbags' pure-Python loop.
-# Only the bulk copy into the state array runs on a worker (_ScanPrep).
+# Only the bulk copy into the state array runs on a worker (ScanPrep).
 THREADED = False
 
 ProgressFn = Callable[[int, int], None]
@@ -54,7 +54,7 @@ def topic_types(reader: Any) -> dict[str, str]:
     return {c.topic: c.msgtype for c in reader.connections}
 
 
-def _listing(types: dict[str, str]) -> str:
+def topic_listing(types: dict[str, str]) -> str:
     return ", ".join(f"{t} ({ty})" for t, ty in sorted(types.items())) or "none"
 
 
@@ -68,7 +68,7 @@ def find_topic(types: dict[str, str], wanted: str | None, accept: Sequence[str],
     if wanted:
         hits = [t for t in types if norm_topic(t) == norm_topic(wanted)]
         if not hits:
-            raise TopicError(f"{path}: no topic {wanted!r} ({flag}); topics: {_listing(types)}")
+            raise TopicError(f"{path}: no topic {wanted!r} ({flag}); topics: {topic_listing(types)}")
         topic = hits[0]
         if types[topic] not in accept:
             raise TopicError(f"{path}: topic {topic!r} is a {types[topic]}, not a {' or '.join(accept)} ({flag})")
@@ -85,7 +85,7 @@ def find_topic(types: dict[str, str], wanted: str | None, accept: Sequence[str],
 class _Stream:
     """Raw messages of one topic, decoded batch by batch."""
 
-    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: _ScanPrep | None = None) -> None:
+    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: ScanPrep | None = None) -> None:
         self.path, self.topic, self.msgtype, self.kind = path, topic, msgtype, kind
         self.reader, self.ros1 = reader, ros1
         self.raws: list[bytes] = []
@@ -184,7 +184,7 @@ class _Stream:
         return out
 
 
-def _collect(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
+def collect_topics(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
     """Read the messages of ``wanted`` {topic: kind} in one pass; decoded arrays per topic.
 
     An indexed MCAP log goes through the fast path (:mod:`revtool.logs.mcap_fast`); where
@@ -261,7 +261,7 @@ def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progres
 # -- range treatment -------------------------------------------------------------------
 
 
-def _alloc(rows: int, cols: int) -> np.ndarray:
+def alloc_states(rows: int, cols: int) -> np.ndarray:
     """An uninitialised float64 (rows, cols) array.
 
     Plain ``np.empty``: its pages are faulted in as the batches are written, which measured
@@ -270,7 +270,7 @@ def _alloc(rows: int, cols: int) -> np.ndarray:
     return np.empty((rows, cols), np.float64)
 
 
-class _ScanPrep:
+class ScanPrep:
     """Selects channels and applies REP 117 treatment to each decoded scan batch.
 
     The batch's bulk work (two float32 reductions and the float32 -> float64 copy into the
@@ -318,7 +318,7 @@ class _ScanPrep:
             else:
                 self.index = np.arange(self.beams)
                 self.names = tuple(f"beam{i}" for i in self.index)
-            self.states = _alloc(max(expected, m), len(self.index))
+            self.states = alloc_states(max(expected, m), len(self.index))
             self.nan_rows = np.zeros(max(expected, m), bool)
         if first_index + m > len(self.states):  # more messages than the index said
             self._wait()  # no batch may still be writing into the old array
@@ -389,7 +389,7 @@ class _ScanPrep:
                 "negative_ranges": self.negative, "beams": self.beams}
 
 
-def _run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] | None:
+def read_run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] | None:
     topic = next((t for t in types if norm_topic(t) == RUN_TOPIC and types[t] == T_STRING), None)
     if topic is None:
         return None
@@ -406,7 +406,7 @@ def _run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] 
     return None
 
 
-def _run_scale(state: Any, path: Path) -> float:
+def run_scale(state: Any, path: Path) -> float:
     """The run info's ``state.scale`` (1.0 when absent), checked like ``--scale``."""
     value = state.get("scale", 1.0) if isinstance(state, dict) else 1.0
     return check_scale(value, f"{path}: {RUN_TOPIC}: run info state.scale", LogError)
@@ -433,7 +433,7 @@ def _rows(ranges: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.asarray(ranges[idx])
 
 
-def _states(sc: dict[str, np.ndarray], idx_b: np.ndarray, idx_a: np.ndarray, scale: float, kw: dict[str, Any]) -> None:
+def set_states(sc: dict[str, np.ndarray], idx_b: np.ndarray, idx_a: np.ndarray, scale: float, kw: dict[str, Any]) -> None:
     ranges = sc["ranges"]
     if scale != 1.0:
         ranges *= scale  # in place: the array is ours
@@ -441,7 +441,7 @@ def _states(sc: dict[str, np.ndarray], idx_b: np.ndarray, idx_a: np.ndarray, sca
     kw["nan_step"] = sc["nan_row"][idx_b] | sc["nan_row"][idx_a]
 
 
-def _drop_nan(table_kw: dict[str, Any]) -> int:
+def drop_nan_steps(table_kw: dict[str, Any]) -> int:
     """Drop the steps with a NaN reading; count them.
 
     The steps on either side of a dropped step were not consecutive, so each dropped run

@@ -39,14 +39,14 @@ from revtool.logs.messages import (
     T_SCAN,
     T_TWIST,
     ProgressFn,
-    _collect,
-    _drop_nan,
-    _listing,
-    _run_scale,
-    _ScanPrep,
-    _states,
+    ScanPrep,
+    collect_topics,
+    drop_nan_steps,
     find_topic,
     norm_topic,
+    run_scale,
+    set_states,
+    topic_listing,
 )
 from revtool.logs.segment import (
     Segments,
@@ -99,7 +99,7 @@ def motion_topics(types: dict[str, str], tm: TopicMap, path: Path) -> tuple[str 
             raise TopicError(f"{path}: " + "; ".join(notes.values()))
         raise StepTableError(
             f"{path}: no steps: the log has no {ACTION_TOPIC} actions and no odometry or cmd_vel topic to segment "
-            f"them from (topics: {_listing(types)}); name one with --odom-topic or --cmd-vel-topic"
+            f"them from (topics: {topic_listing(types)}); name one with --odom-topic or --cmd-vel-topic"
         )
     return cmd, odom, kind, notes
 
@@ -141,15 +141,15 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     scan_name = tm.scan_topic or run_state.get("topic")
     scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
     if scan is None:
-        raise TopicError(f"{path}: no sensor_msgs/LaserScan topic for the state; topics: {_listing(types)}")
+        raise TopicError(f"{path}: no sensor_msgs/LaserScan topic for the state; topics: {topic_listing(types)}")
     cmd, odom, kind, notes = motion_topics(types, tm, path)
     bump = bumper_topic(types, tm, path) if tm.collision_labels in ("auto", "bumper") else None
-    scale = tm.scale if tm.scale is not None else _run_scale(run_state, path)
-    prep = _ScanPrep(path, scan, tm.channels)
+    scale = tm.scale if tm.scale is not None else run_scale(run_state, path)
+    prep = ScanPrep(path, scan, tm.channels)
     wanted = {scan: "scan", **({cmd: "twist"} if cmd else {}), **({odom: "odom"} if odom else {})}
     if bump is not None:
         wanted[bump[0]] = bump[1]
-    data = _collect(reader, path, wanted, on_progress, prep)
+    data = collect_topics(reader, path, wanted, on_progress, prep)
     sc = data[scan]
     if "ranges" not in sc:
         raise StepTableError(f"{path}: {scan} has no messages")
@@ -211,12 +211,12 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
         "collision": labels.collision, "collision_known": labels.known, "completed": labels.completed,
         "t": seg.start, "episode": np.zeros(n, np.int64), "end": seg.end, "scan_offset": np.maximum(ob, oa),
     }  # fmt: skip
-    _states(sc, ts_order[kb], ts_order[ka], scale, kw)
+    set_states(sc, ts_order[kb], ts_order[ka], scale, kw)
     # Derived labels cover every step or none: a step they cannot label (no command or no
     # odometry around it) is dropped like a NaN step (counted; its neighbours become episodes).
     unlabelled = ~labels.known & ~kw["nan_step"] if labels.source != "none" else np.zeros(n, bool)
     kw["nan_step"] = kw["nan_step"] | unlabelled
-    dropped = _drop_nan(kw) - int(unlabelled.sum())
+    dropped = drop_nan_steps(kw) - int(unlabelled.sum())
     end, offset = kw.pop("end"), kw.pop("scan_offset")
     meta: dict[str, Any] = {
         "source": "segmented", "step_source": motion, "segmented_from": kind, "scan_topic": scan,

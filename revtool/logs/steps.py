@@ -53,14 +53,14 @@ from revtool.logs.messages import (
     T_SCAN,
     TREATMENTS,
     ProgressFn,
-    _collect,
-    _drop_nan,
-    _run_info,
-    _run_scale,
-    _ScanPrep,
-    _states,
+    ScanPrep,
+    collect_topics,
+    drop_nan_steps,
     find_topic,
     norm_topic,
+    read_run_info,
+    run_scale,
+    set_states,
     topic_types,
 )
 from revtool.logs.reader import open_log
@@ -86,7 +86,7 @@ def _read_tables(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> tu
     with open_log(path, tm.ros_distro) as (reader, fmt):
         check = check_log(path, fmt, reader)  # an inconsistent summary or index is an error here
         types = topic_types(reader)
-        run = _run_info(reader, path, types)
+        run = read_run_info(reader, path, types)
         has_actions = any(norm_topic(t) == ACTION_TOPIC and ty == T_ACTION for t, ty in types.items())
         if run is not None and has_actions and not tm.segments:
             table = _read_revtool(reader, path, types, run, tm, on_progress)
@@ -103,7 +103,7 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
     try:
         state = run.get("state") or {}
         scan_name = tm.scan_topic or state.get("topic", "/scan")
-        scale = tm.scale if tm.scale is not None else _run_scale(state, path)
+        scale = tm.scale if tm.scale is not None else run_scale(state, path)
         aset = ActionSet.from_dict({"actions": run["actions"], "reverse": run.get("reverse", {})})
     except (KeyError, TypeError, AttributeError, ValueError) as err:
         raise LogError(f"{path}: {RUN_TOPIC}: run info lacks or mangles a field ({type(err).__name__}: {err})") from err
@@ -112,12 +112,12 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
     scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
     action_topic = next(t for t in types if norm_topic(t) == ACTION_TOPIC)
     assert scan is not None
-    prep = _ScanPrep(path, scan, tm.channels)
+    prep = ScanPrep(path, scan, tm.channels)
     # Simulator ground truth at the step boundaries, for world-model learning (revtool.rmm):
     # the robot pose (/ground_truth) and, in the coverage room, the object (/revtool/object).
     extra = {t: k for t in types for want, k, typ in ((GROUND_TRUTH_TOPIC, "odom", T_ODOM), (OBJECT_TOPIC, "point", T_POINT))
              if norm_topic(t) == want and types[t] == typ}  # fmt: skip
-    data = _collect(reader, path, {scan: "scan", action_topic: "action", **extra}, on_progress, prep)
+    data = collect_topics(reader, path, {scan: "scan", action_topic: "action", **extra}, on_progress, prep)
     sc, ac = data[scan], data[action_topic]
     if "action_id" not in ac or len(ac["action_id"]) == 0:
         raise StepTableError(f"{path}: {action_topic} has no steps")
@@ -147,7 +147,7 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
         "collision": ac["collision"], "collision_known": np.ones(len(aid), bool), "t": ac["start"],
         "episode": ac["episode"], "reward": ac["reward"], "completed": ac["completed"],
     }  # fmt: skip
-    _states(sc, ib, ia, scale, kw)
+    set_states(sc, ib, ia, scale, kw)
     # A step that takes no time has the same scan before and after: it says nothing about
     # its action. Dropped and counted like a NaN step (a new episode starts after it).
     instant = ac["end"] == ac["start"]
@@ -163,7 +163,7 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
             fields = _at_times(data[topic], times)
             if fields is not None:
                 kw[f"{name}_{when}"] = np.column_stack([fields[c] for c in cols])
-    _drop_nan(kw)
+    drop_nan_steps(kw)
     meta: dict[str, Any] = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
         "dropped_nan_steps": nan_only, "dropped_zero_duration_steps": zero, **prep.meta(),
