@@ -59,6 +59,8 @@ def test_dask_cluster_same_table(logs):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as lc:
         table = read_steps(logs, executor="dask", scheduler=lc.scheduler_address)
+    # The cluster's workers may see paths this process cannot: the SHA-256 comes back computed.
+    assert all(isinstance(s.digest, str) for s in table.sources)
     assert_same(table, read_steps(logs))
 
 

@@ -82,6 +82,14 @@ def _read_one(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepT
     return replace(table, sources=(SourceFile(str(path), digest, fmt),))
 
 
+def _read_one_hashed(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
+    """:func:`_read_one` with the sources' SHA-256 computed where the file was read."""
+    table = _read_one(path, tm, on_progress)
+    for src in table.sources:
+        _ = src.sha256
+    return table
+
+
 def _read_tables(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> tuple[StepTable, str]:
     with open_log(path, tm.ros_distro) as (reader, fmt):
         check = check_log(path, fmt, reader)  # an inconsistent summary or index is an error here
@@ -264,8 +272,10 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
     if workers > 1 or executor != "local":
 
         done = None if on_progress is None else (lambda i, n: on_progress(1000 * i, 1000 * n))
-        tables = parallel_map(_read_one, [Path(p) for p in paths], tm, None, workers=workers, executor=executor,
-                          scheduler=scheduler, on_done=done)  # fmt: skip
+        # A cluster's workers may read paths this process cannot: they hash what they read.
+        reader = _read_one_hashed if executor == "dask" else _read_one
+        tables = parallel_map(reader, [Path(p) for p in paths], tm, None, workers=workers, executor=executor,
+                              scheduler=scheduler, on_done=done)  # fmt: skip
     for i, p in enumerate(paths if not tables else ()):
         cb = None
         if on_progress is not None:
