@@ -242,3 +242,14 @@ def test_source_sha256_is_computed_on_first_use_and_refuses_a_changed_log(tmp_pa
         fh.write(b"\0")
     with pytest.raises(LogError, match="changed since it was read"):
         _ = both.sources[1].sha256
+
+
+def test_a_model_keeps_its_sources_sha256_after_the_log_is_gone(tmp_path):
+    from revtool.reversibility import ReversibilityModel
+
+    log, *_ = _log(tmp_path, n=40, name="gone.mcap")
+    want = hashlib.sha256(log.read_bytes()).hexdigest()
+    model = ReversibilityModel.fit(read_steps(log))  # taken at fit time, while the log exists
+    log.unlink()
+    model.save(tmp_path / "m.rmodel")
+    assert ReversibilityModel.load(tmp_path / "m.rmodel").sources[0].sha256 == want

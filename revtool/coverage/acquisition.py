@@ -85,8 +85,8 @@ def learn_model_free(setup: CoverageSetup, *, seed: int = 0, episodes: int = 60,
 
     with tempfile.TemporaryDirectory(prefix="revtool-acq-") as tmp:
         paths, _ = acquire(setup, Path(tmp), episodes=episodes, steps=steps, seed=seed)
-        table = read_steps(paths)
-    return ReversibilityModel.fit(table, params or ReversibilityParams(predictor="noise-aware"))
+        # Fitted while the logs exist: the model records their SHA-256.
+        return ReversibilityModel.fit(read_steps(paths), params or ReversibilityParams(predictor="noise-aware"))
 
 
 

@@ -58,6 +58,8 @@ class ReversibilityModel:
         self.rev = rev
         self.resolved = resolved
         self.sources = tuple(sources)
+        for src in self.sources:  # the model keeps their SHA-256: taken now, while the logs are where they were read
+            _ = src.sha256
         self.n_steps = int(n_steps)
         self.d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
 

@@ -119,8 +119,7 @@ def train_prior(scenario_id: str, steps: int, seed: int) -> Any:
     with tempfile.TemporaryDirectory(prefix="revtool-shield-") as tmp:
         path = Path(tmp) / f"{scenario_id}-pairs-s{seed}.mcap"
         run(scenario_id, "pairs", steps, seed=seed, out_path=path)
-        table = read_steps([path])
-    return ReversibilityModel.fit(table)
+        return ReversibilityModel.fit(read_steps([path]))  # while the log exists: the model records its SHA-256
 
 
 def build_rmm(scenario_id: str, depth: int, *, cycle_table: Any = None, seed: int = 0) -> Any:
