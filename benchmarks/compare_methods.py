@@ -1,8 +1,9 @@
 """Every registered evaluation method on six scenarios, online and pre-loaded (issue 14).
 
-For each scenario and seed it simulates a ``pairs`` run with ``sim_logger.run`` (as
-``revtool collect`` does) and evaluates it with every method on the evaluation registry
-(whatever is registered when it runs) through ``revtool.evaluation.evaluate``:
+For each scenario and seed it simulates a run with ``sim_logger.run`` (as ``revtool
+collect`` does; pattern and length per scenario, :data:`RUNS`) and evaluates it with every
+method on the evaluation registry (whatever is registered when it runs) through
+``revtool.evaluation.evaluate``:
 
 - **online**: the methods start with no experience (step ``t`` uses steps before ``t``);
 - **pre-loaded**: each method is first fitted on a training run of the same scenario
@@ -11,7 +12,17 @@ For each scenario and seed it simulates a ``pairs`` run with ``sim_logger.run`` 
 
 Scenarios: the four shipped with the thesis' robots (``khepera-triangle-v1``,
 ``scitos-box-v1``, ``scitos-room-v1``, ``coverage-room-v1``) and the two noisy ones of
-issue 14 (``l-arena-v1``, ``pentagon-pillar-v1``). Per scenario and mode a table of every
+issue 14 (``l-arena-v1``, ``pentagon-pillar-v1``). Runs: 600 test and 600 training steps of
+``pairs`` (Fig. 4.2), except ``scitos-room-v1``: 5000 + 5000 steps of ``random`` (one
+uniformly random action per step; a step followed by its reverse is a reversibility, about
+a quarter of the steps). The reason, measured (``sim_logger.run``, seeds 1-5, collisions
+per step): the room is 10 x 8 m, the robot starts in its middle with 0.15 m steps, and
+``pairs`` moves it by one random action in three, so it rarely reaches furniture or a
+wall — 0 collisions in every 600- and 3000-step ``pairs`` run (undefined recall and
+balanced accuracy), 1.1-1.6 % at 10 000 steps, 1.1-2.5 % at 30 000; ``continuous`` (its
+§4.1.2 pattern) redraws motions that come within 0.1 m of an obstacle (0-0.6 % at 2000
+steps); ``random`` at 600 / 2000 / 5000 steps gives 0-0.5 % / 0.2-5.9 % / 1.9-9.0 %
+(mean 4.7 %), the first length where every seed has a usable base rate. Per scenario and mode a table of every
 method's success rate, balanced accuracy, MCC, recall at 10 % false alarms and AUROC,
 mean ± sd over the seeds; ``supervised`` (trained on the collision labels) is the ceiling,
 ``trivial`` ("always no collision") the reference. It writes into ``--out``:
@@ -45,26 +56,45 @@ MODES = ("online", "preloaded")
 METRICS = (("mean_rate", "success"), ("balanced_accuracy", "bal. acc."), ("mcc", "MCC"),
            ("recall_at_fpr", "recall @10 % FA"), ("auroc", "AUROC"))
 TRAIN_SEED_OFFSET = 1000  # the training run of seed s has seed s + 1000
+DEFAULT_RUN = ("pairs", 600, 600)  # pattern, test steps, training steps
+RUNS = {"scitos-room-v1": ("random", 5000, 5000)}  # why: the module docstring (measured base rates)
 
 
-def _simulate(scenario: str, steps: int, seed: int, folder: Path) -> Path:
+def run_of(scenario: str) -> tuple[str, int, int]:
+    """(pattern, test steps, training steps) of ``scenario`` in the default comparison."""
+    return RUNS.get(scenario, DEFAULT_RUN)
+
+
+def _simulate(scenario: str, pattern: str, steps: int, seed: int, folder: Path,
+              noise: dict[str, float] | None = None) -> Path:
+    """The log of one run in ``folder`` (simulated once; ``noise`` overrides scenario noise keys)."""
     from sim_logger.run import run
 
-    path = folder / f"{scenario}-pairs-{steps}-s{seed}.mcap"
+    tag = "".join(f"-{k}{v:g}" for k, v in sorted((noise or {}).items()))
+    path = folder / f"{scenario}-{pattern}-{steps}{tag}-s{seed}.mcap"
     if not path.exists():
-        run(scenario, "pairs", steps, seed, path)
+        run(scenario, pattern, steps, seed, path, noise=noise)
     return path
 
 
-def one(scenario: str, seed: int, steps: int, train_steps: int, methods: tuple[str, ...], logs: str) -> dict[str, Any]:
+def _cost(scenario: str, steps: int) -> int:
+    """A job's relative cost for scheduling: steps x state channels (the classifiers' fits grow with both)."""
+    from sim_logger.scenario import load_scenario
+
+    return steps * len(load_scenario(scenario).sensors.angles)
+
+
+def one(scenario: str, seed: int, pattern: str, steps: int, train_steps: int, methods: tuple[str, ...],
+        logs: str) -> dict[str, Any]:
     """Both modes of one scenario and seed: {mode: {method: metrics}}, ROC points, CPU seconds."""
     from revtool import evaluation as ev
     from revtool.logs import read_steps
 
     folder = Path(logs)
-    test = read_steps(_simulate(scenario, steps, seed, folder))
-    train = read_steps(_simulate(scenario, train_steps, seed + TRAIN_SEED_OFFSET, folder))
-    out: dict[str, Any] = {"scenario": scenario, "seed": seed, "collision_rate": float(test.collision.mean()),
+    test = read_steps(_simulate(scenario, pattern, steps, seed, folder))
+    train = read_steps(_simulate(scenario, pattern, train_steps, seed + TRAIN_SEED_OFFSET, folder))
+    out: dict[str, Any] = {"scenario": scenario, "seed": seed, "pattern": pattern, "steps": steps,
+                           "train_steps": train_steps, "collision_rate": float(test.collision.mean()),
                            "modes": {}, "roc": {}, "cpu_s": {}, "errors": {}}
     for mode in MODES:
         t0 = time.process_time()
@@ -142,9 +172,11 @@ def markdown(agg: dict[str, Any], checks: list[dict[str, Any]], labels: dict[str
              "competitor); `trivial` is 'always no collision' (balanced accuracy 0.5, AUROC 0.5); every other method "
              "without '(labels)' never reads the collision flag.", ""]
     for scenario, modes in agg.items():
-        rates = [r["collision_rate"] for r in runs if r["scenario"] == scenario]
+        mine = [r for r in runs if r["scenario"] == scenario]
+        rates = [r["collision_rate"] for r in mine]
+        run = f"{mine[0]['pattern']}, {mine[0]['steps']} + {mine[0]['train_steps']} steps"
         for mode in MODES:
-            lines += [f"## {scenario} — {mode} (collision rate {np.mean(rates):.3f})", "",
+            lines += [f"## {scenario} — {mode} (collision rate {np.mean(rates):.3f}; {run})", "",
                       "| method | " + " | ".join(h for _, h in METRICS) + " |",
                       "|---|" + "---|" * len(METRICS)]
             for name, cells in modes[mode].items():
@@ -201,8 +233,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out/compare"))
     ap.add_argument("--logs", type=Path, default=None, help="where the simulated logs go (default: OUT/logs)")
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--steps", type=int, default=600, help="steps of each test run")
-    ap.add_argument("--train-steps", type=int, default=600, help="steps of each training run (pre-loaded mode)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="steps of each test run, every scenario (default: 600; scitos-room-v1 5000, see RUNS)")
+    ap.add_argument("--train-steps", type=int, default=None,
+                    help="steps of each training run (pre-loaded mode), every scenario (default: 600; scitos-room-v1 5000)")
     ap.add_argument("--scenarios", default=None, help="comma-separated (default: the six above)")
     ap.add_argument("--methods", default="all", help="registry names, comma-separated (default: every registered one)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
@@ -218,11 +252,17 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     logs = args.logs or args.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    jobs = [(s, seed, args.steps, args.train_steps, methods, str(logs)) for s in scenarios for seed in range(1, args.seeds + 1)]
+    runs_of = {s: (run_of(s)[0], args.steps or run_of(s)[1], args.train_steps or run_of(s)[2]) for s in scenarios}
+    jobs = [(s, seed, *runs_of[s], methods, str(logs)) for s in scenarios for seed in range(1, args.seeds + 1)]
     t0 = time.time()
     if args.jobs > 1:
+        # Longest first (steps x channels of the test + training runs), so that the long
+        # scitos-room-v1 jobs do not run last on one worker while the other idles; the
+        # results go back into the jobs' order (each job is deterministic on its own).
+        order = sorted(range(len(jobs)), key=lambda k: -_cost(jobs[k][0], jobs[k][3] + jobs[k][4]))
         with ProcessPoolExecutor(args.jobs) as pool:
-            runs = list(pool.map(one, *zip(*jobs, strict=True)))
+            done = list(pool.map(one, *zip(*(jobs[k] for k in order), strict=True)))
+        runs = [run for _, run in sorted(zip(order, done, strict=True), key=lambda kr: kr[0])]
     else:
         runs = [one(*j) for j in jobs]
     wall = time.time() - t0
@@ -230,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     info = {n: ev.get(n) for n in methods}
     self_supervised = tuple(n for n, m in info.items() if not m.uses_labels)
     checks = done_when(agg, self_supervised)
-    settings = {"seeds": args.seeds, "test steps": args.steps, "train steps": args.train_steps, "pattern": "pairs",
+    settings = {"seeds": args.seeds,
+                "runs (pattern, test + train steps)": "; ".join(f"{s} {p} {n} + {m}" for s, (p, n, m) in runs_of.items()),
                 "jobs": args.jobs, "wall s": round(wall, 1),
                 "CPU s": round(sum(sum(r["cpu_s"].values()) for r in runs), 1)}
     text = markdown(agg, checks, {n: m.label for n, m in info.items()}, {n: m.uses_labels for n, m in info.items()},

@@ -94,6 +94,26 @@ def test_channel_relevance_and_per_action_thresholds_in_evaluate(table):
     assert np.array_equal(e.runs["reversibility"].prediction, faithful.prediction)  # the reference is untouched
 
 
+def test_per_action_robust_cuts_one_mode_actions_above_their_noise(table):
+    """per-action-robust: a one-mode action (the rotations here) gets max(global ε_rev, median + 3 robust sd
+    of its own d_rev); a two-mode action keeps its own Otsu cut; per-action-thresholds is unchanged by it."""
+    from revtool.reversibility.per_action import robust_noise_cut
+
+    e = ev.evaluate(table, methods=["per-action-thresholds", "per-action-robust"])
+    s = e.summary()["methods"]
+    old = s["per-action-thresholds"]["info"]["thresholds"]["per_action"]
+    new = s["per-action-robust"]["info"]["thresholds"]["per_action"]
+    assert s["per-action-robust"]["uses_labels"] is False
+    for a in ("L", "R"):  # one mode: the robust rule
+        t = new[a]["eps_rev"]
+        assert t["method"].startswith("robust noise cut") and t["value"] == max(t["global"], t["cut"])
+        assert t["global"] == old[a]["eps_rev"]["value"] and t["value"] >= old[a]["eps_rev"]["value"]
+    assert new["F"]["eps_rev"] == old["F"]["eps_rev"]  # two modes: the action's own cut, as before
+    alone = ev.run_method("per-action-thresholds", table, MethodContext())
+    assert np.array_equal(e.runs["per-action-thresholds"].prediction, alone.prediction)
+    assert robust_noise_cut(np.array([5.0, 1.0, 3.0, 2.0, 4.0])) == pytest.approx(3 + 3 * 1.4826)
+
+
 def test_reversibility_classifier_learns_from_reversals_only(table, small_blocks):
     out = ev.run_method("reversibility-classifier", table, MethodContext())
     info = out.info
@@ -116,7 +136,8 @@ def test_no_self_supervised_method_reads_the_collision_labels(table, small_block
                         collision_known=np.zeros(len(table), bool))
     scrambled = replace(scrambled, collision=~scrambled.collision)  # not even the rate survives
     unlabelled = [n for n in ev.names() if not ev.get(n).uses_labels]
-    assert {"reversibility", "channel-relevance", "per-action-thresholds", "reversibility-classifier"} <= set(unlabelled)
+    assert {"reversibility", "channel-relevance", "per-action-thresholds", "per-action-robust",
+            "reversibility-classifier"} <= set(unlabelled)
     for name in unlabelled:
         a = ev.run_method(name, table, MethodContext())
         b = ev.run_method(name, scrambled, MethodContext())

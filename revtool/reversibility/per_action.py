@@ -11,7 +11,14 @@ keeps the global (all-action) thresholds. An action whose own ``d_rev`` has no s
 — Otsu's separability η below :data:`MIN_SEPARABILITY` — keeps the global ε_rev: a split of
 one mode cuts through the undo noise (on a Khepera-like log the rotations, which rarely
 fail, have η ≈ 0.65–0.69 against 0.92–0.93 for the translations, and their own cut flagged
-60 % of their undos as failed). Distance, ranking, weights, the online
+60 % of their undos as failed). With ``unimodal="robust"`` (the ``per-action-robust``
+evaluation method) such an action gets a robust cut of its own noise instead, never below
+the global ε_rev: ``max(global ε_rev, median + ROBUST_K · 1.4826 · MAD)`` of its d_rev — a
+one-mode d_rev is mostly undos that held (noise), and a cut inside that mode flags noise:
+on l-arena-v1 (3 % rotation noise, 12 beams to 1.5 m) the global ε_rev (≈ 71 mm) sits
+below the median rotation d_rev (≈ 55-64 mm) plus its spread, flagging 37-42 % of the
+rotation undos, the robust cut (≈ 170-220 mm) 7-13 % (benchmarks/noise_ablation.py).
+Distance, ranking, weights, the online
 availability rule and the engine are the faithful model's; only the thresholds differ,
 and they are always ``auto`` (given numbers are global by definition). Self-supervised:
 no collision label is read.
@@ -37,10 +44,26 @@ if TYPE_CHECKING:
 
 MIN_REVERSIBILITIES = 10  # fewer reversibilities of an action: it keeps the global thresholds
 MIN_SEPARABILITY = 0.8  # an action's own ε_rev only where its d_rev has two clear modes
+UNIMODAL_RULES = ("global", "robust")  # what an action without a second mode gets (module docstring)
+ROBUST_K = 3.0  # the robust cut: median + 3 robust standard deviations (1.4826 MAD), the usual outlier rule
 
 
-def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int) -> list[Resolved]:
-    """One :class:`Resolved` per action id: that action's ``auto`` thresholds in ``overall``'s distance."""
+def robust_noise_cut(d_rev: np.ndarray) -> float:
+    """``median + ROBUST_K · 1.4826 · MAD`` of one action's d_rev: the top of its undo noise.
+
+    >>> robust_noise_cut(np.array([1.0, 2.0, 3.0, 4.0, 100.0]))  # median 3, MAD 1
+    7.4478
+    """
+    med = float(np.median(d_rev))
+    return med + ROBUST_K * 1.4826 * float(np.median(np.abs(d_rev - med)))
+
+
+def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int,
+                        unimodal: str = "global") -> list[Resolved]:
+    """One :class:`Resolved` per action id: that action's ``auto`` thresholds in ``overall``'s distance
+    (``unimodal``: the rule for an action whose d_rev has no second mode, one of :data:`UNIMODAL_RULES`)."""
+    if unimodal not in UNIMODAL_RULES:
+        raise ValueError(f"unimodal: one of {', '.join(UNIMODAL_RULES)}, got {unimodal!r}")
     d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
     out = []
     for a in range(n_actions):
@@ -50,8 +73,14 @@ def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int)
             continue
         eps_rev, how_rev = auto_eps_rev(d_rev[idx])
         if how_rev.get("separability", 0.0) < MIN_SEPARABILITY:
-            how_rev = {"method": f"global (own separability {how_rev.get('separability', 0.0)} < {MIN_SEPARABILITY})"}
+            why = f"own separability {how_rev.get('separability', 0.0)} < {MIN_SEPARABILITY}"
             eps_rev = overall.eps_rev
+            how_rev = {"method": f"global ({why})"}
+            if unimodal == "robust":
+                cut = robust_noise_cut(d_rev[idx])
+                eps_rev = max(overall.eps_rev, cut)
+                how_rev = {"method": f"robust noise cut, not below the global ε_rev ({why})", "cut": cut,
+                           "global": overall.eps_rev}
         eps_orig, how_orig = auto_eps_orig(rev.select(idx), overall.dist)
         out.append(Resolved(overall.dist, eps_orig, eps_rev, overall.power,
                             {"source": f"own ({len(idx)} reversibilities)", "eps_rev": {"value": eps_rev, **how_rev},
@@ -61,9 +90,11 @@ def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int)
 
 def online_assess_per_action(table: StepTable, params: ReversibilityParams | None = None, *,
                              prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
-                             on_progress: Callable[[int, int], None] | None = None) -> OnlineResult:
-    """:func:`.online.online_assess` with per-action thresholds (module docstring); the
-    result's ``thresholds`` has the global ones and ``per_action`` (by action name).
+                             on_progress: Callable[[int, int], None] | None = None,
+                             unimodal: str = "global") -> OnlineResult:
+    """:func:`.online.online_assess` with per-action thresholds (module docstring; ``unimodal``
+    as in :func:`per_action_resolved`); the result's ``thresholds`` has the global ones and
+    ``per_action`` (by action name).
 
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> table = khepera_like(600, seed=1)  # a tiny Khepera-like pairs run, readings in mm
@@ -75,7 +106,7 @@ def online_assess_per_action(table: StepTable, params: ReversibilityParams | Non
     prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids)
     overall = resolve(params, threshold_rev)
     names = prep.action_set.names
-    per = per_action_resolved(threshold_rev, overall, len(names))
+    per = per_action_resolved(threshold_rev, overall, len(names), unimodal)
     d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
     memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
     n = len(table)
@@ -101,4 +132,5 @@ def online_assess_per_action(table: StepTable, params: ReversibilityParams | Non
                         {"reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))})
 
 
-__all__ = ["MIN_REVERSIBILITIES", "MIN_SEPARABILITY", "online_assess_per_action", "per_action_resolved"]
+__all__ = ["MIN_REVERSIBILITIES", "MIN_SEPARABILITY", "ROBUST_K", "UNIMODAL_RULES", "online_assess_per_action",
+           "per_action_resolved", "robust_noise_cut"]

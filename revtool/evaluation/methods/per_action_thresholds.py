@@ -17,7 +17,8 @@ from revtool.evaluation.registry import Method, MethodContext, MethodOutput, reg
 from revtool.steptable import StepTable
 
 
-def run(table: StepTable, context: MethodContext) -> MethodOutput:
+def run(table: StepTable, context: MethodContext, unimodal: str = "global") -> MethodOutput:
+    """This method's pass (``unimodal="robust"``: ``per-action-robust``, its one-mode rule)."""
     from revtool.reversibility import ReversibilityModel
     from revtool.reversibility.per_action import online_assess_per_action
 
@@ -29,7 +30,7 @@ def run(table: StepTable, context: MethodContext) -> MethodOutput:
     if context.train is not None:
         prior = ReversibilityModel.fit(context.train, params, reverse_ids=context.reverse_ids)
     res = online_assess_per_action(table, params, prior=prior, reverse_ids=context.reverse_ids,
-                                   on_progress=context.on_progress)
+                                   on_progress=context.on_progress, unimodal=unimodal)
     info["thresholds"] = res.thresholds
     v = np.asarray(res.v_rev, np.float64)
     exact = None if params.exact else res.n_selected_exact
