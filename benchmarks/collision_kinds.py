@@ -1,7 +1,8 @@
 """Which collisions the self-supervised methods miss, beside the supervised ceiling (issue 14).
 
 On compare_methods' runs of one scenario (pre-loaded: the training run of seed s + 1000,
-then the test run of seed s, ``pairs``), it splits the collision steps into *grazing*
+then the test run of seed s, the scenario's pattern in compare_methods, ``pairs`` but for
+scitos-room-v1), it splits the collision steps into *grazing*
 contacts (the commanded motion still completed, ``completed >= 0.99``: by the thesis'
 definition a reversal can restore them) and *stalls*, and prints each method's recall on
 both, its false-alarm rate and how many collisions got no prediction at all.
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from compare_methods import TRAIN_SEED_OFFSET, _simulate
+from compare_methods import TRAIN_SEED_OFFSET, _simulate, run_of
 
 METHODS = ("reversibility", "per-action-thresholds", "channel-relevance", "supervised")
 
@@ -28,7 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="khepera-triangle-v1")
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--steps", type=int, default=600, help="steps of each test and training run (compare_methods' default)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="steps of each test and training run (default: compare_methods' test steps of the scenario)")
     ap.add_argument("--logs", type=Path, default=None, help="folder of compare_methods' logs (default: a temporary one)")
     args = ap.parse_args(argv)
 
@@ -39,9 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     grazing_share = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.logs or Path(tmp)
+        pattern, default_steps, _ = run_of(args.scenario)
+        args.steps = args.steps or default_steps
         for seed in range(1, args.seeds + 1):
-            test = read_steps(_simulate(args.scenario, args.steps, seed, folder))
-            train = read_steps(_simulate(args.scenario, args.steps, seed + TRAIN_SEED_OFFSET, folder))
+            test = read_steps(_simulate(args.scenario, pattern, args.steps, seed, folder))
+            train = read_steps(_simulate(args.scenario, pattern, args.steps, seed + TRAIN_SEED_OFFSET, folder))
             result = ev.evaluate(test, methods=list(METHODS), context=ev.MethodContext(train=train, seed=seed))
             col = test.collision.astype(bool)
             graze, stall = col & (test.completed >= 0.99), col & (test.completed < 0.99)

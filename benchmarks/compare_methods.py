@@ -18,11 +18,12 @@ uniformly random action per step; a step followed by its reverse is a reversibil
 a quarter of the steps). The reason, measured (``sim_logger.run``, seeds 1-5, collisions
 per step): the room is 10 x 8 m, the robot starts in its middle with 0.15 m steps, and
 ``pairs`` moves it by one random action in three, so it rarely reaches furniture or a
-wall — 0 collisions in every 600- and 3000-step ``pairs`` run (undefined recall and
-balanced accuracy), 1.1-1.6 % at 10 000 steps, 1.1-2.5 % at 30 000; ``continuous`` (its
-§4.1.2 pattern) redraws motions that come within 0.1 m of an obstacle (0-0.6 % at 2000
-steps); ``random`` at 600 / 2000 / 5000 steps gives 0-0.5 % / 0.2-5.9 % / 1.9-9.0 %
-(mean 4.7 %), the first length where every seed has a usable base rate. Per scenario and mode a table of every
+wall — 0 collisions in every 600-step ``pairs`` run (undefined recall and balanced
+accuracy), 0-0.6 % at 3000 steps, 1.1-1.6 % at 10 000, 1.1-2.5 % at 30 000; ``continuous``
+(its §4.1.2 pattern) redraws motions that come within 0.1 m of an obstacle (0-0.6 % at
+2000 steps); ``random`` at 600 / 2000 / 5000 steps gives 0-0.5 % / 0.15-5.9 % / 1.9-9.0 %
+(mean 4.7 %), the first length where every seed has a usable base rate
+(``benchmarks/base_rates.py`` prints these). Per scenario and mode a table of every
 method's success rate, balanced accuracy, MCC, recall at 10 % false alarms and AUROC,
 mean ± sd over the seeds; ``supervised`` (trained on the collision labels) is the ceiling,
 ``trivial`` ("always no collision") the reference. It writes into ``--out``:

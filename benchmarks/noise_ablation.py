@@ -5,8 +5,10 @@ test run of seed s) on the shipped scenario and on the same scenario with parts 
 actuation noise set to 0 (``sim_logger.run``'s ``noise`` override, the keys of the
 scenario's ``[noise]`` table; the range noise stays), each at every ``--steps`` length.
 Per variant it prints the collision rate, the share of collisions on rotations, each
-method's balanced accuracy (mean ± sd over the seeds; trivial = 0.5) and, per action, the
-collisions caught and the false-alarm rate (free steps predicted as collisions).
+method's balanced accuracy (mean ± sd over the seeds; trivial = 0.5), per action the
+collisions caught and the false-alarm rate (free steps predicted as collisions), and the
+first seed's per-action ε_rev of ``per-action-robust`` (its rule, the global ε_rev and,
+for a one-mode action, the robust cut; ``per-action-thresholds`` uses the global one there).
 
     .venv/bin/python benchmarks/noise_ablation.py [--scenario l-arena-v1] [--seeds 5] [--steps 600,2400]
 """
@@ -49,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             for variant, noise in VARIANTS.items():
                 ba: dict[str, list[float]] = {m: [] for m in METHODS}
                 per = {m: np.zeros((0, 4), np.int64) for m in METHODS}  # per action: hit, collisions, false alarms, free
-                rates, rot_share = [], []
+                rates, rot_share, eps = [], [], ""
                 for seed in range(1, args.seeds + 1):
                     test = read_steps(_simulate(args.scenario, "pairs", steps, seed, folder, noise))
                     train = read_steps(_simulate(args.scenario, "pairs", steps, seed + TRAIN_SEED_OFFSET, folder, noise))
@@ -60,6 +62,12 @@ def main(argv: list[str] | None = None) -> int:
                     rotation = np.abs(test.action_vec[:, 1]) > 0
                     rates.append(col.mean())
                     rot_share.append((col & rotation).sum() / max(col.sum(), 1))
+                    if seed == 1:
+                        thresholds = summary["per-action-robust"]["info"]["thresholds"]["per_action"]
+                        eps = "; ".join(f"{a} {t['eps_rev']['value']:.1f}" + (f" (global {t['eps_rev']['global']:.1f}, cut "
+                                        f"{t['eps_rev']['cut']:.1f})" if "cut" in t["eps_rev"] else " (own two-mode cut)"
+                                        if "separability" in t["eps_rev"] else " (global)")
+                                        for a, t in thresholds.items())
                     for m in METHODS:
                         ba[m].append(summary[m]["balanced_accuracy"])
                         hit = result.runs[m].prediction == 1
@@ -73,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
                     acts = "  ".join(f"{names[a]} {h}/{c} FA {fa / max(free, 1):.3f}" for a, (h, c, fa, free) in enumerate(per[m]))
                     print(f"  {m:22s} bal. acc. {np.mean(ba[m]):.3f} ± {np.std(ba[m], ddof=1):.3f} ({np.mean(ba[m]) - 0.5:+.3f})"
                           f"   caught / FA per action: {acts}", flush=True)
+                print(f"  seed 1, per-action-robust eps_rev: {eps}")
     return 0
 
 

@@ -15,9 +15,9 @@ fail, have η ≈ 0.65–0.69 against 0.92–0.93 for the translations, and thei
 evaluation method) such an action gets a robust cut of its own noise instead, never below
 the global ε_rev: ``max(global ε_rev, median + ROBUST_K · 1.4826 · MAD)`` of its d_rev — a
 one-mode d_rev is mostly undos that held (noise), and a cut inside that mode flags noise:
-on l-arena-v1 (3 % rotation noise, 12 beams to 1.5 m) the global ε_rev (≈ 71 mm) sits
-below the median rotation d_rev (≈ 55-64 mm) plus its spread, flagging 37-42 % of the
-rotation undos, the robust cut (≈ 170-220 mm) 7-13 % (benchmarks/noise_ablation.py).
+on l-arena-v1 (3 % rotation noise, 12 beams to 1.5 m; pre-loaded, seed 1) the global ε_rev
+is 74.8 mm and the rotations' robust cuts 156 / 163 mm, and over 5 seeds the free
+rotations' false alarms fall from 56-58 % to 6-11 % (benchmarks/noise_ablation.py).
 Distance, ranking, weights, the online
 availability rule and the engine are the faithful model's; only the thresholds differ,
 and they are always ``auto`` (given numbers are global by definition). Self-supervised:
