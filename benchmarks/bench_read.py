@@ -20,6 +20,7 @@ Bar (issue 18): MCAP table >= 1.5x raw iteration, single-threaded (the CPU ratio
 of three consecutive runs.
 
     .venv/bin/python benchmarks/bench_read.py [--messages 100000] [--beams 421] [--repeat 3] [--runs 3]
+    .venv/bin/python benchmarks/bench_read.py --stages      # CPU of each stage of one read
 """
 
 from __future__ import annotations
@@ -149,6 +150,49 @@ def report(label: str, n_msgs: int, b: dict[str, float]) -> tuple[float, float]:
     return wall, cpu
 
 
+def stages(path: Path, repeat: int) -> None:
+    """CPU seconds of each stage of ``read_steps(path)`` (``--stages``): the fast path's
+    functions wrapped with timers, one read after another (first alone, then each right after
+    a raw iteration, as in the interleaved runs), with the read's user and kernel time."""
+    import collections
+
+    from revtool.logs import mcap_fast, messages
+
+    acc: collections.Counter[str] = collections.Counter()
+    wrapped = [(mcap_fast, "_decompress", "zstd decompression"), (mcap_fast, "_check_tiling", "tiling check"),
+               (mcap_fast, "_plan", "message-index plan"), (mcap_fast, "_records", "chunk records (decompression, CRC, tiling)"),
+               (mcap_fast._Gather, "flush", "decoding + state array"), (messages.ScanPrep, "_fill", "state array fill"),
+               (mcap_fast, "read_summary", "summary")]  # fmt: skip
+    originals = []
+    for owner, name, key in wrapped:
+        fn = getattr(owner, name)
+        originals.append((owner, name, fn))
+
+        def timed_fn(*a: object, _fn: object = fn, _key: str = key, **k: object) -> object:
+            c = time.process_time()
+            try:
+                return _fn(*a, **k)  # type: ignore[operator]
+            finally:
+                acc[_key] += time.process_time() - c
+
+        setattr(owner, name, timed_fn)
+    try:
+        for i in range(repeat + 1):
+            when = "alone"
+            if i:
+                _, raw_cpu = timed(lambda: raw_iteration(path))
+                when = f"right after a raw iteration of {raw_cpu:.2f} s CPU"
+            acc.clear()
+            a = os.times()
+            read_steps(path)
+            b = os.times()
+            print(f"stages of one read ({when}): user {b.user - a.user:.2f} s, kernel {b.system - a.system:.2f} s; "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in acc.items()))
+    finally:
+        for owner, name, fn in originals:
+            setattr(owner, name, fn)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--messages", type=int, default=100_000)
@@ -156,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="best of this many interleaved timings per run")
     ap.add_argument("--runs", type=int, default=3, help="consecutive runs, each must pass")
     ap.add_argument("--other-messages", type=int, default=20_000, help="scans in the ROS 1 / .db3 copies (0: skip them)")
+    ap.add_argument("--stages", action="store_true", help="only the CPU seconds of each stage of the table read (no bar)")
     args = ap.parse_args(argv)
     print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     ok = True
@@ -166,6 +211,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.messages} LaserScan x {args.beams} beams + {args.messages - 1} ActionStep: "
               f"{path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - t0:.1f} s")  # fmt: skip
         check(path, scans)
+        if args.stages:
+            stages(path, args.repeat)
+            return 0
         n_msgs = 2 * args.messages
         for run in range(args.runs):
             _, cpu = report(f"run {run + 1} MCAP (fast path)", n_msgs, compare(path, args.repeat, scans))
