@@ -321,11 +321,13 @@ def _refuse_repeats(paths: list[Path]) -> None:
 def _refuse_same_content(tables: list[StepTable]) -> None:
     """Two names for one log (a copy, a link): the same SHA-256 is refused like the same path.
     Only logs of equal size can have the same content: only those are hashed here."""
+    from collections import Counter
+
     sources = [src for t in tables for src in t.sources]
-    sizes = [src.size for src in sources]
+    n_of_size = Counter(src.size for src in sources)
     seen: dict[str, str] = {}
-    for src, size in zip(sources, sizes, strict=True):
-        if size is not None and sizes.count(size) == 1:
+    for src in sources:
+        if src.size is not None and n_of_size[src.size] == 1:
             continue
         if src.sha256 and src.sha256 in seen:
             raise UsageError(f"{src.path}: the same log as {seen[src.sha256]} (SHA-256 {src.sha256[:12]}...); "
