@@ -84,43 +84,45 @@ class RunSummary:
 class _ScanStats:
     """Statistics of the finite readings of every scan, a block of scans per numpy pass.
 
-    The same numbers as taking them scan by scan (``r[isfinite(r)]``, its float64 ``sum``,
-    ``min``, ``max``, the sums added up in scan order): a row of the block is summed as that
-    scan's array would be (pairwise, along the row); scans with a non-finite reading are
-    summed on their own.
+    Scans are copied into a preallocated float64 block of :attr:`BLOCK` rows; each full block
+    is reduced at once: the count of finite readings (not +inf, not NaN), their sum (the
+    block with non-finite readings set to 0, summed by numpy per row, the row sums then
+    summed and added to the running total block by block), their minimum and maximum. The
+    sum may differ in the last bits from adding the scans' finite readings one by one; it
+    is deterministic (the same scans give the same numbers in any process).
     """
 
     BLOCK = 512
 
     def __init__(self) -> None:
-        self.scans: list[np.ndarray] = []
+        self._block: np.ndarray | None = None
+        self._rows = 0
         self.n_finite = 0
         self.sum = 0.0
         self.min, self.max = math.inf, -math.inf
 
     def add(self, ranges: np.ndarray) -> None:
-        self.scans.append(ranges)
-        if len(self.scans) == self.BLOCK:
+        block = self._block
+        if block is None:
+            block = self._block = np.empty((self.BLOCK, ranges.shape[0]), np.float64)
+        block[self._rows] = ranges
+        self._rows += 1
+        if self._rows == self.BLOCK:
             self.flush()
 
     def flush(self) -> None:
-        if not self.scans:
+        if not self._rows or self._block is None:
             return
-        b = np.array(self.scans, dtype=np.float64)
-        self.scans = []
+        b = self._block[: self._rows]
+        self._rows = 0
         fin = np.isfinite(b)
-        counts = fin.sum(axis=1)
-        sums = b.sum(axis=1).tolist()
-        for i in np.flatnonzero(counts < b.shape[1]).tolist():
-            sums[i] = float(b[i][fin[i]].sum()) if counts[i] else 0.0
-        for x in sums:
-            self.sum += x
-        self.n_finite += int(counts.sum())
-        if self.n_finite:
-            kept = b[fin]
-            if kept.size:
-                self.min = min(self.min, float(kept.min()))
-                self.max = max(self.max, float(kept.max()))
+        count = int(np.count_nonzero(fin))
+        if not count:
+            return
+        self.n_finite += count
+        self.sum += float(np.where(fin, b, 0.0).sum(axis=1).sum())
+        self.min = min(self.min, float(np.where(fin, b, math.inf).min()))
+        self.max = max(self.max, float(np.where(fin, b, -math.inf).max()))
 
 
 def run_info(scenario: Scenario, pattern: str, steps: int, seed: int, model: Any = None) -> dict[str, Any]:
@@ -234,12 +236,6 @@ def run(
     stats = _ScanStats()
     obj_path = 0.0
 
-    def boundary(log: RunLogWriter, t: int, ranges: np.ndarray) -> None:
-        # /scan, /odom, /ground_truth, /tf and, in the coverage room, /revtool/object
-        log.boundary(t, ranges, se.angle_min, se.angle_increment, se.range_min, se.range_max, world.odom_pose, world.pose,
-                     world.object_position)  # fmt: skip
-        stats.add(ranges)
-
     try:
         if style == "robot":
             from sim_logger.robot_style import record
@@ -250,15 +246,23 @@ def run(
         else:
             assert pat is not None
             frames = robot_static_transforms(world.pose, se.frame_id, se.origin)  # odometry starts at the start pose
+            # Each step boundary writes /scan, /odom, /ground_truth, /tf and, in the coverage room,
+            # /revtool/object: the poses execute() returns (the same values as world.pose and
+            # world.object_position read back from pymunk) and the odometry, a plain attribute.
+            scan_args = (se.angle_min, se.angle_increment, se.range_min, se.range_max)
             with RunLogWriter(target, info, scan_frame=se.frame_id, static_transforms=frames) as log:
-                boundary(log, 0, world.scan())
+                ranges = world.scan()
+                log.boundary(0, ranges, *scan_args, world.odom_pose, world.pose, world.object_position)
+                stats.add(ranges)
                 for i in range(int(steps)):
                     r = world.execute(pat.next_action(world))
                     log.cmd_vels(r.cmd_vel)
                     # episode, step, action, action_id, action_vec, achieved_delta, odom_delta, collision, ...
-                    log.action(r.t_start_ns, r.t_end_ns, 0, i, r.action, r.action_id, r.command, r.achieved_delta, r.odom_delta,
-                               r.collision, r.stalled, r.completed, r.reward)  # fmt: skip
-                    boundary(log, r.t_end_ns, world.scan())
+                    log.action(r.t_start_ns, r.t_end_ns, 0, i, r.action, r.action_id, r.command, r.achieved_delta,
+                               r.odom_delta, r.collision, r.stalled, r.completed, r.reward)  # fmt: skip
+                    ranges = world.scan()
+                    log.boundary(r.t_end_ns, ranges, *scan_args, world.odom_pose, r.pose_after, r.object_after)
+                    stats.add(ranges)
                     collisions += r.collision
                     stalls += r.stalled
                     physics_steps += r.physics_steps
