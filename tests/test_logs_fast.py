@@ -246,3 +246,30 @@ def test_packed_batches_decode_like_lists():
     same_len = [encode_laser_scan(10**9 + i, "base", rng.uniform(0, 1, 7).astype(np.float32), 0.0, 1.0, 0.1, 0.0, 5.0) for i in range(4)]
     rows = np.frombuffer(b"".join(same_len), np.uint8).reshape(4, -1)
     assert_same(decode.laser_scans(decode.Packed.rows(rows.copy()), False), decode.laser_scans(same_len, False))
+
+
+@pytest.mark.parametrize("special", [None, -0.0, 4.0, np.inf, -np.inf, np.nan, -1e-30, 4.000001])
+def test_scan_batch_check_finds_every_row_needing_attention(special: float | None) -> None:
+    """The one-reduction check of a scan batch (its uint32 bits against range_max's) lets a
+    batch through untouched exactly when the row-by-row treatment would change nothing."""
+    from revtool.logs.messages import ScanPrep
+
+    rng = np.random.default_rng(3)
+    src = rng.uniform(0.0, 4.0, (6, 5)).astype(np.float32)
+    if special is not None:
+        src[2, 3] = special
+    prep = ScanPrep(Path("x.mcap"), "/scan", None)
+    prep.states, prep.nan_rows = np.zeros((6, 5)), np.zeros(6, bool)
+    rmin, rmax = np.full(6, 0.1), np.full(6, 4.0)
+    prep._fill(src, 0, rmin, rmax)
+    want = src.astype(np.float64)
+    if special == np.inf:
+        want[2, 3] = 4.0
+    elif special == -np.inf:
+        want[2, 3] = 0.1
+    np.testing.assert_array_equal(prep.states, want)
+    assert prep.pos_inf == (special == np.inf) and prep.neg_inf == (special == -np.inf)
+    assert prep.above == (special == 4.000001)
+    assert prep.negative == (special == -1e-30)
+    assert prep.nan_rows.tolist() == [i == 2 and (special is not None and (np.isnan(special) or special == -1e-30))
+                                      for i in range(6)]

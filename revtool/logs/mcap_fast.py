@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import contextlib
 import mmap
+import threading
 import weakref
-import zlib
 from collections.abc import Callable, Collection, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -46,6 +46,11 @@ from mcap.records import Chunk
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from revtool.logs.decode import Packed
+
+try:  # ISA-L's CRC-32 (the same checksum as zlib's, ~5x faster here: bench_read.py --stages)
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - isal is a dependency; zlib where it has no wheel
+    from zlib import crc32
 
 OP_MESSAGE = 0x05
 OP_CHUNK = 0x06
@@ -147,7 +152,8 @@ def _message_indexes(mem: memoryview, ci: Any) -> dict[int, np.ndarray]:
         if pos + 9 + length > end:
             raise NotCovered("message index runs past its section")
         entries = np.frombuffer(mem, "<u8", count=n_bytes // 8, offset=pos + 15).reshape(-1, 2)
-        out[cid] = entries[np.argsort(entries[:, 1], kind="stable")]
+        o = entries[:, 1]
+        out[cid] = entries if (o[1:] >= o[:-1]).all() else entries[np.argsort(o, kind="stable")]
         pos += 9 + length
     if pos != end:
         raise NotCovered("message index section has unindexed bytes")
@@ -174,27 +180,45 @@ def _plan(mem: memoryview, summary: Any, channels: Mapping[int, str]) -> list[_C
             continue  # rosbags skips such chunks too
         for cid, e in wanted.items():
             t = e[:, 0]
-            if t.min() < ci.message_start_time or t.max() > ci.message_end_time:
+            if int(t.min()) < ci.message_start_time or int(t.max()) > ci.message_end_time:
                 raise NotCovered("a message outside its chunk's time range")
             topic = channels[cid]
-            if np.any(np.diff(t.astype(np.int64)) < 0) or int(t[0]) < last.get(topic, -(2**63)):
+            if (t[1:] < t[:-1]).any() or int(t[0]) < last.get(topic, -(2**63)):
                 raise NotCovered(f"{topic}: log times not in file order")
             last[topic] = int(t[-1])
         # Two channels of one topic in one chunk would interleave by time: not covered.
         topics_here = [channels[c] for c in wanted]
         if len(set(topics_here)) != len(topics_here):
             raise NotCovered("several channels of one topic in a chunk")
-        every = np.concatenate([np.column_stack([e[:, 1], e[:, 0], np.full(len(e), c, np.uint64)]) for c, e in idx.items()])
-        every = every[np.argsort(every[:, 0], kind="stable")]
-        plans.append(_ChunkPlan(ci, wanted, every[:, 0].astype(np.int64), every[:, 2].astype(np.int64), every[:, 1]))
+        entries = list(idx.values())
+        offsets = np.concatenate([e[:, 1] for e in entries]).astype(np.int64)
+        times = np.concatenate([e[:, 0] for e in entries])
+        ids = np.repeat(np.fromiter(idx, np.int64, len(idx)), [len(e) for e in entries])
+        if len(entries) > 1:
+            order = np.argsort(offsets, kind="stable")
+            offsets, times, ids = offsets[order], times[order], ids[order]
+        plans.append(_ChunkPlan(ci, wanted, offsets, ids, times))
     return plans
+
+
+_local = threading.local()
+
+
+def _zstd() -> Any:
+    """This thread's zstd decompression context, made once (each ``ZstdDecompressor``
+    allocates one; an instance must not be shared between threads)."""
+    d = getattr(_local, "zstd", None)
+    if d is None:
+        import zstandard
+
+        d = _local.zstd = zstandard.ZstdDecompressor()
+    return d
 
 
 def _decompress(chunk: Chunk, size: int) -> bytes | memoryview:
     if chunk.compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=size)
+        out: bytes = _zstd().decompress(chunk.data, max_output_size=size)
+        return out
     if chunk.compression == "lz4":
         import lz4.frame
 
@@ -243,13 +267,20 @@ def _records(mem: memoryview, plan: _ChunkPlan, file_id: tuple[Any, ...], scope:
     raw = _decompress(chunk, ci.uncompressed_size)
     if len(raw) != ci.uncompressed_size:
         raise NotCovered("chunk size mismatch")
-    if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
+    if chunk.uncompressed_crc and crc32(raw) != chunk.uncompressed_crc:
         raise NotCovered("chunk CRC mismatch")
     if scope is not None:
         _last_chunk[scope] = (key, bytes(raw))
     buf = np.frombuffer(raw, np.uint8)
     _check_tiling(buf, plan)
     return buf
+
+
+def _field(buf: np.ndarray, dtype: str) -> np.ndarray:
+    """The ``dtype`` value starting at each byte of ``buf``: ``_field(buf, "<u8")[k]`` is the
+    little-endian u64 at offset ``k`` (an unaligned strided view, no copy)."""
+    size = np.dtype(dtype).itemsize
+    return np.ndarray((max(len(buf) - size + 1, 0),), dtype, buffer=buf, strides=(1,))
 
 
 def _check_tiling(buf: np.ndarray, plan: _ChunkPlan) -> None:
@@ -259,24 +290,23 @@ def _check_tiling(buf: np.ndarray, plan: _ChunkPlan) -> None:
     offs, size = plan.offsets, len(buf)
     if len(offs) == 0 or offs[0] < 0 or offs[-1] + 9 + MESSAGE_HEADER > size:
         raise NotCovered("message offsets outside the chunk")
-    head = sliding_window_view(buf, 9 + MESSAGE_HEADER)[offs]
-    length = head[:, 1:9].copy().view("<u8")[:, 0]
-    channel = head[:, 9:11].copy().view("<u2")[:, 0]
-    log_time = head[:, 15:23].copy().view("<u8")[:, 0]
-    if (np.any(head[:, 0] != OP_MESSAGE) or np.any(length < MESSAGE_HEADER) or np.any(channel != plan.channels)
-            or np.any(log_time != plan.times)):  # fmt: skip
+    u64 = _field(buf, "<u8")
+    length = u64[offs + 1]
+    bad = (buf[offs] != OP_MESSAGE) | (length < MESSAGE_HEADER) | (length > size)
+    bad |= _field(buf, "<u2")[offs + 9] != plan.channels
+    bad |= u64[offs + 15] != plan.times
+    if bad.any():
         raise NotCovered("message index disagrees with the chunk's records")
     ends = offs + 9 + length.astype(np.int64)
-    if ends[-1] > size or np.any(offs[1:] < ends[:-1]):
+    if ends[-1] > size or (offs[1:] < ends[:-1]).any():
         raise NotCovered("overlapping message records")
     gaps = np.flatnonzero(offs[1:] > ends[:-1])
-    spans = [(0, int(offs[0])), *((int(ends[g]), int(offs[g + 1])) for g in gaps), (int(ends[-1]), size)]
-    mem = memoryview(buf.data)
+    spans = [(0, int(offs[0])), *((int(ends[g]), int(offs[g + 1])) for g in gaps.tolist()), (int(ends[-1]), size)]
     for pos, stop in spans:
         while pos < stop:  # schema and channel records (a few, in the first chunks)
-            if pos + 9 > stop or mem[pos] == OP_MESSAGE:
+            if pos + 9 > stop or buf[pos] == OP_MESSAGE:
                 raise NotCovered("an unindexed message or a broken record in a chunk")
-            pos += 9 + _u64(mem, pos + 1)
+            pos += 9 + int(u64[pos + 1])
         if pos != stop:
             raise NotCovered("a record runs into the next message")
 
@@ -303,10 +333,12 @@ class _Gather:
             src = np.arange(total, dtype=np.int64) + np.repeat(data_off - start, lens)
             self.feed(Packed(buf[src], start, lens.astype(np.int64)), times)
             return
-        if self.stage is not None and self.stage.shape[1] != length:
+        if self.stage is not None and (self.stage.shape[1] != length or len(self.stage) < len(lens)):
             self.flush()
+            self.stage = None
         if self.stage is None:
-            # A fresh array per batch: decoded results may be views into it.
+            # Reused from batch to batch (its pages faulted in once, warm in the cache): the
+            # feeds copy what they keep.
             self.stage = np.empty((max(len(lens), STAGE_BYTES // max(length, 1)), length), np.uint8)
         if self.k + len(lens) > len(self.stage):
             self.flush()
@@ -325,7 +357,7 @@ class _Gather:
     def flush(self) -> None:
         if self.stage is not None and self.k:
             self.feed(Packed.rows(self.stage[: self.k]), np.concatenate(self.times).astype(np.int64))
-        self.stage, self.times, self.k = None, [], 0
+        self.times, self.k = [], 0
 
 
 @contextmanager
@@ -374,7 +406,7 @@ def read_topics(file: Path, topics: Mapping[str, str], feeds: Mapping[str, Feed]
             buf = _records(mem, plan, file_id, scope)
             for cid, entries in plan.wanted.items():
                 off = entries[:, 1].astype(np.int64)
-                lens = np.asarray(sliding_window_view(buf, 8)[off + 1].copy().view("<u8")[:, 0], np.int64) - MESSAGE_HEADER
+                lens = _field(buf, "<u8")[off + 1].astype(np.int64) - MESSAGE_HEADER
                 gathers[channels[cid]].add(buf, off + 9 + MESSAGE_HEADER, lens, entries[:, 0])
                 done += len(entries)
             if on_progress is not None:

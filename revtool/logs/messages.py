@@ -261,6 +261,9 @@ def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progres
 # -- range treatment -------------------------------------------------------------------
 
 
+_MAX_FINITE_F32 = int(np.array(np.finfo(np.float32).max, np.float32).view(np.uint32))
+
+
 def alloc_states(rows: int, cols: int) -> np.ndarray:
     """An uninitialised float64 (rows, cols) array.
 
@@ -340,13 +343,14 @@ class ScanPrep:
     def _fill(self, src: np.ndarray, first_index: int, rmin: np.ndarray, rmax: np.ndarray) -> None:
         m = len(src)
         dst = self.states[first_index : first_index + m]
-        # Two float32 reductions find the rows needing attention (NaN propagates through
-        # max and min; +inf is a max, -inf a min); clean batches need nothing more. Over the
-        # whole batch first (one contiguous pass each), row by row only when that finds any.
+        # One reduction over the batch's bits finds whether any row needs attention: as
+        # uint32, the floats in [+0, limit] are exactly the bit patterns up to limit's (a
+        # sign bit, an infinity or a NaN is above); clean batches need nothing more. Row by
+        # row (float32 max and min: NaN propagates, +inf is a max, -inf a min) only otherwise.
         dst[...] = src  # float32 -> float64 in one pass
         rmax32 = rmax.astype(np.float32)
-        top = src.max()
-        if src.min() >= 0 and top < np.inf and top <= rmax32.min():
+        limit = rmax32.min() if len(rmax32) else np.float32(np.nan)
+        if limit >= 0 and src.size and src.view(np.uint32).max() <= min(int(limit.view(np.uint32)), _MAX_FINITE_F32):
             return
         hi = src.max(axis=1)
         lo = src.min(axis=1)
