@@ -134,19 +134,20 @@ def test_compressions_same(monkeypatch, tmp_path, compression):
     assert_same(got, ref)
 
 
-def _chunked_log(path: Path, n: int, order: Callable[[int], list[str]] | None = None, chunk_size: int = 2048) -> Path:
+def _chunked_log(path: Path, n: int, order: Callable[[int], list[str]] | None = None, chunk_size: int = 2048,
+                 beams: int = 24) -> Path:
     """A revtool log in many small chunks; ``order(i)`` gives the order of step i's messages."""
     rng = np.random.default_rng(7)
     info = {"scenario": "t-v1", "actions": [{"name": k, "vec": list(v)} for k, v in ASET.items()],
             "reverse": {"F": "B", "B": "F", "L": "R", "R": "L"}, "state": {"topic": "/scan", "scale": 1.0}}  # fmt: skip
-    scans = rng.uniform(0.1, 3.0, (n + 1, 24)).astype(np.float32)
+    scans = rng.uniform(0.1, 3.0, (n + 1, beams)).astype(np.float32)
     step = 100_000_000
     with RunLogWriter(path, info, chunk_size=chunk_size) as log:
-        log.scan(0, scans[0], -math.pi, math.pi / 12, 0.0, 5.0)
+        log.scan(0, scans[0], -math.pi, 2 * math.pi / beams, 0.0, 5.0)
         for i in range(n):
             k = int(rng.integers(4))
             parts = {
-                "scan": lambda i=i: log.scan((i + 1) * step, scans[i + 1], -math.pi, math.pi / 12, 0.0, 5.0),
+                "scan": lambda i=i: log.scan((i + 1) * step, scans[i + 1], -math.pi, 2 * math.pi / beams, 0.0, 5.0),
                 "action": lambda i=i, k=k: log.action(i * step, (i + 1) * step, step=i, action="FBLR"[k], action_id=k,
                                                       action_vec=ASET["FBLR"[k]]),
                 "odom": lambda i=i: log.odom((i + 1) * step, 0.01 * i, 0.0, 0.0),
@@ -163,6 +164,26 @@ def test_many_chunks_same(monkeypatch, tmp_path):
     got, ref = both_ways(monkeypatch, lambda: read_steps(log))
     assert got[0] == "ok" and len(got[1]) == 300
     assert_same(got, ref)
+
+
+@pytest.mark.parametrize(("stage_bytes", "beams"), [(2048, 24), (1 << 20, 24), (2048, 300)])
+def test_small_staging_batches_same(monkeypatch, tmp_path, stage_bytes, beams):
+    # Many batches through the reused staging array (and, for scans of 300 beams, straight
+    # from the chunks): what a reader keeps must be copies, for the table and for inspect.
+    log = _chunked_log(tmp_path / "m.mcap", 300, chunk_size=8192, beams=beams)
+    monkeypatch.setattr(mcap_fast, "STAGE_BYTES", stage_bytes)
+    direct = []
+    real = decode.Packed.strided.__func__  # type: ignore[attr-defined]
+    monkeypatch.setattr(decode.Packed, "strided", classmethod(lambda cls, *a: direct.append(a) or real(cls, *a)))
+    def scans() -> dict[str, np.ndarray]:  # without the table's ScanPrep: the decoded batches kept
+        with open_log(log) as (reader, _):
+            return messages.collect_topics(reader, log, {"/scan": "scan", "/odom": "odom"}, None)
+
+    for fn in (lambda: read_steps(log), lambda: inspect_log(log), scans):
+        got, ref = both_ways(monkeypatch, fn)
+        assert got[0] == "ok", got
+        assert_same(got, ref)
+    assert bool(direct) == (beams == 300)  # 1 208-byte scans are decoded in their chunks
 
 
 def test_out_of_order_log_times_fall_back(monkeypatch, tmp_path):

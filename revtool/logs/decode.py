@@ -34,14 +34,22 @@ class Packed(Sequence[bytes]):
     ``buf[start[i] : start[i] + lens[i]]``. Indexing gives ``bytes``, so the fallback to
     rosbags' deserializer works on a packed batch as on a list of raw messages."""
 
-    def __init__(self, buf: np.ndarray, start: np.ndarray, lens: np.ndarray) -> None:
+    def __init__(self, buf: np.ndarray, start: np.ndarray, lens: np.ndarray, grid: np.ndarray | None = None) -> None:
         self.buf, self.start, self.lens = buf, start, lens
+        self.grid = grid  # messages of one length: an (M, L) view of them in buf (any row stride), or None
 
     @classmethod
     def rows(cls, rows: np.ndarray) -> Packed:
         """M messages of one length L: the rows of a contiguous (M, L) array."""
         m, length = rows.shape
-        return cls(rows.reshape(-1), np.arange(m, dtype=np.int64) * length, np.full(m, length, np.int64))
+        return cls(rows.reshape(-1), np.arange(m, dtype=np.int64) * length, np.full(m, length, np.int64), rows)
+
+    @classmethod
+    def strided(cls, buf: np.ndarray, first: int, step: int, m: int, length: int) -> Packed:
+        """M messages of one length L evenly spaced in ``buf`` (``step`` bytes apart from
+        offset ``first``), decoded where they are: no copy."""
+        grid = np.lib.stride_tricks.as_strided(buf[first:], shape=(m, length), strides=(step, 1), writeable=False)
+        return cls(buf, first + np.arange(m, dtype=np.int64) * step, np.full(m, length, np.int64), grid)
 
     def __len__(self) -> int:
         return len(self.start)
@@ -87,10 +95,10 @@ class _Cursor:
         self.length = int(lens[0])
         self.off: int | None = None
         self._pos = self.base.copy()
-        contiguous = len(self.buf) == len(lens) * self.length and (
-            not isinstance(raws, Packed) or np.array_equal(self.start, np.arange(len(lens)) * self.length)
-        )
-        if contiguous and np.all(lens == self.length):
+        if isinstance(raws, Packed):
+            if raws.grid is not None:
+                self.rows, self.off = raws.grid, self.hdr
+        elif len(self.buf) == len(lens) * self.length and np.all(lens == self.length):
             self.rows = self.buf.reshape(len(lens), self.length)
             self.off = self.hdr
 

@@ -57,6 +57,7 @@ OP_CHUNK = 0x06
 OP_MESSAGE_INDEX = 0x07
 MESSAGE_HEADER = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
 STAGE_BYTES = 8 << 20  # messages of one topic gathered before a batch is decoded
+DIRECT_BYTES = 1024  # messages this long (and evenly spaced) are decoded in their chunk, one batch per chunk
 
 Feed = Callable[[Packed, np.ndarray], None]
 """Receives one batch of a topic's messages and their log times (int64 ns), in order."""
@@ -333,6 +334,14 @@ class _Gather:
             src = np.arange(total, dtype=np.int64) + np.repeat(data_off - start, lens)
             self.feed(Packed(buf[src], start, lens.astype(np.int64)), times)
             return
+        step = int(data_off[1] - data_off[0]) if len(data_off) > 1 else length
+        even = length > 0 and step >= length and bool(np.all(np.diff(data_off) == step))
+        if even and length >= DIRECT_BYTES:
+            # Large messages evenly spaced (scans between small messages of fixed sizes):
+            # decoded straight from the chunk, no staging copy.
+            self.flush()
+            self.feed(Packed.strided(buf, int(data_off[0]), step, len(lens), length), times)
+            return
         if self.stage is not None and (self.stage.shape[1] != length or len(self.stage) < len(lens)):
             self.flush()
             self.stage = None
@@ -344,8 +353,7 @@ class _Gather:
             self.flush()
             return self.add(buf, data_off, lens, times)
         rows = self.stage[self.k : self.k + len(lens)]
-        step = int(data_off[1] - data_off[0]) if len(data_off) > 1 else length
-        if length and step >= length and np.all(np.diff(data_off) == step):
+        if even:
             # Evenly spaced messages (one topic interleaved with others of fixed sizes, the
             # usual layout): one strided view, copied in one pass.
             rows[...] = as_strided(buf[int(data_off[0]) :], shape=rows.shape, strides=(step, 1), writeable=False)

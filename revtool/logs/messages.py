@@ -119,6 +119,11 @@ class _Stream:
         first = self.count
         self.count += len(batch)
         self._process(batch, first)
+        # The batch is a view of the fast path's reused staging array (or of a chunk): what
+        # is kept must be a copy (the decoders copy every field but the scans' ranges).
+        kept = self.chunks[-1] if self.chunks else {}
+        if "ranges" in kept:
+            kept["ranges"] = np.array(kept["ranges"])
 
     def _process(self, raws: Sequence[bytes], first: int) -> None:
         try:
