@@ -88,8 +88,9 @@ class _Cursor:
         if not ros1:
             if lens.min() < 4:
                 raise FastPathError("message shorter than the CDR header")
-            b0, b1 = self.buf[self.start], self.buf[self.start + 1]
-            if not (np.all(b0 == 0) and np.all(b1 == 1)):
+            grid = raws.grid if isinstance(raws, Packed) else None
+            b0, b1 = (grid[:, 0], grid[:, 1]) if grid is not None else (self.buf[self.start], self.buf[self.start + 1])
+            if (b0 != 0).any() or (b1 != 1).any():
                 raise FastPathError("not little-endian CDR")
         self.base = self.start + self.hdr
         self.length = int(lens[0])
@@ -122,18 +123,24 @@ class _Cursor:
 
     def _check(self, nbytes: np.ndarray | int) -> None:
         if self.off is not None:
-            if np.any(self.off + np.asarray(nbytes) > self.length):
+            if isinstance(nbytes, int):
+                if self.off + nbytes > self.length:
+                    raise FastPathError("message ends early")
+            elif (self.off + nbytes > self.length).any():
                 raise FastPathError("message ends early")
-        elif np.any(self._pos + nbytes > self.end):
+        elif (self._pos + nbytes > self.end).any():
             raise FastPathError("message ends early")
 
     def advance(self, nbytes: np.ndarray) -> None:
         """Move on by (M,) per-message byte counts (checked)."""
+        if self.off is not None:
+            first = int(nbytes[0])
+            if (nbytes == first).all():
+                self._check(first)
+                self.off += first
+                return
         self._check(nbytes)
-        if self.off is not None and np.all(nbytes == nbytes[0]):
-            self.off += int(nbytes[0])
-        else:
-            self.pos = self.pos + nbytes
+        self.pos = self.pos + nbytes
 
     def take(self, dtype: str, count: int = 1) -> np.ndarray:
         """(M, count) values of ``dtype`` at the cursor, aligned (CDR) and advanced.
@@ -159,10 +166,9 @@ class _Cursor:
     def skip_string(self) -> np.ndarray:
         """Skip a string; return its byte length (without NUL)."""
         n = self.scalar("<u4").astype(np.int64)
-        self._check(n)
-        if not self.ros1 and np.any(n < 1):
+        if not self.ros1 and (n < 1).any():
             raise FastPathError("CDR string without NUL")
-        self.advance(n)
+        self.advance(n)  # checked there
         return n if self.ros1 else n - 1
 
     def strings(self) -> list[str]:
@@ -206,7 +212,11 @@ class _Cursor:
         return sec * 1_000_000_000 + self.scalar("<u4").astype(np.int64)
 
     def done(self, exact: bool = True) -> None:
-        if exact and not np.all(self.pos == self.end):
+        if exact and self.off is not None:  # every message of one length, the cursor at one offset
+            slack = self.length - self.off
+            if slack and (self.ros1 or slack < 0 or slack >= 8):
+                raise FastPathError("unexpected trailing bytes")
+        elif exact and not np.all(self.pos == self.end):
             # CDR may pad the end to 4 (or 8) bytes; anything more means another layout.
             slack = self.end - self.pos
             if self.ros1 or np.any((slack < 0) | (slack >= 8)):
