@@ -210,12 +210,19 @@ def test_small_batches_give_the_same_table(tmp_path, monkeypatch, batch):
     assert small.meta["replaced_pos_inf"] == ref.meta["replaced_pos_inf"] == 1
 
 
-def test_large_state_array_is_writable_float64():
-    from revtool.logs.messages import alloc_states
+@pytest.mark.parametrize("populate_bytes", [1, 1 << 62])
+def test_large_state_array_is_writable_float64(monkeypatch, populate_bytes):
+    import mmap
 
-    a = alloc_states(5000, 421)  # > 16 MB
+    from revtool.logs import messages
+
+    monkeypatch.setattr(messages, "POPULATE_BYTES", populate_bytes)  # a pre-faulted mapping, or np.empty
+    a = messages.alloc_states(5000, 421)
     a[...] = 2.5
     assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421
+    mapped = a.base is not None and isinstance(a.base.base, memoryview) and isinstance(a.base.base.obj, mmap.mmap)
+    assert mapped == (populate_bytes == 1)
+    assert float(a[1:].copy().sum()) == 2.5 * 4999 * 421
 
 
 def test_scans_without_ranges(tmp_path):

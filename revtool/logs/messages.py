@@ -7,6 +7,7 @@ for the range treatment's rules.
 from __future__ import annotations
 
 import gc
+import mmap
 from array import array
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -269,12 +270,27 @@ def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progres
 _MAX_FINITE_F32 = int(np.array(np.finfo(np.float32).max, np.float32).view(np.uint32))
 
 
-def alloc_states(rows: int, cols: int) -> np.ndarray:
-    """An uninitialised float64 (rows, cols) array.
+_POPULATE = getattr(mmap, "MAP_POPULATE", 0)
+POPULATE_BYTES = 64 << 20  # state arrays this large are pre-faulted in one mapping
 
-    Plain ``np.empty``: its pages are faulted in as the batches are written, which measured
-    half the cost of pre-faulting them with one ``MAP_POPULATE`` mapping (bench_read.py).
+
+def alloc_states(rows: int, cols: int) -> np.ndarray:
+    """An uninitialised float64 (rows, cols) array for the states.
+
+    A large one is a private anonymous mapping pre-faulted in one ``MAP_POPULATE`` call (on
+    Linux): measured cheaper and far steadier than ``np.empty``, whose transparent huge pages
+    the kernel may have to compact memory for, page fault by page fault, right after another
+    read freed its memory (``bench_read.py --alloc``: the fill of the benchmark's 337 MB
+    array). Freed with its last view, like any array.
     """
+    nbytes = rows * cols * 8
+    if nbytes >= POPULATE_BYTES and _POPULATE:
+        try:
+            mem = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | _POPULATE)
+        except (OSError, ValueError):  # no such mapping here (a limit): the allocator's own
+            pass
+        else:
+            return np.frombuffer(mem, np.float64).reshape(rows, cols)
     return np.empty((rows, cols), np.float64)
 
 
