@@ -43,7 +43,6 @@ from __future__ import annotations
 import json
 import math
 import struct
-from array import array
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -158,18 +157,22 @@ RECORD = "BQHIQQ"
 _F4 = np.dtype("<f4")
 RECORD_HEADER = 31
 _MESSAGE = struct.Struct("<" + RECORD)
+_HEAD_FIELDS = np.r_[9:11, 15:23]  # a message record's channel id and log time
 
 
 class _Record:
-    """The Struct of whole Message records of one layout (or of several, back to back):
-    the record headers and the CDR payloads in one ``pack`` call."""
+    """The Struct of whole Message records of one layout (or of several, back to back): the
+    record headers and the CDR payloads packed in one ``pack_into`` call. ``ident`` numbers
+    the layout in its :class:`_ChunkBuffer` (which finds the messages' offsets from it)."""
 
-    def __init__(self, *payload_formats: str) -> None:
+    def __init__(self, ident: int, *payload_formats: str) -> None:
         sizes = [RECORD_HEADER + struct.calcsize("<" + f) for f in payload_formats]
-        self.pack = struct.Struct("<" + "".join(RECORD + f for f in payload_formats)).pack
+        self.ident = ident
+        self.pack_into = struct.Struct("<" + "".join(RECORD + f for f in payload_formats)).pack_into
         self.lengths = [size - 9 for size in sizes]  # the record length field: after opcode and length
         self.starts = [sum(sizes[:k]) for k in range(len(sizes))]  # offsets of the records in the pack
         self.size = sum(sizes)
+        self.n_messages = len(sizes)
         self.before_last = self.size - sizes[-1]
 
 
@@ -191,28 +194,68 @@ class _MessageIndex:
 
 class _ChunkBuffer:
     """The chunk builder of ``mcap.writer.Writer`` (``mcap._chunk_builder.ChunkBuilder``) for
-    :class:`RunLogWriter`, which appends whole message records (several at once where a step
-    boundary writes them together) and their offsets. The channel ids and log times are read
-    back from the records when the chunk is finished: for the message indexes, the chunk's
-    time range and the writer's statistics (which ``Writer.add_message``, not used, would
-    keep message by message). Same bytes as mcap's writer (tests/test_cdr.py)."""
+    :class:`RunLogWriter`: whole message records (several at once where a step boundary
+    writes them together) are packed straight into one preallocated buffer, reused chunk after
+    chunk (no bytes object per record, no join), each with the id of its layout
+    (:class:`_Record`; 0: a schema or channel record, 1: a message record written whole).
+    When the chunk ends, the message offsets follow from the records' sizes (cumulative sum)
+    and their layouts' message offsets; the channel ids and log times are read back from the
+    records: for the message indexes, the chunk's time range and the writer's statistics
+    (which ``Writer.add_message``, not used, would keep message by message). Same bytes as
+    mcap's writer (tests/test_cdr.py)."""
 
-    def __init__(self, statistics: Any) -> None:
-        self.parts: list[bytes] = []
+    def __init__(self, statistics: Any, chunk_size: int) -> None:
+        # grown when needed: a chunk ends after the record that passes chunk_size
+        self.data = bytearray(min(chunk_size, 1 << 20) + (64 << 10))
+        self.layouts: list[int] = []  # the layout id of each record
+        self.sizes: list[int] = []  # the size of each record of layout 0 or 1
         self.count = 0
-        self.offsets = array("Q")
+        self.num_messages = 0
         self.statistics = statistics
+        self._records: list[_Record] = []  # by layout id - 2
+        self._tables: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._offsets = np.zeros(0, np.uint64)
         self._channels = np.zeros(0, np.uint16)
         self._times = np.zeros(0, np.uint64)
 
-    @property
-    def num_messages(self) -> int:
-        return len(self.offsets)
+    def record(self, *payload_formats: str) -> _Record:
+        """A new layout of whole message records (see :class:`_Record`)."""
+        rec = _Record(len(self._records) + 2, *payload_formats)
+        self._records.append(rec)
+        self._tables = None
+        return rec
+
+    def _room(self, end: int) -> None:
+        """Make the buffer at least ``end`` bytes (a new one: the old may still be exported)."""
+        if end > len(self.data):
+            grown = bytearray(max(end, 2 * len(self.data)))
+            grown[: self.count] = self.data[: self.count]
+            self.data = grown
+
+    def add(self, rec: _Record, args: Sequence[Any]) -> None:
+        """Pack the records ``rec`` from ``args`` at the end of the chunk."""
+        c = self.count
+        end = c + rec.size
+        if end > len(self.data):
+            self._room(end)
+        rec.pack_into(self.data, c, *args)
+        self.count = end
+        self.layouts.append(rec.ident)
+        self.num_messages += rec.n_messages
+
+    def add_bytes(self, data: bytes, message: bool) -> None:
+        """A whole record of any size: a message (``message``), a schema or a channel."""
+        c = self.count
+        end = c + len(data)
+        self._room(end)
+        self.data[c:end] = data
+        self.count = end
+        self.layouts.append(int(message))
+        self.sizes.append(len(data))
+        self.num_messages += message
 
     def _record(self, rb: RecordBuilder) -> None:
-        data = rb.end()  # type: ignore[no-untyped-call]  # mcap ships no annotations here
-        self.parts.append(data)
-        self.count += len(data)
+        self.add_bytes(rb.end(), False)  # type: ignore[no-untyped-call]  # mcap ships no annotations here
 
     def add_schema(self, schema: Any) -> None:
         rb = RecordBuilder()
@@ -224,15 +267,36 @@ class _ChunkBuffer:
         channel.write(rb)
         self._record(rb)
 
-    def end(self) -> bytes:
-        data = b"".join(self.parts)
-        self.parts = []
-        self.count = 0
-        off = np.frombuffer(self.offsets, np.uint64).astype(np.int64)
-        head = np.frombuffer(data, np.uint8)[off[:, None] + np.arange(RECORD_HEADER)]
-        self._channels = head[:, 9:11].copy().view("<u2")[:, 0]
-        self._times = head[:, 15:23].copy().view("<u8")[:, 0]
-        return data
+    def _layout_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(record size, messages per record, offsets of its messages in the record), by layout id."""
+        if self._tables is None:
+            recs = self._records
+            starts = np.zeros((len(recs) + 2, max([1] + [r.n_messages for r in recs])), np.int64)
+            for r in recs:
+                starts[r.ident, : r.n_messages] = r.starts
+            self._tables = (np.array([0, 0] + [r.size for r in recs], np.int64),
+                            np.array([0, 1] + [r.n_messages for r in recs], np.int64), starts)  # fmt: skip
+        return self._tables
+
+    def end(self) -> memoryview:
+        """The chunk's bytes: a view of the buffer, valid until the next record is added (mcap's
+        writer compresses or copies them at once)."""
+        ids = np.array(self.layouts, np.intp)
+        size_of, n_messages, starts = self._layout_tables()
+        sizes = size_of[ids]
+        sizes[ids < 2] = self.sizes
+        n_msg = n_messages[ids]
+        record = np.repeat(np.arange(len(ids)), n_msg)  # the record of each message
+        within = np.arange(len(record)) - np.repeat(np.cumsum(n_msg) - n_msg, n_msg)
+        off = (np.cumsum(sizes) - sizes)[record] + starts[ids[record], within]
+        # the channel id (2 bytes at 9) and log time (8 bytes at 15) of each message record
+        head = np.frombuffer(self.data, np.uint8, self.count)[off[:, None] + _HEAD_FIELDS]
+        self._offsets = off.astype(np.uint64)
+        self._channels = head[:, :2].copy().view("<u2")[:, 0]
+        self._times = head[:, 2:].copy().view("<u8")[:, 0]
+        count = self.count
+        self.layouts, self.sizes, self.count = [], [], 0
+        return memoryview(self.data)[:count]
 
     @property
     def message_start_time(self) -> int:
@@ -251,7 +315,7 @@ class _ChunkBuffer:
         """{channel: index}, channels in the order of their first message in the chunk."""
         pairs = np.empty((len(self._times), 2), "<u8")
         pairs[:, 0] = self._times
-        pairs[:, 1] = np.frombuffer(self.offsets, np.uint64)
+        pairs[:, 1] = self._offsets
         return {c: _MessageIndex(c, pairs[self._channels == c].tobytes()) for c in self._channel_order()}
 
     def reset(self) -> None:
@@ -265,9 +329,8 @@ class _ChunkBuffer:
             for c in self._channel_order():
                 stats.channel_message_counts[c] += int(counts[c])
             stats.message_count += len(self._times)
-        self.parts = []
-        self.count = 0
-        self.offsets = array("Q")
+        self.layouts, self.sizes, self.count, self.num_messages = [], [], 0, 0
+        self._offsets = np.zeros(0, np.uint64)
         self._channels = np.zeros(0, np.uint16)
         self._times = np.zeros(0, np.uint64)
 
@@ -310,7 +373,7 @@ class RunLogWriter:
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=comp)
         # mcap's Writer with this chunk builder: records are appended by _add, and the
         # writer finishes chunks (compression, CRC, message indexes), summary and footer.
-        self._chunk = _ChunkBuffer(self._writer._Writer__statistics)  # type: ignore[attr-defined]
+        self._chunk = _ChunkBuffer(self._writer._Writer__statistics, chunk_size)  # type: ignore[attr-defined]
         self._writer._Writer__chunk_builder = self._chunk  # type: ignore[attr-defined]
         self._finalize_chunk = self._writer._Writer__finalize_chunk  # type: ignore[attr-defined]
         self._chunk_size = chunk_size
@@ -325,13 +388,15 @@ class RunLogWriter:
         truth_fmt, self._truth_frames = cdr.odometry_layout(WORLD_FRAME, BASE_FRAME)
         tf_fmt, self._tf_frames = cdr.tf_message_layout(ODOM_FRAME, BASE_FRAME)
         point_fmt, self._world_frame = cdr.point_stamped_layout(WORLD_FRAME)
-        self._rec_odom, self._rec_truth = _Record(odom_fmt), _Record(truth_fmt)
-        self._rec_tf, self._rec_point = _Record(tf_fmt), _Record(point_fmt)
-        self._rec_twist = _Record(cdr.TWIST_FORMAT)
+        chunk = self._chunk
+        self._rec_odom, self._rec_truth = chunk.record(odom_fmt), chunk.record(truth_fmt)
+        self._rec_tf, self._rec_point = chunk.record(tf_fmt), chunk.record(point_fmt)
+        self._rec_twist = chunk.record(cdr.TWIST_FORMAT)
         self._rec_scan: dict[int, tuple[_Record, bytes]] = {}  # by beam count
         self._rec_action: dict[str, tuple[_Record, bytes, bytes]] = {}  # by action label
-        self._rec_boundary: dict[tuple[int, bool], tuple[_Record, bytes]] = {}  # and the scan frame
-        self._rec_cmd: dict[int, _Record | None] = {}  # by number of commands
+        # by (beams, with the object): the records, the scan frame, the topics' [channel id, sequence]
+        self._rec_boundary: dict[tuple[int, bool], tuple[_Record, bytes, list[list[int]]]] = {}
+        self._rec_cmd: dict[int, _Record] = {}  # by number of commands
         # The run info is the first message, at simulation time 0 (robot-style logs keep it
         # in the MCAP metadata only: a robot's bag has no such topic).
         if run_topic:
@@ -380,27 +445,16 @@ class RunLogWriter:
         """Messages written per topic."""
         return {topic: state[1] for topic, state in self._topics.items()}
 
-    def _add(self, state: list[int], record: bytes) -> None:
-        """Append one whole message record (of ``state``'s topic, its sequence number packed in)."""
+    def _add(self, state: list[int], rec: _Record, *args: Any) -> None:
+        """Pack the whole message record(s) ``rec`` from ``args`` into the chunk (``state``'s
+        topic, its sequence numbers counted here); callers of a record of several messages make
+        sure no chunk would have ended between them (mcap's writer checks the chunk size after
+        every message)."""
         if self._closed:
             raise ValueError("RunLogWriter is closed")
-        state[1] += 1
+        state[1] += rec.n_messages
         chunk = self._chunk
-        chunk.offsets.append(chunk.count)
-        chunk.parts.append(record)
-        chunk.count += len(record)
-        if chunk.count > self._chunk_size:
-            self._finalize_chunk()
-
-    def _add_records(self, rec: _Record, args: list[Any]) -> None:
-        """Append the records ``rec`` packs from ``args`` (sequence numbers already counted);
-        callers make sure no chunk would have ended between them (mcap's writer checks the
-        chunk size after every message)."""
-        chunk = self._chunk
-        c = chunk.count
-        chunk.offsets.extend(map(c.__add__, rec.starts))
-        chunk.parts.append(rec.pack(*args))
-        chunk.count = c + rec.size
+        chunk.add(rec, args)
         if chunk.count > self._chunk_size:
             self._finalize_chunk()
 
@@ -410,13 +464,19 @@ class RunLogWriter:
         """A message already CDR-encoded (little endian, with the encapsulation header)."""
         t = int(t_ns) + TIME_OFFSET_NS
         st = self._topics.get(topic) or self._topic(topic, typename)
-        self._add(st, _MESSAGE.pack(5, 22 + len(data), st[0], st[1], t, t) + data)
+        if self._closed:
+            raise ValueError("RunLogWriter is closed")
+        chunk = self._chunk
+        chunk.add_bytes(_MESSAGE.pack(5, 22 + len(data), st[0], st[1], t, t) + data, True)
+        st[1] += 1
+        if chunk.count > self._chunk_size:
+            self._finalize_chunk()
 
     def _scan_record(self, beams: int) -> tuple[_Record, bytes]:
         rec = self._rec_scan.get(beams)
         if rec is None:
             fmt, frame = cdr.laser_scan_layout(self._scan_frame, beams)
-            rec = self._rec_scan[beams] = (_Record(fmt), frame)
+            rec = self._rec_scan[beams] = (self._chunk.record(fmt), frame)
         return rec
 
     def scan(
@@ -438,8 +498,8 @@ class RunLogWriter:
         sec, nsec = divmod(t, 1_000_000_000)
         st = self._topics.get(topic) or self._topic(topic, T_SCAN)
         angle_max = angle_min + angle_increment * max(n - 1, 0)
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frame, angle_min, angle_max,
-                               angle_increment, range_min, range_max, n, rng.tobytes()))  # fmt: skip
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frame, angle_min, angle_max,
+                  angle_increment, range_min, range_max, n, rng.tobytes())  # fmt: skip
 
     def action(
         self, start_ns: int, end_ns: int, episode: int = 0, step: int = 0, action: str = "", action_id: int = -1,
@@ -453,7 +513,7 @@ class RunLogWriter:
         layout = self._rec_action.get(label)
         if layout is None:
             fmt, frame, text = cdr.action_step_layout("base_link", label)
-            layout = self._rec_action[label] = (_Record(fmt), frame, text)
+            layout = self._rec_action[label] = (self._chunk.record(fmt), frame, text)
         rec, frame, text = layout
         t = int(end_ns) + TIME_OFFSET_NS
         sec, nsec = divmod(t, 1_000_000_000)
@@ -462,8 +522,8 @@ class RunLogWriter:
         a0, a1 = action_vec
         b0, b1 = achieved_delta
         c0, c1 = odom_delta
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frame, sec0, nsec0, episode, step,
-                               text, action_id, a0, a1, b0, b1, c0, c1, bool(collision), bool(stalled), completed, reward))  # fmt: skip
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frame, sec0, nsec0, episode, step,
+                  text, action_id, a0, a1, b0, b1, c0, c1, bool(collision), bool(stalled), completed, reward)  # fmt: skip
 
     def odom(
         self, t_ns: int, x: float, y: float, yaw: float, topic: str = "/odom", *, v: float = 0.0, w: float = 0.0
@@ -476,25 +536,28 @@ class RunLogWriter:
         st = self._topics.get(topic) or self._topic(topic, T_ODOM)
         truth = topic == GROUND_TRUTH_TOPIC
         rec, frames = (self._rec_truth, self._truth_frames) if truth else (self._rec_odom, self._odom_frames)
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frames, float(x),
-                               float(y), math.sin(half), math.cos(half), float(v), float(w)))  # fmt: skip
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frames, float(x),
+                  float(y), math.sin(half), math.cos(half), float(v), float(w))  # fmt: skip
 
     def cmd_vel(self, t_ns: int, v: float, w: float) -> None:
         """A ``geometry_msgs/msg/Twist`` velocity command (m/s, rad/s)."""
         t = int(t_ns) + TIME_OFFSET_NS
         st = self._topics.get("/cmd_vel") or self._topic("/cmd_vel", T_TWIST)
         rec = self._rec_twist
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, float(v), float(w)))
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, float(v), float(w))
 
     def cmd_vels(self, commands: Sequence[tuple[int, float, float]]) -> None:
         """``cmd_vel(t_ns, v, w)`` for each command, in one ``pack`` (the same bytes)."""
         k = len(commands)
         st = self._topics.get("/cmd_vel")
+        if st is None or k < 2 or self._closed:
+            for t_ns, v, w in commands:
+                self.cmd_vel(t_ns, v, w)
+            return
         rec = self._rec_cmd.get(k)
         if rec is None:
-            rec = self._rec_cmd[k] = _Record(*[cdr.TWIST_FORMAT] * k) if k else None
-        chunk = self._chunk
-        if st is None or k < 2 or rec is None or self._closed or chunk.count + rec.before_last > self._chunk_size:
+            rec = self._rec_cmd[k] = self._chunk.record(*[cdr.TWIST_FORMAT] * k)
+        if self._chunk.count + rec.before_last > self._chunk_size:  # a chunk ends among them
             for t_ns, v, w in commands:
                 self.cmd_vel(t_ns, v, w)
             return
@@ -505,8 +568,7 @@ class RunLogWriter:
             t = int(t_ns) + TIME_OFFSET_NS
             args += (5, length, cid, seq, t, t, enc, float(v), float(w))
             seq += 1
-        st[1] = seq
-        self._add_records(rec, args)
+        self._add(st, rec, *args)
 
     def tf(self, t_ns: int, x: float, y: float, yaw: float) -> None:
         """A ``tf2_msgs/msg/TFMessage`` with the odom -> base_link transform."""
@@ -515,8 +577,8 @@ class RunLogWriter:
         half = yaw / 2.0
         st = self._topics.get("/tf") or self._topic("/tf", T_TF)
         rec = self._rec_tf
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, 1, sec, nsec, self._tf_frames, float(x),
-                               float(y), math.sin(half), math.cos(half)))  # fmt: skip
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, 1, sec, nsec, self._tf_frames, float(x),
+                  float(y), math.sin(half), math.cos(half))  # fmt: skip
 
     def object(self, t_ns: int, x: float, y: float) -> None:
         """A ``geometry_msgs/msg/PointStamped``: the movable object's position (map frame)."""
@@ -524,8 +586,8 @@ class RunLogWriter:
         sec, nsec = divmod(t, 1_000_000_000)
         st = self._topics.get("/revtool/object") or self._topic("/revtool/object", T_POINT)
         rec = self._rec_point
-        self._add(st, rec.pack(5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, self._world_frame, float(x),
-                               float(y)))  # fmt: skip
+        self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, self._world_frame, float(x),
+                  float(y))  # fmt: skip
 
     def boundary(
         self,
@@ -544,14 +606,9 @@ class RunLogWriter:
         with ``object_xy``, ``object``, one after the other."""
         rng = ranges.astype(_F4) if type(ranges) is np.ndarray and ranges.ndim == 1 else np.asarray(ranges, _F4).reshape(-1)
         n = rng.shape[0]
-        topics = self._topics
-        sc, od, gt, tf = topics.get("/scan"), topics.get("/odom"), topics.get(GROUND_TRUTH_TOPIC), topics.get("/tf")
-        ob = topics.get("/revtool/object") if object_xy is not None else od  # (od: no object topic to check)
-        key = (n, object_xy is not None)
-        rec, scan_frame = self._rec_boundary.get(key) or (None, b"")
+        known = self._rec_boundary.get((n, object_xy is not None))
         chunk = self._chunk
-        if rec is None or sc is None or od is None or gt is None or tf is None or ob is None or self._closed \
-                or chunk.count + rec.before_last > self._chunk_size:  # fmt: skip
+        if known is None or self._closed or chunk.count + known[0].before_last > self._chunk_size:
             # First use (channels are registered in this order) or a chunk ends inside.
             self.scan(t_ns, rng, angle_min, angle_increment, range_min, range_max)
             self.odom(t_ns, *odom_pose)
@@ -559,13 +616,18 @@ class RunLogWriter:
             self.tf(t_ns, *odom_pose)
             if object_xy is not None:
                 self.object(t_ns, *object_xy)
-            if rec is None:
+            if known is None:
                 formats = [cdr.laser_scan_layout(self._scan_frame, n)[0], cdr.odometry_layout(ODOM_FRAME, BASE_FRAME)[0],
                            cdr.odometry_layout(WORLD_FRAME, BASE_FRAME)[0], cdr.tf_message_layout(ODOM_FRAME, BASE_FRAME)[0]]
+                topics = ["/scan", "/odom", GROUND_TRUTH_TOPIC, "/tf"]
                 if object_xy is not None:
                     formats.append(cdr.point_stamped_layout(WORLD_FRAME)[0])
-                self._rec_boundary[key] = (_Record(*formats), self._scan_record(n)[1])
+                    topics.append("/revtool/object")
+                self._rec_boundary[(n, object_xy is not None)] = (
+                    chunk.record(*formats), self._scan_record(n)[1], [self._topics[k] for k in topics])
             return
+        rec, scan_frame, states = known
+        sc, od, gt, tf = states[:4]
         t = int(t_ns) + TIME_OFFSET_NS
         sec, nsec = divmod(t, 1_000_000_000)
         ox, oy, oyaw = odom_pose
@@ -586,9 +648,12 @@ class RunLogWriter:
         gt[1] += 1
         tf[1] += 1
         if object_xy is not None:
+            ob = states[4]
             args += [5, le[4], ob[0], ob[1], t, t, enc, sec, nsec, self._world_frame, object_xy[0], object_xy[1]]
             ob[1] += 1
-        self._add_records(rec, args)
+        chunk.add(rec, args)
+        if chunk.count > self._chunk_size:
+            self._finalize_chunk()
 
     # -- lifecycle ----------------------------------------------------------------
 

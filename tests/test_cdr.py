@@ -12,11 +12,14 @@ import io
 import json
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mcap.records import Channel, Message, MessageIndex
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from sim_logger import bagmeta, cdr, run
@@ -134,7 +137,8 @@ class ReferenceWriter:
     """The writer as it was: rosbags message objects serialized one by one and handed to
     ``mcap.writer.Writer.add_message`` (the reference the fast path must reproduce)."""
 
-    def __init__(self, stream: io.BytesIO, run_info: dict, chunk_size: int, compression: str) -> None:
+    def __init__(self, stream: io.BytesIO, run_info: dict, chunk_size: int, compression: str,
+                 static: tuple[StaticTransform, ...] = STATIC) -> None:
         info = {"format": "revtool-run", "version": 1, **run_info}
         self.run_json = json.dumps(info, allow_nan=False, separators=(",", ":"))
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
@@ -150,7 +154,7 @@ class ReferenceWriter:
             header=header(*self.stamp(0), tr.parent), child_frame_id=tr.child,
             transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=tr.x, y=tr.y, z=0.0),
                                                        rotation=quat(math.sin(tr.yaw / 2), math.cos(tr.yaw / 2))))
-            for tr in STATIC]  # fmt: skip
+            for tr in static]  # fmt: skip
         self.put("/tf_static", "tf2_msgs/msg/TFMessage", 0, T["tf2_msgs/msg/TFMessage"](transforms=tfs))
 
     def put(self, topic: str, typename: str, t_ns: int, msg: object) -> None:
@@ -244,14 +248,17 @@ def _expand(calls: list[tuple]) -> list[tuple]:
         out += [("scan", t, ranges.astype(np.float32)), ("odom", t, [*v[0:3], 0.0, 0.0]), ("gt", t, [*v[3:6], 0.0, 0.0]),
                 ("tf", t, v[0:3])]  # fmt: skip
         if obj:
-            out.append(("obj", t, v[1:3]))
+            out.append(("obj", t, obj if isinstance(obj, tuple) else v[1:3]))
     return out
 
 
-def _write_reference(calls: list[tuple], info: dict, chunk_size: int, compression: str) -> bytes:
+def _write_reference(calls: list[tuple], info: dict, chunk_size: int, compression: str, scan_frame: str = "laser",
+                     static: tuple[StaticTransform, ...] = STATIC, geometry: tuple[float, ...] = (-1.0, 0.25, 0.05, 5.0)) -> bytes:
+    """The log of ``calls`` written the slow way (scans of ``geometry``: angle_min, angle_increment, range_min, range_max)."""
     calls = _expand(calls)
     buf = io.BytesIO()
-    ref = ReferenceWriter(buf, info, chunk_size, compression)
+    ref = ReferenceWriter(buf, info, chunk_size, compression, static)
+    a0, inc, rmin, rmax = geometry
     P = T["geometry_msgs/msg/Point"]
     zeros = np.zeros(36)
     for c in calls:
@@ -259,9 +266,10 @@ def _write_reference(calls: list[tuple], info: dict, chunk_size: int, compressio
         if kind == "scan":
             rng = c[2]
             sec, nsec = ref.stamp(c[1])
-            msg = T["sensor_msgs/msg/LaserScan"](header=header(sec, nsec, "laser"), angle_min=-1.0, angle_max=-1.0 + 0.25 * (len(rng) - 1),
-                                                 angle_increment=0.25, time_increment=0.0, scan_time=0.0, range_min=0.05,
-                                                 range_max=5.0, ranges=rng, intensities=np.zeros(0, np.float32))  # fmt: skip
+            msg = T["sensor_msgs/msg/LaserScan"](header=header(sec, nsec, scan_frame), angle_min=a0,
+                                                 angle_max=a0 + inc * max(len(rng) - 1, 0), angle_increment=inc,
+                                                 time_increment=0.0, scan_time=0.0, range_min=rmin, range_max=rmax, ranges=rng,
+                                                 intensities=np.zeros(0, np.float32))  # fmt: skip
             ref.put("/scan", "sensor_msgs/msg/LaserScan", c[1], msg)
         elif kind in ("odom", "gt", "tf"):
             x, y, yaw, v, w = [*c[2], 0.0, 0.0][:5]
@@ -285,11 +293,12 @@ def _write_reference(calls: list[tuple], info: dict, chunk_size: int, compressio
             msg = T["geometry_msgs/msg/PointStamped"](header=header(sec, nsec, "map"), point=P(x=c[2][0], y=c[2][1], z=0.0))
             ref.put("/revtool/object", "geometry_msgs/msg/PointStamped", c[1], msg)
         else:
-            _, start, end, i, label, aid, v, coll, stall = c
+            _, start, end, i, label, aid, v, coll, stall, *run_fields = c  # (a run's calls add episode, action_vec)
+            episode, vec = run_fields if run_fields else (i % 3, v[0:2])
             sec, nsec = ref.stamp(end)
             s0, n0 = ref.stamp(start)
             msg = T[ACTION_STEP](header=header(sec, nsec, "base_link"), start=T["builtin_interfaces/msg/Time"](sec=s0, nanosec=n0),
-                                 episode=i % 3, step=i, action=label, action_id=aid, action_vec=np.array(v[0:2]),
+                                 episode=episode, step=i, action=label, action_id=aid, action_vec=np.array(vec),
                                  achieved_delta=np.array(v[2:4]), odom_delta=np.array(v[4:6]), collision=coll, stalled=stall,
                                  completed=v[0], reward=v[1])  # fmt: skip
             ref.put("/revtool/action", ACTION_STEP, end, msg)
@@ -302,6 +311,63 @@ def test_whole_log_same_bytes_as_mcap_writer(seed, chunk_size, compression):
     calls = _calls(np.random.default_rng(seed), 400)
     info = {"scenario": "cdr-v1", "seed": seed}
     assert _write_fast(calls, info, chunk_size, compression) == _write_reference(calls, info, chunk_size, compression)
+
+
+class _Recording(RunLogWriter):
+    """run()'s writer with a small ``chunk_size``, recording the calls run() makes (in the form of :func:`_calls`)."""
+
+    chunk_size = 0
+    calls: ClassVar[list[tuple]] = []
+    setup: ClassVar[dict] = {}
+
+    def __init__(self, path, info, **kwargs):
+        type(self).setup = {"info": info, **kwargs}
+        super().__init__(path, info, chunk_size=self.chunk_size, **kwargs)
+
+    def cmd_vels(self, commands):
+        self.calls.append(("cmds", list(commands)))
+        super().cmd_vels(commands)
+
+    def action(self, start, end, episode, step, label, aid, vec, achieved, odom, coll, stall, completed, reward):
+        self.calls.append(("action", start, end, step, label, aid, [completed, reward, *achieved, *odom], coll, stall, episode, vec))
+        super().action(start, end, episode, step, label, aid, vec, achieved, odom, coll, stall, completed, reward)
+
+    def boundary(self, t, ranges, a0, inc, rmin, rmax, odom_pose, truth_pose, object_xy=None):
+        self.setup["geometry"] = (a0, inc, rmin, rmax)
+        self.calls.append(("boundary", t, np.array(ranges), [*odom_pose, *truth_pose], object_xy))
+        super().boundary(t, ranges, a0, inc, rmin, rmax, odom_pose, truth_pose, object_xy)
+
+
+@pytest.mark.parametrize(("scenario", "pattern", "steps", "chunk_size"), [
+    ("khepera-triangle-v1", "pairs", 60, 2500), ("coverage-room-v1", "random", 12, 1800),
+])  # fmt: skip
+def test_run_log_with_small_chunks_same_bytes_as_mcap_writer(tmp_path, monkeypatch, scenario, pattern, steps, chunk_size):
+    """A simulated run's log with chunks ending inside nearly every step boundary (and /cmd_vel
+    group) is the log those messages make one by one through ``Writer.add_message``."""
+    import sys
+
+    monkeypatch.setattr(_Recording, "chunk_size", chunk_size)
+    monkeypatch.setattr(_Recording, "calls", [])
+    monkeypatch.setattr(sys.modules["sim_logger.run"], "RunLogWriter", _Recording)
+    run(scenario, pattern, steps, 3, tmp_path / "x.mcap")
+    setup, calls = _Recording.setup, _Recording.calls
+    assert len(calls) == 3 * steps + 1 and (scenario != "coverage-room-v1" or calls[0][4] is not None)
+    ref = _write_reference(calls, setup["info"], chunk_size, "zstd", setup["scan_frame"], tuple(setup["static_transforms"]),
+                           setup["geometry"])  # fmt: skip
+    data = (tmp_path / "x.mcap").read_bytes()
+    assert data == ref
+    # chunks ended inside step boundaries (after a /scan, /odom or /ground_truth message) many times
+    topics, last, inside = {}, None, 0
+    with (tmp_path / "x.mcap").open("rb") as fh:
+        for rec in StreamReader(fh).records:
+            if isinstance(rec, Channel):
+                topics[rec.id] = rec.topic
+            elif isinstance(rec, Message):
+                last = topics[rec.channel_id]
+            elif isinstance(rec, MessageIndex) and last is not None:
+                inside += last in ("/scan", "/odom", "/ground_truth")
+                last = None
+    assert inside >= steps // 4
 
 
 @pytest.mark.parametrize(("scenario", "pattern", "steps"), [
