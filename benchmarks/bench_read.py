@@ -21,7 +21,7 @@ of three consecutive runs.
 
     .venv/bin/python benchmarks/bench_read.py [--messages 100000] [--beams 421] [--repeat 3] [--runs 3]
     .venv/bin/python benchmarks/bench_read.py --stages      # CPU of each stage of one read
-    .venv/bin/python benchmarks/bench_read.py --alloc       # the state array: np.empty vs alloc_states
+    .venv/bin/python benchmarks/bench_read.py --alloc       # the state array: np.empty vs StateArray
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from rosbags.convert.converter import convert
 from rosbags.highlevel import AnyReader
 
 from revtool.logs import read_steps
-from revtool.logs.messages import alloc_states
+from revtool.logs.messages import StateArray, alloc_states
 from revtool.modelfile import sha256_file
 from sim_logger.mcap_log import RunLogWriter
 
@@ -108,31 +108,38 @@ def sha256(path: Path) -> None:
         hashlib.sha256(f.read_bytes()).hexdigest()
 
 
-def states(scans: np.ndarray, alloc: object = alloc_states) -> None:
+def states(scans: np.ndarray) -> None:
     """The table's float64 state array filled from the decoded float32 ranges (its pages
     faulted in): what any reader that returns these states pays, whatever the file."""
-    out = alloc(*scans.shape)  # type: ignore[operator]
+    out = alloc_states(*scans.shape)
     out[...] = scans
 
 
-def allocations(path: Path, repeat: int, scans: np.ndarray) -> None:
-    """``--alloc``: the fill of the state array allocated by ``np.empty`` (transparent huge
-    pages, faulted in as written) and by ``alloc_states`` (one pre-faulted mapping), each
-    right after a raw iteration, as in the interleaved runs; CPU seconds (user + kernel)."""
-    def empty(rows: int, cols: int) -> np.ndarray:
-        return np.empty((rows, cols), np.float64)
+def allocations(path: Path, repeat: int, scans: np.ndarray, batch: int = 540) -> None:
+    """``--alloc``: the state array filled batch by batch (``batch`` rows: one chunk's scans
+    here) when ``np.empty`` allocated it (transparent huge pages, faulted in as written) and
+    when a ``StateArray`` did (the reader's: each batch's pages faulted in by one call first),
+    each right after a raw iteration, as in the interleaved runs; CPU seconds (user + kernel)."""
+    def fill(prepare: object, out: np.ndarray) -> None:
+        for k in range(0, len(scans), batch):
+            prepare(k, min(batch, len(scans) - k))  # type: ignore[operator]
+            out[k : k + batch] = scans[k : k + batch]
 
-    got: dict[str, list[float]] = {"np.empty": [], "alloc_states": []}
+    got: dict[str, list[float]] = {"np.empty": [], "StateArray": []}
     for _ in range(repeat):
-        for name, alloc in (("np.empty", empty), ("alloc_states", alloc_states)):
+        for name in got:
             raw_iteration(path)
             a = os.times()
-            states(scans, alloc)
+            if name == "np.empty":
+                fill(lambda k, m: None, np.empty(scans.shape, np.float64))
+            else:
+                st = StateArray(*scans.shape)
+                fill(st.prepare, st.array)
             b = os.times()
             got[name].append(b.user - a.user + b.system - a.system)
     for name, v in got.items():
-        print(f"state array {scans.shape[0]} x {scans.shape[1]} float64 by {name}, filled right after a raw iteration: "
-              f"{', '.join(f'{x:.2f}' for x in v)} s CPU (best {min(v):.2f})")
+        print(f"state array {scans.shape[0]} x {scans.shape[1]} float64 by {name}, filled {batch} rows at a time right after "
+              f"a raw iteration: {', '.join(f'{x:.2f}' for x in v)} s CPU (best {min(v):.2f})")
 
 
 def check(path: Path, scans: np.ndarray) -> None:
@@ -223,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=3, help="consecutive runs, each must pass")
     ap.add_argument("--other-messages", type=int, default=20_000, help="scans in the ROS 1 / .db3 copies (0: skip them)")
     ap.add_argument("--stages", action="store_true", help="only the CPU seconds of each stage of the table read (no bar)")
-    ap.add_argument("--alloc", action="store_true", help="only the state array's fill: np.empty vs alloc_states (no bar)")
+    ap.add_argument("--alloc", action="store_true", help="only the state array's fill: np.empty vs StateArray (no bar)")
     args = ap.parse_args(argv)
     print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     ok = True

@@ -210,19 +210,24 @@ def test_small_batches_give_the_same_table(tmp_path, monkeypatch, batch):
     assert small.meta["replaced_pos_inf"] == ref.meta["replaced_pos_inf"] == 1
 
 
-@pytest.mark.parametrize("populate_bytes", [1, 1 << 62])
-def test_large_state_array_is_writable_float64(monkeypatch, populate_bytes):
+@pytest.mark.parametrize("mapped_bytes", [1, 1 << 62])
+def test_large_state_array_is_writable_float64(monkeypatch, mapped_bytes):
     import mmap
 
     from revtool.logs import messages
 
-    monkeypatch.setattr(messages, "POPULATE_BYTES", populate_bytes)  # a pre-faulted mapping, or np.empty
-    a = messages.alloc_states(5000, 421)
-    a[...] = 2.5
+    monkeypatch.setattr(messages, "MAPPED_BYTES", mapped_bytes)  # its own mapping, or np.empty
+    st = messages.StateArray(5000, 421)
+    a = st.array
+    for first in range(0, 5000, 700):  # as the reader writes it: batch by batch, each prepared first
+        st.prepare(first, 700)
+        a[first : first + 700] = 2.5
     assert a.shape == (5000, 421) and a.dtype == np.float64 and float(a.sum()) == 2.5 * 5000 * 421
     mapped = a.base is not None and isinstance(a.base.base, memoryview) and isinstance(a.base.base.obj, mmap.mmap)
-    assert mapped == (populate_bytes == 1)
-    assert float(a[1:].copy().sum()) == 2.5 * 4999 * 421
+    assert mapped == (mapped_bytes == 1)
+    b = messages.alloc_states(3, 2)
+    b[...] = 1.0
+    assert float(b.sum()) == 6.0 and float(a[1:].copy().sum()) == 2.5 * 4999 * 421
 
 
 def test_scans_without_ranges(tmp_path):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import gc
 import mmap
+import sys
 from array import array
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -270,28 +271,54 @@ def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progres
 _MAX_FINITE_F32 = int(np.array(np.finfo(np.float32).max, np.float32).view(np.uint32))
 
 
-_POPULATE = getattr(mmap, "MAP_POPULATE", 0)
-POPULATE_BYTES = 64 << 20  # state arrays this large are pre-faulted in one mapping
+MAPPED_BYTES = 64 << 20  # state arrays this large live in their own mapping (StateArray)
+# madvise(MADV_POPULATE_WRITE) (Linux 5.14): fault a range's pages in with one call.
+_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23 if sys.platform.startswith("linux") else None)
+
+
+class StateArray:
+    """The uninitialised float64 (rows, cols) state array of one read (``.array``).
+
+    A large one is a private anonymous mapping whose pages are faulted in batch by batch,
+    one ``madvise(MADV_POPULATE_WRITE)`` call per batch (:meth:`prepare`) before the batch
+    is written: measured cheaper and far steadier than ``np.empty``, whose transparent huge
+    pages the kernel may have to compact memory for, fault by fault, right after another read
+    freed its memory (``bench_read.py --alloc``: the 337 MB array of the benchmark). Only the
+    rows written are ever committed, as with ``np.empty``. Freed with its last view.
+    """
+
+    def __init__(self, rows: int, cols: int) -> None:
+        self._mem: mmap.mmap | None = None
+        self._row_bytes = cols * 8
+        nbytes = rows * cols * 8
+        if nbytes >= MAPPED_BYTES and _POPULATE_WRITE is not None:
+            try:
+                self._mem = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE)
+            except (OSError, ValueError, TypeError):  # no such mapping here: the allocator's own
+                self._mem = None
+        if self._mem is not None:
+            self.array = np.frombuffer(self._mem, np.float64).reshape(rows, cols)
+        else:
+            self.array = np.empty((rows, cols), np.float64)
+
+    def prepare(self, first: int, count: int) -> None:
+        """Fault in the pages of rows ``first .. first + count`` at once (where the kernel can)."""
+        mem = self._mem
+        if mem is None or count <= 0:
+            return
+        start = first * self._row_bytes // mmap.PAGESIZE * mmap.PAGESIZE
+        stop = min(len(mem), (first + count) * self._row_bytes)
+        try:
+            mem.madvise(_POPULATE_WRITE, start, stop - start)  # type: ignore[arg-type]
+        except (OSError, ValueError):  # an older kernel: the pages fault in as they are written
+            self._mem = None
 
 
 def alloc_states(rows: int, cols: int) -> np.ndarray:
-    """An uninitialised float64 (rows, cols) array for the states.
-
-    A large one is a private anonymous mapping pre-faulted in one ``MAP_POPULATE`` call (on
-    Linux): measured cheaper and far steadier than ``np.empty``, whose transparent huge pages
-    the kernel may have to compact memory for, page fault by page fault, right after another
-    read freed its memory (``bench_read.py --alloc``: the fill of the benchmark's 337 MB
-    array). Freed with its last view, like any array.
-    """
-    nbytes = rows * cols * 8
-    if nbytes >= POPULATE_BYTES and _POPULATE:
-        try:
-            mem = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | _POPULATE)
-        except (OSError, ValueError):  # no such mapping here (a limit): the allocator's own
-            pass
-        else:
-            return np.frombuffer(mem, np.float64).reshape(rows, cols)
-    return np.empty((rows, cols), np.float64)
+    """An uninitialised float64 (rows, cols) array (a :class:`StateArray`'s, every page prepared)."""
+    st = StateArray(rows, cols)
+    st.prepare(0, rows)
+    return st.array
 
 
 class ScanPrep:
@@ -311,6 +338,7 @@ class ScanPrep:
         self.pos_inf = self.neg_inf = self.above = self.negative = 0
         self.count = 0
         self.states = np.zeros((0, 0))
+        self.store: StateArray | None = None
         self.nan_rows = np.zeros(0, bool)
         self.pool: ThreadPoolExecutor | None = None
         self.pending: list[Future[None]] = []
@@ -342,12 +370,14 @@ class ScanPrep:
             else:
                 self.index = np.arange(self.beams)
                 self.names = tuple(f"beam{i}" for i in self.index)
-            self.states = alloc_states(max(expected, m), len(self.index))
+            self.store = StateArray(max(expected, m), len(self.index))
+            self.states = self.store.array
             self.nan_rows = np.zeros(max(expected, m), bool)
         if first_index + m > len(self.states):  # more messages than the index said
             self._wait()  # no batch may still be writing into the old array
             grow = max(first_index + m, 2 * len(self.states))
             self.states = np.concatenate([self.states, np.empty((grow - len(self.states), self.states.shape[1]))])
+            self.store = None
             self.nan_rows = np.concatenate([self.nan_rows, np.zeros(grow - len(self.nan_rows), bool)])
         src = r[:, self.index] if self.spec else r
         self.count = first_index + m
@@ -363,6 +393,8 @@ class ScanPrep:
 
     def _fill(self, src: np.ndarray, first_index: int, rmin: np.ndarray, rmax: np.ndarray) -> None:
         m = len(src)
+        if self.store is not None:
+            self.store.prepare(first_index, m)
         dst = self.states[first_index : first_index + m]
         # One reduction over the batch's bits finds whether any row needs attention: as
         # uint32, the floats in [+0, limit] are exactly the bit patterns up to limit's (a
