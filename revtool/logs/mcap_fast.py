@@ -291,13 +291,15 @@ def _check_tiling(buf: np.ndarray, plan: _ChunkPlan) -> None:
     offs, size = plan.offsets, len(buf)
     if len(offs) == 0 or offs[0] < 0 or offs[-1] + 9 + MESSAGE_HEADER > size:
         raise NotCovered("message offsets outside the chunk")
-    u64 = _field(buf, "<u8")
-    length = u64[offs + 1]
-    bad = (buf[offs] != OP_MESSAGE) | (length < MESSAGE_HEADER) | (length > size)
-    bad |= _field(buf, "<u2")[offs + 9] != plan.channels
-    bad |= u64[offs + 15] != plan.times
+    # Each message record's head (opcode, length, channel id, sequence, log time) in one gather.
+    head = as_strided(buf, shape=(size - 22, 23), strides=(1, 1), writeable=False)[offs]
+    length = head[:, 1:9].view("<u8")[:, 0]
+    bad = (head[:, 0] != OP_MESSAGE) | (length < MESSAGE_HEADER) | (length > size)
+    bad |= head[:, 9:11].view("<u2")[:, 0] != plan.channels
+    bad |= head[:, 15:23].view("<u8")[:, 0] != plan.times
     if bad.any():
         raise NotCovered("message index disagrees with the chunk's records")
+    u64 = _field(buf, "<u8")
     ends = offs + 9 + length.astype(np.int64)
     if ends[-1] > size or (offs[1:] < ends[:-1]).any():
         raise NotCovered("overlapping message records")
