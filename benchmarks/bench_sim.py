@@ -7,7 +7,11 @@ process = one core) and the full ``run()`` including MCAP logging, both per CPU 
 this process (robust to other processes sharing the cores) and per wall second. On
 khepera-triangle-v1 the two are measured interleaved, best of ``--repeat`` each, and their
 ratio is the logging bar (issue 18): logged actions per CPU second >= 80 % of simulated
-actions per CPU second (the logger keeps up with the simulation). Interleaved with those, the
+actions per CPU second (the logger keeps up with the simulation). The same ratio is also
+measured inside each logged run (``World.execute`` and ``World.scan`` timed where the run
+calls them: both sides the same actions at the same moment); on this machine, whose speed
+drifts by up to 2x from one second to the next, the separate loops' ratio swings by tens of
+points between runs of the same code, the in-run share by about one. Interleaved with those, the
 same ``run()`` with its MCAP writer replaced by one that writes nothing ("unlogged": pattern,
 simulation, scans, the run's summary statistics and file handling, no messages): logged /
 unlogged is the writer's own cost, unlogged / simulated the most the bar could read with a
@@ -29,6 +33,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -111,6 +116,46 @@ def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
     return {k: max(v) for k, v in rates.items()}
 
 
+def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
+    """(CPU s per action of the logged run, the share of it spent in ``World.execute`` +
+    ``World.scan``) for ``repeat`` logged Khepera runs: the simulation timed inside the very
+    run that logs it (the same actions, the same physics, the same moment of this noisy
+    machine), the CPU clock read around each call. Everything else — the pattern, the
+    writer, the run's bookkeeping and the timers themselves — counts as not simulation."""
+    import sim_logger.world as world_mod
+
+    spent = [0.0]
+    clock = time.process_time
+    execute, scan = world_mod.World.execute, world_mod.World.scan
+
+    def timed_execute(self: World, action: Any) -> Any:
+        c = clock()
+        try:
+            return execute(self, action)
+        finally:
+            spent[0] += clock() - c
+
+    def timed_scan(self: World, *, noise: bool = True) -> np.ndarray:
+        c = clock()
+        try:
+            return scan(self, noise=noise)
+        finally:
+            spent[0] += clock() - c
+
+    world_mod.World.execute, world_mod.World.scan = timed_execute, timed_scan  # type: ignore[method-assign]
+    try:
+        out = []
+        for _ in range(repeat):
+            spent[0] = 0.0
+            c = clock()
+            run("khepera-triangle-v1", "pairs", n, 1, tmp / "inrun.mcap", force=True)
+            total = clock() - c
+            out.append((total / n, spent[0] / total))
+        return out
+    finally:
+        world_mod.World.execute, world_mod.World.scan = execute, scan  # type: ignore[method-assign]
+
+
 def _job(sid: str, pattern: str, n: int, seed: int, path: str) -> float:
     """CPU seconds of one logged run (in whichever process runs it)."""
     c = time.process_time()
@@ -173,6 +218,12 @@ def main() -> int:
         print(f"  uncompressed chunks (other bytes, not an option: the logs must stay as they are): {share_rates['none']:.0f}/CPU s, "
               f"{100 * share_rates['none'] / sim_c:.0f} % of simulated")
         print(f"bar: logged >= 80 % of simulated actions per CPU second: {100 * share:.0f} % -> {'PASS' if bar else 'FAIL'}")
+        inrun = in_run_share(n, args.repeat, tmp)
+        median = sorted(x[1] for x in inrun)[len(inrun) // 2]
+        print(f"  the same, simulation timed inside each logged run ({args.repeat} runs of {n} actions; steady where the "
+              f"separate loops above drift with this machine's speed): run {', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} "
+              f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median "
+              f"{100 * median:.1f} % -> {'PASS' if median >= 0.8 else 'FAIL'}")
         n = max(500, int(8_000 * scale))
         t1, t2, c1, c2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
         speedup = t1 / t2
