@@ -1,6 +1,7 @@
 """Simulator throughput: actions per second per core, logging's share, and 2 workers over 1.
 
     .venv/bin/python benchmarks/bench_sim.py [--quick]
+    .venv/bin/python benchmarks/bench_sim.py --split    # where a logged run's CPU goes
 
 For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per action, one
 process = one core) and the full ``run()`` including MCAP logging, both per CPU second of
@@ -156,6 +157,51 @@ def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
         world_mod.World.execute, world_mod.World.scan = execute, scan  # type: ignore[method-assign]
 
 
+def in_run_split(n: int, repeat: int, tmp: Path) -> None:
+    """``--split``: where a logged Khepera run's CPU goes, each part timed where ``run()``
+    calls it (the simulation, the writer's calls, the pattern, the scan statistics; "the
+    rest": the loop itself, file handling and the ~1 us of each timer around the parts)."""
+    import collections
+    import importlib
+
+    import sim_logger.mcap_log as log_mod
+    import sim_logger.patterns as pattern_mod
+    import sim_logger.world as world_mod
+
+    run_mod = importlib.import_module("sim_logger.run")
+    parts = [(world_mod.World, "execute", "simulation"), (world_mod.World, "scan", "simulation"),
+             (log_mod.RunLogWriter, "boundary", "writer: boundary"), (log_mod.RunLogWriter, "cmd_vels", "writer: cmd_vels"),
+             (log_mod.RunLogWriter, "action", "writer: action"), (log_mod.RunLogWriter, "close", "writer: close"),
+             (pattern_mod.Pairs, "next_action", "pattern"), (run_mod._ScanStats, "add", "scan statistics")]  # fmt: skip
+    spent: collections.Counter[str] = collections.Counter()
+    clock = time.process_time
+    originals = []
+    for owner, name, key in parts:
+        fn = getattr(owner, name)
+        originals.append((owner, name, fn))
+
+        def timed(*a: Any, _fn: Any = fn, _key: str = key, **k: Any) -> Any:
+            c = clock()
+            try:
+                return _fn(*a, **k)
+            finally:
+                spent[_key] += clock() - c
+
+        setattr(owner, name, timed)
+    try:
+        for _ in range(repeat):
+            spent.clear()
+            c = clock()
+            run("khepera-triangle-v1", "pairs", n, 1, tmp / "split.mcap", force=True)
+            total = clock() - c
+            rest = total - sum(spent.values())
+            print(f"  {1e6 * total / n:.0f} us per action: " + ", ".join(f"{k} {1e6 * v / n:.1f}" for k, v in spent.most_common())
+                  + f", the rest {1e6 * rest / n:.1f}")
+    finally:
+        for owner, name, fn in originals:
+            setattr(owner, name, fn)
+
+
 def _job(sid: str, pattern: str, n: int, seed: int, path: str) -> float:
     """CPU seconds of one logged run (in whichever process runs it)."""
     c = time.process_time()
@@ -182,8 +228,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer actions (a smoke run)")
     ap.add_argument("--repeat", type=int, default=5, help="interleaved repetitions of the logging-share measurement")
+    ap.add_argument("--split", action="store_true", help="only where a logged Khepera run's CPU goes, part by part (no bar)")
     args = ap.parse_args()
     scale = 0.1 if args.quick else 1.0
+    if args.split:
+        with tempfile.TemporaryDirectory() as d:
+            run("khepera-triangle-v1", "pairs", 50, 1, Path(d) / "warm.mcap", force=True)
+            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; khepera-triangle-v1, 5000 actions:")
+            in_run_split(5000, args.repeat, Path(d))
+        return 0
     print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("sim = World.execute + scan; per wall second and per CPU second of the process (= per core,")
     print("robust to other processes sharing the cores); logged = run() writing the MCAP log (wall).")
