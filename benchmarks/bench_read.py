@@ -190,7 +190,7 @@ def stages(path: Path, repeat: int) -> None:
     acc: collections.Counter[str] = collections.Counter()
     wrapped = [(mcap_fast, "_decompress", "zstd decompression"), (mcap_fast, "_check_tiling", "tiling check"),
                (mcap_fast, "_plan", "message-index plan"), (mcap_fast, "_records", "chunk records (decompression, CRC, tiling)"),
-               (mcap_fast._Gather, "flush", "decoding + state array"), (messages.ScanPrep, "_fill", "state array fill"),
+               (messages._Stream, "feed", "decoding + state array (every batch)"), (messages.ScanPrep, "_fill", "state array fill"),
                (mcap_fast, "read_summary", "summary")]  # fmt: skip
     originals = []
     for owner, name, key in wrapped:

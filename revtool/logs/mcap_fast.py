@@ -47,7 +47,7 @@ from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from revtool.logs.decode import Packed
 
-try:  # ISA-L's CRC-32 (the same checksum as zlib's, ~5x faster here: bench_read.py --stages)
+try:  # ISA-L's CRC-32: the same checksum as zlib's, several times faster
     from isal.isal_zlib import crc32
 except ImportError:  # pragma: no cover - isal is a dependency; zlib where it has no wheel
     from zlib import crc32
