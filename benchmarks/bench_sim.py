@@ -27,12 +27,15 @@ workers. The machine's load changes all of these; ``os.getloadavg()`` is printed
 from __future__ import annotations
 
 import argparse
+import collections
+import contextlib
 import functools
 import importlib
 import os
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -117,68 +120,14 @@ def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
     return {k: max(v) for k, v in rates.items()}
 
 
-def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
-    """(CPU s per action of the logged run, the share of it spent in ``World.execute`` +
-    ``World.scan``) for ``repeat`` logged Khepera runs: the simulation timed inside the very
-    run that logs it (the same actions, the same physics, the same moment of this noisy
-    machine), the CPU clock read around each call. Everything else — the pattern, the
-    writer, the run's bookkeeping and the timers themselves — counts as not simulation."""
-    import sim_logger.world as world_mod
-
-    spent = [0.0]
-    clock = time.process_time
-    execute, scan = world_mod.World.execute, world_mod.World.scan
-
-    def timed_execute(self: World, action: Any) -> Any:
-        c = clock()
-        try:
-            return execute(self, action)
-        finally:
-            spent[0] += clock() - c
-
-    def timed_scan(self: World, *, noise: bool = True) -> np.ndarray:
-        c = clock()
-        try:
-            return scan(self, noise=noise)
-        finally:
-            spent[0] += clock() - c
-
-    world_mod.World.execute, world_mod.World.scan = timed_execute, timed_scan  # type: ignore[method-assign]
-    try:
-        out = []
-        for _ in range(repeat):
-            spent[0] = 0.0
-            c = clock()
-            run("khepera-triangle-v1", "pairs", n, 1, tmp / "inrun.mcap", force=True)
-            total = clock() - c
-            out.append((total / n, spent[0] / total))
-        return out
-    finally:
-        world_mod.World.execute, world_mod.World.scan = execute, scan  # type: ignore[method-assign]
-
-
-def in_run_split(n: int, repeat: int, tmp: Path) -> None:
-    """``--split``: where a logged Khepera run's CPU goes, each part timed where ``run()``
-    calls it (the simulation, the writer's calls, the pattern, the scan statistics; "the
-    rest": the loop itself, file handling and the ~1 us of each timer around the parts)."""
-    import collections
-    import importlib
-
-    import sim_logger.mcap_log as log_mod
-    import sim_logger.patterns as pattern_mod
-    import sim_logger.world as world_mod
-
-    run_mod = importlib.import_module("sim_logger.run")
-    parts = [(world_mod.World, "execute", "simulation"), (world_mod.World, "scan", "simulation"),
-             (log_mod.RunLogWriter, "boundary", "writer: boundary"), (log_mod.RunLogWriter, "cmd_vels", "writer: cmd_vels"),
-             (log_mod.RunLogWriter, "action", "writer: action"), (log_mod.RunLogWriter, "close", "writer: close"),
-             (pattern_mod.Pairs, "next_action", "pattern"), (run_mod._ScanStats, "add", "scan statistics")]  # fmt: skip
+@contextlib.contextmanager
+def timed_parts(parts: list[tuple[Any, str, str]]) -> Iterator[collections.Counter[str]]:
+    """Within the block, each ``(owner, attribute, key)`` method adds the CPU seconds of its
+    calls to ``spent[key]`` (the Counter yielded): the parts of a run timed where it calls them."""
     spent: collections.Counter[str] = collections.Counter()
     clock = time.process_time
-    originals = []
-    for owner, name, key in parts:
-        fn = getattr(owner, name)
-        originals.append((owner, name, fn))
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
+    for (owner, name, fn), (_, _, key) in zip(originals, parts, strict=True):
 
         def timed(*a: Any, _fn: Any = fn, _key: str = key, **k: Any) -> Any:
             c = clock()
@@ -189,17 +138,50 @@ def in_run_split(n: int, repeat: int, tmp: Path) -> None:
 
         setattr(owner, name, timed)
     try:
-        for _ in range(repeat):
-            spent.clear()
-            c = clock()
-            run("khepera-triangle-v1", "pairs", n, 1, tmp / "split.mcap", force=True)
-            total = clock() - c
-            rest = total - sum(spent.values())
-            print(f"  {1e6 * total / n:.0f} us per action: " + ", ".join(f"{k} {1e6 * v / n:.1f}" for k, v in spent.most_common())
-                  + f", the rest {1e6 * rest / n:.1f}")
+        yield spent
     finally:
         for owner, name, fn in originals:
             setattr(owner, name, fn)
+
+
+def timed_runs(n: int, repeat: int, path: Path, parts: list[tuple[Any, str, str]]) -> Iterator[tuple[float, dict[str, float]]]:
+    """(CPU s of the run, CPU s per part) of ``repeat`` logged Khepera runs of ``n`` actions."""
+    with timed_parts(parts) as spent:
+        for _ in range(repeat):
+            spent.clear()
+            c = time.process_time()
+            run("khepera-triangle-v1", "pairs", n, 1, path, force=True)
+            yield time.process_time() - c, dict(spent)
+
+
+SIMULATION = [(World, "execute", "simulation"), (World, "scan", "simulation")]
+
+
+def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
+    """(CPU s per action of the logged run, the share of it spent in ``World.execute`` +
+    ``World.scan``) for ``repeat`` logged Khepera runs: the simulation timed inside the very
+    run that logs it (the same actions, the same physics, the same moment of this noisy
+    machine), the CPU clock read around each call. Everything else — the pattern, the
+    writer, the run's bookkeeping and the timers themselves — counts as not simulation."""
+    return [(total / n, spent["simulation"] / total) for total, spent in timed_runs(n, repeat, tmp / "inrun.mcap", SIMULATION)]
+
+
+def in_run_split(n: int, repeat: int, tmp: Path) -> None:
+    """``--split``: where a logged Khepera run's CPU goes, each part timed where ``run()``
+    calls it (the simulation, the writer's calls, the pattern, the scan statistics; "the
+    rest": the loop itself, file handling and the ~1 us of each timer around the parts)."""
+    import sim_logger.mcap_log as log_mod
+    import sim_logger.patterns as pattern_mod
+
+    parts = [*SIMULATION, (log_mod.RunLogWriter, "boundary", "writer: boundary"),
+             (log_mod.RunLogWriter, "cmd_vels", "writer: cmd_vels"), (log_mod.RunLogWriter, "action", "writer: action"),
+             (log_mod.RunLogWriter, "close", "writer: close"), (pattern_mod.Pairs, "next_action", "pattern"),
+             (RUN_MODULE._ScanStats, "add", "scan statistics")]  # fmt: skip
+    for total, spent in timed_runs(n, repeat, tmp / "split.mcap", parts):
+        rest = total - sum(spent.values())
+        print(f"  {1e6 * total / n:.0f} us per action: "
+              + ", ".join(f"{k} {1e6 * v / n:.1f}" for k, v in sorted(spent.items(), key=lambda kv: -kv[1]))
+              + f", the rest {1e6 * rest / n:.1f}")
 
 
 def _job(sid: str, pattern: str, n: int, seed: int, path: str) -> float:
