@@ -14,6 +14,7 @@ Bar (issue 18): >= 1.7x with 2 workers over 1, on 2 cores that nothing else uses
 average (1 min) before and after is printed, the bar only means something near 0.
 
     .venv/bin/python benchmarks/bench_read_many.py [--steps 20000] [--repeat 3] [--beams-421 4000]
+    .venv/bin/python benchmarks/bench_read_many.py --timeline   # each file's read, in the workers and alone
 """
 
 from __future__ import annotations
@@ -82,11 +83,51 @@ def compare(label: str, paths: list[Path], repeat: int) -> float:
     return one / two
 
 
+def _timed_read(path: Path, tm: object, progress: object) -> tuple[float, float, int, object]:
+    """``read_steps``'s per-file reader, with its wall-clock start and end and its process id."""
+    from revtool.logs.steps import _read_one
+
+    start = time.time()
+    table = _read_one(path, tm, progress)  # type: ignore[arg-type]
+    return start, time.time(), os.getpid(), table
+
+
+def timeline(paths: list[Path], repeat: int) -> None:
+    """``--timeline``: each file's read in the 2 worker processes (start and end, seconds from
+    the call, per worker), the gaps between a worker's reads, and the same files read one
+    after the other in this process: what the speed-up is made of."""
+    from revtool.logs import TopicMap
+    from revtool.parallel import parallel_map
+
+    tm = TopicMap()
+    parallel_map(_timed_read, paths, tm, None, workers=2)  # start the pool
+    for _ in range(repeat):
+        t0 = time.time()
+        got = parallel_map(_timed_read, paths, tm, None, workers=2)
+        wall = time.time() - t0
+        by_pid: dict[int, list[tuple[float, float]]] = {}
+        for start, end, pid, _ in got:
+            by_pid.setdefault(pid, []).append((start - t0, end - t0))
+        reads = [e - s for spans in by_pid.values() for s, e in spans]
+        gaps = [b[0] - a[1] for spans in by_pid.values() for a, b in zip(sorted(spans), sorted(spans)[1:], strict=False)]
+        t = time.perf_counter()
+        one = []
+        for p in paths:
+            s = time.perf_counter()
+            read_steps(p)
+            one.append(time.perf_counter() - s)
+        wall1 = time.perf_counter() - t
+        print(f"  2 workers {wall:.2f} s: a read {min(reads):.2f}-{max(reads):.2f} s in a worker, gaps between a worker's "
+              f"reads {1000 * min(gaps):.0f}-{1000 * max(gaps):.0f} ms; 1 worker {wall1:.2f} s: a read "
+              f"{min(one):.2f}-{max(one):.2f} s")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=20_000, help="actions per simulated Khepera log")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--beams-421", type=int, default=0, metavar="N", help="also 8 synthetic logs of N 421-beam scans")
+    ap.add_argument("--timeline", action="store_true", help="only each file's read time in the workers and in one process (no bar)")
     args = ap.parse_args(argv)
     print(f"cores: {os.cpu_count()}, load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory() as d:
@@ -94,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         t = time.perf_counter()
         paths = simulate(tmp, args.steps)
         print(f"simulated 8 x {args.steps} Khepera actions in {time.perf_counter() - t:.1f} s")
+        if args.timeline:
+            timeline(paths, args.repeat)
+            return 0
         speedup = compare("khepera-triangle-v1", paths, args.repeat)
         if args.beams_421:
             compare(f"421 beams x {args.beams_421} scans (synthetic)", synthetic(tmp, args.beams_421), args.repeat)

@@ -11,8 +11,9 @@ ratio is the logging bar (issue 18): logged actions per CPU second >= 80 % of si
 actions per CPU second (the logger keeps up with the simulation). The same ratio is also
 measured inside each logged run (``World.execute`` and ``World.scan`` timed where the run
 calls them: both sides the same actions at the same moment); on this machine, whose speed
-drifts by up to 2x from one second to the next, the separate loops' ratio swings by tens of
-points between runs of the same code, the in-run share by about one. Interleaved with those, the
+drifts (the same logged run took 263-352 us per action within one invocation), the separate
+loops' ratio swings by 10-20 points between runs of the same code, the in-run share by
+about one. Interleaved with those, the
 same ``run()`` with its MCAP writer replaced by one that writes nothing ("unlogged": pattern,
 simulation, scans, the run's summary statistics and file handling, no messages): logged /
 unlogged is the writer's own cost, unlogged / simulated the most the bar could read with a

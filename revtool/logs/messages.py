@@ -283,8 +283,8 @@ class StateArray:
     one ``madvise(MADV_POPULATE_WRITE)`` call per batch (:meth:`prepare`) before the batch
     is written. ``np.empty`` asks for transparent huge pages instead, which the kernel may
     have to compact memory for, fault by fault: ``bench_read.py --alloc`` (the benchmark's
-    337 MB array, right after another read freed its memory) measured np.empty 0.33-0.62 s
-    and this 0.24-0.31 s CPU while another job ran on the other core, but np.empty 0.12-0.31 s
+    337 MB array, right after another read freed its memory) measured np.empty 0.38-0.62 s
+    and this 0.24-0.30 s CPU while another job ran on the other core, but np.empty 0.12-0.31 s
     and this 0.23-0.32 s on an idle machine: steadier, not always cheaper; the reading bar's
     three consecutive runs need steady. Only the rows written are ever committed, as with
     ``np.empty``. Freed with its last view.
