@@ -37,7 +37,8 @@ def test_root_help_imports_no_command_module():
            "print(sorted(m for m in sys.modules if m.startswith('revtool.') or m.startswith('sim_logger') or m == 'numpy'))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     # revtool.interrupts (standard library only) is the signal handler installed before the imports;
-    # revtool.deferred_imports (standard library only) keeps typer's unused rich.markdown from loading
+    # revtool.deferred_imports (standard library only) keeps typer's unused rich.markdown and
+    # rich.traceback from loading
     assert out.stdout.strip() == "['revtool._version', 'revtool.cli', 'revtool.deferred_imports', 'revtool.errors', 'revtool.interrupts']"
 
 
@@ -79,3 +80,36 @@ def test_rich_markdown_stand_in_behaves_like_the_module():
     """revtool.deferred_imports defers rich.markdown (typer's unused markdown mode): using it still works."""
     out = subprocess.run([sys.executable, "-c", _DEFERRED], capture_output=True, text=True, check=True).stdout
     assert "Title" in out and "some text" in out
+
+
+_DEFERRED_TRACEBACK = """
+import sys
+import revtool.cli
+assert type(sys.modules["rich.traceback"]).__name__ == "_DeferredModule" and "pygments" not in sys.modules
+from rich.console import Console
+from rich.traceback import Traceback
+try:
+    1 / 0
+except ZeroDivisionError as exc:
+    tb = Traceback.from_exception(type(exc), exc, exc.__traceback__)  # a class attribute: the real class's
+import rich.traceback
+assert isinstance(tb, rich.traceback.Traceback) and type(sys.modules["rich.traceback"]).__name__ == "module"
+console = Console(width=80, record=True, color_system=None)
+console.print(tb)
+print(console.export_text())
+"""
+
+
+def test_rich_traceback_stand_in_behaves_like_the_module():
+    """typer's pretty exceptions (off in revtool) would still get a real rich Traceback."""
+    out = subprocess.run([sys.executable, "-c", _DEFERRED_TRACEBACK], capture_output=True, text=True, check=True).stdout
+    assert "ZeroDivisionError" in out and "division by zero" in out
+
+
+def test_root_help_loads_neither_deferred_module():
+    code = ("import contextlib, io, sys\nfrom revtool.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()): main(['--help'])\n"
+            "print(sorted(m for m in ('rich.markdown', 'rich.traceback', 'markdown_it', 'pygments') "
+            "if type(sys.modules.get(m)).__name__ == 'module'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -21,9 +21,9 @@ import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from typing import Annotated, Any  # noqa: E402
 
-from revtool.deferred_imports import defer_rich_markdown  # noqa: E402
+from revtool.deferred_imports import defer_rich_help_imports  # noqa: E402
 
-defer_rich_markdown()  # typer's help imports it for a markup mode revtool does not use
+defer_rich_help_imports()  # typer's help imports rich.markdown and rich.traceback, which revtool does not use
 
 import typer  # noqa: E402
 import typer._click as click  # noqa: E402  (typer >= 0.29 vendors click)
@@ -58,7 +58,22 @@ def command_doc(module: str) -> str:
     import ast
     from pathlib import Path
 
-    tree = ast.parse((Path(__file__).parent / f"{module}.py").read_text(encoding="utf-8"))
+    source = (Path(__file__).parent / f"{module}.py").read_text(encoding="utf-8")
+    # Parse only the function's head up to the end of its docstring (a tenth of the module):
+    # a function whose body is its docstring is valid Python. The whole module if that fails.
+    start = source.find("\ndef command(")
+    opening = source.find('"""', start)
+    closing = source.find('"""', opening + 3)
+    if min(start, opening, closing) >= 0:
+        try:
+            head = ast.parse(source[start + 1:closing + 3])
+        except SyntaxError:
+            pass
+        else:
+            node = head.body[0]
+            if isinstance(node, ast.FunctionDef) and (doc := ast.get_docstring(node)) is not None:
+                return doc
+    tree = ast.parse(source)
     for node in tree.body:
         if isinstance(node, ast.FunctionDef) and node.name == "command":
             return ast.get_docstring(node) or ""
