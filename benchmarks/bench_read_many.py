@@ -7,8 +7,11 @@ worker processes (joblib/loky, one file per process, the tables joined in input 
 interleaved, best of ``--repeat`` each, and prints the speed-up and the tables' equality.
 The first 2-worker call starts the process pool; its time is printed apart ("cold", what
 one ``revtool learn -j 2`` pays) and the best of the later calls ("warm", pool running) is
-the one the bar takes. ``--beams-421`` also reads 8 synthetic 421-beam logs (the Scitos
-room laser), where sending the bigger tables back from the workers costs more.
+the one the bar takes. On the Khepera logs it also times the same reads with no pool (two
+forked processes, each reading every other file and sending nothing back): the most 2
+workers can give on this machine, whatever the pool does. ``--beams-421`` also reads 8
+synthetic 421-beam logs (the Scitos room laser), where sending the bigger tables back from
+the workers costs more.
 
 Bar (issue 18): >= 1.7x with 2 workers over 1, on 2 cores that nothing else uses: the load
 average (1 min) before and after is printed, the bar only means something near 0.
@@ -67,7 +70,7 @@ def timed(paths: list[Path], workers: int) -> tuple[float, object]:
     return time.perf_counter() - t, table
 
 
-def compare(label: str, paths: list[Path], repeat: int) -> float:
+def compare(label: str, paths: list[Path], repeat: int, no_pool: bool = False) -> float:
     cold, t2 = timed(paths, 2)
     one, two = math.inf, math.inf
     for _ in range(repeat):
@@ -80,7 +83,46 @@ def compare(label: str, paths: list[Path], repeat: int) -> float:
     print(f"{label}: 8 logs, {size:.0f} MB, {len(t1)} steps (same table: {same})")  # type: ignore[arg-type]
     print(f"  1 worker {one:.2f} s; 2 workers {two:.2f} s warm, {cold:.2f} s cold (pool start-up included)")
     print(f"  speed-up 2 workers / 1: {one / two:.2f}x warm, {one / cold:.2f}x cold")
+    if no_pool:
+        ceiling(paths, repeat, one)
     return one / two
+
+
+def _read_half(paths: list[Path], start: object, done: object) -> None:
+    """In a forked child: read ``paths`` one after the other once ``start`` is set."""
+    from revtool.logs import TopicMap
+    from revtool.logs.steps import _read_one
+
+    tm = TopicMap()
+    _read_one(paths[0], tm, None)  # this process's imports and parse caches, as in a warm pool
+    start.wait()  # type: ignore[attr-defined]
+    for p in paths:
+        _read_one(p, tm, None)
+    done.put(time.perf_counter())  # type: ignore[attr-defined]
+
+
+def ceiling(paths: list[Path], repeat: int, one: float) -> float:
+    """What 2 processes can do on this machine with no pool at all: two forked processes,
+    started together, each reading every other file and sending nothing back; best of
+    ``repeat``. Its ratio to 1 worker is the most any 2-worker pool could reach here."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    best = math.inf
+    for _ in range(repeat):
+        start, done = ctx.Event(), ctx.Queue()
+        procs = [ctx.Process(target=_read_half, args=(paths[k::2], start, done)) for k in range(2)]
+        for proc in procs:
+            proc.start()
+        time.sleep(1.0)  # both children past their warm-up read
+        t0 = time.perf_counter()
+        start.set()
+        ends = [done.get() for _ in procs]
+        for proc in procs:
+            proc.join()
+        best = min(best, max(ends) - t0)
+    print(f"  no pool (2 forked processes, 4 files each, nothing sent back): {best:.2f} s, {one / best:.2f}x over 1 worker")
+    return one / best
 
 
 def _timed_read(path: Path, tm: object, progress: object) -> tuple[float, float, int, object]:
@@ -138,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.timeline:
             timeline(paths, args.repeat)
             return 0
-        speedup = compare("khepera-triangle-v1", paths, args.repeat)
+        speedup = compare("khepera-triangle-v1", paths, args.repeat, no_pool=True)
         if args.beams_421:
             compare(f"421 beams x {args.beams_421} scans (synthetic)", synthetic(tmp, args.beams_421), args.repeat)
     ok = speedup >= BAR

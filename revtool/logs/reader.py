@@ -19,6 +19,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from revtool.errors import LogError, RevtoolError
+from revtool.logs import parse_cache
+
+parse_cache.install()  # each message definition and QoS text parsed once per process, not per file
 
 ROS1_MAGIC = b"#ROSBAG V2.0"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
