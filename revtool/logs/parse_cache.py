@@ -3,8 +3,8 @@
 Opening a log with ``AnyReader`` parses every connection's message definition (rosbags'
 PEG parser) and, in ROS 2 bags and MCAP files, its QoS profiles (a YAML document per
 channel, read with ruamel.yaml). Logs of one robot carry the same texts, file after file:
-on the simulator's 8-channel logs this was 0.1 s of a 0.3 s read of a 20 000-step log
-(``benchmarks/bench_read_many.py`` reads 8 of them). :func:`install` puts memoized versions
+on the simulator's 8-channel logs, about a sixth of the CPU of reading a 20 000-step log
+(``benchmarks/bench_open.py`` times both). :func:`install` puts memoized versions
 of those parsers where rosbags looks them up: each distinct text is parsed once per process
 and every later file gets a copy of the result. Nothing else changes: a text that fails to
 parse is not cached (it raises again, the same error, for every file), definitions are keyed
