@@ -1,7 +1,7 @@
 """Simulator throughput: actions per second per core, logging's share, and 2 workers over 1.
 
     .venv/bin/python benchmarks/bench_sim.py [--quick]
-    .venv/bin/python benchmarks/bench_sim.py --split    # where a logged run's CPU goes
+    .venv/bin/python benchmarks/bench_sim.py --split    # where a logged run's time goes
 
 For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per action, one
 process = one core) and the full ``run()`` including MCAP logging, both per CPU second of
@@ -13,7 +13,8 @@ measured inside each logged run (``World.execute`` and ``World.scan`` timed wher
 calls them: both sides the same actions at the same moment); on this machine, whose speed
 drifts (the same logged run took 263-352 us per action within one invocation), the separate
 loops' ratio swings by 10-20 points between runs of the same code, the in-run share by
-about one. Interleaved with those, the
+about one; the same in-run share with a writer that writes nothing follows (the ceiling of
+that share), with the cost of one read of the CPU clock. Interleaved with the separate loops, the
 same ``run()`` with its MCAP writer replaced by one that writes nothing ("unlogged": pattern,
 simulation, scans, the run's summary statistics and file handling, no messages): logged /
 unlogged is the writer's own cost, unlogged / simulated the most the bar could read with a
@@ -32,6 +33,7 @@ import collections
 import contextlib
 import functools
 import importlib
+import math
 import os
 import sys
 import tempfile
@@ -122,11 +124,11 @@ def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
 
 
 @contextlib.contextmanager
-def timed_parts(parts: list[tuple[Any, str, str]]) -> Iterator[collections.Counter[str]]:
-    """Within the block, each ``(owner, attribute, key)`` method adds the CPU seconds of its
-    calls to ``spent[key]`` (the Counter yielded): the parts of a run timed where it calls them."""
+def timed_parts(parts: list[tuple[Any, str, str]], clock: Any = time.process_time) -> Iterator[collections.Counter[str]]:
+    """Within the block, each ``(owner, attribute, key)`` method adds the seconds of ``clock``
+    (CPU time by default) its calls take to ``spent[key]`` (the Counter yielded): the parts of
+    a run timed where it calls them."""
     spent: collections.Counter[str] = collections.Counter()
-    clock = time.process_time
     originals = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
     for (owner, name, fn), (_, _, key) in zip(originals, parts, strict=True):
 
@@ -145,14 +147,15 @@ def timed_parts(parts: list[tuple[Any, str, str]]) -> Iterator[collections.Count
             setattr(owner, name, fn)
 
 
-def timed_runs(n: int, repeat: int, path: Path, parts: list[tuple[Any, str, str]]) -> Iterator[tuple[float, dict[str, float]]]:
-    """(CPU s of the run, CPU s per part) of ``repeat`` logged Khepera runs of ``n`` actions."""
-    with timed_parts(parts) as spent:
+def timed_runs(n: int, repeat: int, path: Path, parts: list[tuple[Any, str, str]], clock: Any = time.process_time
+               ) -> Iterator[tuple[float, dict[str, float]]]:
+    """(``clock`` s of the run, of each part) of ``repeat`` logged Khepera runs of ``n`` actions."""
+    with timed_parts(parts, clock) as spent:
         for _ in range(repeat):
             spent.clear()
-            c = time.process_time()
+            c = clock()
             run("khepera-triangle-v1", "pairs", n, 1, path, force=True)
-            yield time.process_time() - c, dict(spent)
+            yield clock() - c, dict(spent)
 
 
 SIMULATION = [(World, "execute", "simulation"), (World, "scan", "simulation")]
@@ -167,10 +170,36 @@ def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
     return [(total / n, spent["simulation"] / total) for total, spent in timed_runs(n, repeat, tmp / "inrun.mcap", SIMULATION)]
 
 
+def in_run_share_unlogged(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
+    """:func:`in_run_share` with :class:`NullWriter` in place of the MCAP writer: the most the
+    in-run share can read with a writer that cost nothing (the pattern, the scan statistics,
+    the loop and the timers stay)."""
+    real = RUN_MODULE.RunLogWriter
+    RUN_MODULE.RunLogWriter = NullWriter
+    try:
+        return in_run_share(n, repeat, tmp)
+    finally:
+        RUN_MODULE.RunLogWriter = real
+
+
+def clock_read_us(clock: Any = time.process_time, k: int = 20_000) -> float:
+    """Microseconds one read of ``clock`` costs (the CPU clock is a system call on this VM)."""
+    best = math.inf
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(k):
+            clock()
+        best = min(best, time.perf_counter() - t)
+    return 1e6 * best / k
+
+
 def in_run_split(n: int, repeat: int, tmp: Path) -> None:
-    """``--split``: where a logged Khepera run's CPU goes, each part timed where ``run()``
+    """``--split``: where a logged Khepera run's time goes, each part timed where ``run()``
     calls it (the simulation, the writer's calls, the pattern, the scan statistics; "the
-    rest": the loop itself, file handling and the ~1 us of each timer around the parts)."""
+    rest": the loop itself, file handling and the timers around the parts). Wall time
+    (``time.perf_counter``, a tenth of a microsecond a read): on this VM a read of the CPU
+    clock costs about 2 us, which the 16 reads per action would add to the parts they time;
+    on an idle machine wall time is the CPU time of this process."""
     import sim_logger.mcap_log as log_mod
     import sim_logger.patterns as pattern_mod
 
@@ -178,7 +207,7 @@ def in_run_split(n: int, repeat: int, tmp: Path) -> None:
              (log_mod.RunLogWriter, "cmd_vels", "writer: cmd_vels"), (log_mod.RunLogWriter, "action", "writer: action"),
              (log_mod.RunLogWriter, "close", "writer: close"), (pattern_mod.Pairs, "next_action", "pattern"),
              (RUN_MODULE._ScanStats, "add", "scan statistics")]  # fmt: skip
-    for total, spent in timed_runs(n, repeat, tmp / "split.mcap", parts):
+    for total, spent in timed_runs(n, repeat, tmp / "split.mcap", parts, clock=time.perf_counter):
         rest = total - sum(spent.values())
         print(f"  {1e6 * total / n:.0f} us per action: "
               + ", ".join(f"{k} {1e6 * v / n:.1f}" for k, v in sorted(spent.items(), key=lambda kv: -kv[1]))
@@ -260,6 +289,10 @@ def main() -> int:
               f"separate loops above drift with this machine's speed): run {', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} "
               f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median "
               f"{100 * median:.1f} % -> {'PASS' if median >= 0.8 else 'FAIL'}")
+        null = in_run_share_unlogged(n, args.repeat, tmp)
+        print(f"  the same with a writer that writes nothing (the ceiling): run {', '.join(f'{1e6 * x[0]:.0f}' for x in null)} "
+              f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in null)} %; one read of the CPU clock "
+              f"costs {clock_read_us():.2f} us here (4 reads per action, about half of them inside the simulation's time)")
         n = max(500, int(8_000 * scale))
         t1, t2, c1, c2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
         speedup = t1 / t2

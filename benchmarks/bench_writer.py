@@ -8,8 +8,9 @@ second of this process, best of the repeats: the simulation (``execute`` + ``sca
 while recording), the whole writer, and its parts: the calls (framing and packing the
 records into the chunk buffer), the chunk builder's ``end()`` (message offsets, channel ids
 and log times of the chunk's records) and the rest of finishing the chunks in mcap's writer
-(zstd, CRC, message indexes, statistics; the summary at ``close``). The writer's share of the
-simulation's cost is the ratio printed: the logging bar (logged >= 80 % of simulated actions
+(zstd, CRC, message indexes, statistics; the summary at ``close``), then zstd and the chunk
+CRC alone on the log's chunks, with the alternatives (zstd level 1, ISA-L's CRC). The
+writer's share of the simulation's cost is the ratio printed: the logging bar (logged >= 80 % of simulated actions
 per CPU second) needs the writer and the rest of ``run()`` together below 25 % of it. The
 replay has the writer alone on the core; ``bench_sim.py`` measures it inside ``run()``.
 
@@ -93,6 +94,46 @@ def replay(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any]) -> d
     return out
 
 
+def chunk_costs(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any], n: int) -> None:
+    """What finishing the chunks costs, part by part, per action: the replay's log read back,
+    every chunk decompressed, then zstd at level 3 (what mcap's writer uses: these bytes) and
+    level 1 (other bytes), and the chunk CRC with zlib (mcap's writer) and ISA-L, CPU, best of 5."""
+    import zlib
+
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    buf = io.BytesIO()
+    with RunLogWriter(buf, setup["run_info"], scan_frame=setup["scan_frame"], static_transforms=setup["static_transforms"]) as log:
+        for name, args in calls:
+            getattr(log, name)(*args)
+    buf.seek(0)
+    chunks = [r for r in StreamReader(buf, emit_chunks=True).records if isinstance(r, Chunk)]
+    data = [zstandard.ZstdDecompressor().decompress(c.data, max_output_size=c.uncompressed_size) for c in chunks]
+
+    def best(fn: Any) -> float:
+        out = float("inf")
+        for _ in range(5):
+            c = time.process_time()
+            for d in data:
+                fn(d)
+            out = min(out, time.process_time() - c)
+        return 1e6 * out / n
+
+    parts = {"zstd level 3": best(zstandard.ZstdCompressor(level=3).compress),
+             "zstd level 1": best(zstandard.ZstdCompressor(level=1).compress), "CRC-32 zlib": best(zlib.crc32)}
+    try:
+        from isal import isal_zlib
+
+        parts["CRC-32 ISA-L"] = best(isal_zlib.crc32)
+    except ImportError:  # pragma: no cover - isal is a dependency
+        pass
+    size = sum(len(d) for d in data) / len(data) / 1e6
+    print(f"  finishing the chunks ({len(data)} chunks of {size:.2f} MB uncompressed), per action: "
+          + ", ".join(f"{k} {v:.2f} us" for k, v in parts.items()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--actions", type=int, default=5000)
@@ -110,6 +151,7 @@ def main() -> int:
     print(f"  simulation (timed once, while recording) {sim_us:.1f} us; writer {us['total']:.1f} us = calls {us['total'] - us['finish']:.1f} + chunk "
           f"builder end() {us['end']:.1f} + compression, CRC, indexes, summary {us['finish'] - us['end']:.1f}")
     print(f"  writer / simulation: {100 * us['total'] / sim_us:.0f} % (the logging bar needs writer + the rest of run() <= 25 %)")
+    chunk_costs(calls, setup, n)
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
