@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.convert.converter import convert
 from rosbags.highlevel import AnyReader
+from timing import timed_parts
 
 from revtool.logs import read_steps
 from revtool.logs.messages import StateArray, alloc_states
@@ -183,29 +184,13 @@ def stages(path: Path, repeat: int) -> None:
     """CPU seconds of each stage of ``read_steps(path)`` (``--stages``): the fast path's
     functions wrapped with timers, one read after another (first alone, then each right after
     a raw iteration, as in the interleaved runs), with the read's user and kernel time."""
-    import collections
-
     from revtool.logs import mcap_fast, messages
 
-    acc: collections.Counter[str] = collections.Counter()
     wrapped = [(mcap_fast, "_decompress", "zstd decompression"), (mcap_fast, "_check_tiling", "tiling check"),
                (mcap_fast, "_plan", "message-index plan"), (mcap_fast, "_records", "chunk records (decompression, CRC, tiling)"),
                (messages._Stream, "feed", "decoding + state array (every batch)"), (messages.ScanPrep, "_fill", "state array fill"),
                (mcap_fast, "read_summary", "summary")]  # fmt: skip
-    originals = []
-    for owner, name, key in wrapped:
-        fn = getattr(owner, name)
-        originals.append((owner, name, fn))
-
-        def timed_fn(*a: object, _fn: object = fn, _key: str = key, **k: object) -> object:
-            c = time.process_time()
-            try:
-                return _fn(*a, **k)  # type: ignore[operator]
-            finally:
-                acc[_key] += time.process_time() - c
-
-        setattr(owner, name, timed_fn)
-    try:
+    with timed_parts(wrapped) as acc:
         for i in range(repeat + 1):
             when = "alone"
             if i:
@@ -217,9 +202,6 @@ def stages(path: Path, repeat: int) -> None:
             b = os.times()
             print(f"stages of one read ({when}): user {b.user - a.user:.2f} s, kernel {b.system - a.system:.2f} s; "
                   + ", ".join(f"{k} {v:.2f}" for k, v in acc.items()))
-    finally:
-        for owner, name, fn in originals:
-            setattr(owner, name, fn)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,8 +29,6 @@ workers. The machine's load changes all of these; ``os.getloadavg()`` is printed
 from __future__ import annotations
 
 import argparse
-import collections
-import contextlib
 import functools
 import importlib
 import math
@@ -43,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from timing import timed_parts
 
 from sim_logger import World, make_pattern, run
 
@@ -121,30 +120,6 @@ def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
         rates["log"].append(logged_rate(sid, pattern, n, tmp / "share.mcap")[1])
         rates["none"].append(rate_with(uncompressed, sid, pattern, n, tmp / "none.mcap"))
     return {k: max(v) for k, v in rates.items()}
-
-
-@contextlib.contextmanager
-def timed_parts(parts: list[tuple[Any, str, str]], clock: Any = time.process_time) -> Iterator[collections.Counter[str]]:
-    """Within the block, each ``(owner, attribute, key)`` method adds the seconds of ``clock``
-    (CPU time by default) its calls take to ``spent[key]`` (the Counter yielded): the parts of
-    a run timed where it calls them."""
-    spent: collections.Counter[str] = collections.Counter()
-    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
-    for (owner, name, fn), (_, _, key) in zip(originals, parts, strict=True):
-
-        def timed(*a: Any, _fn: Any = fn, _key: str = key, **k: Any) -> Any:
-            c = clock()
-            try:
-                return _fn(*a, **k)
-            finally:
-                spent[_key] += clock() - c
-
-        setattr(owner, name, timed)
-    try:
-        yield spent
-    finally:
-        for owner, name, fn in originals:
-            setattr(owner, name, fn)
 
 
 def timed_runs(n: int, repeat: int, path: Path, parts: list[tuple[Any, str, str]], clock: Any = time.process_time
