@@ -13,42 +13,18 @@ rosbags' own put back; prints each and the ratio.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
-
-import rosbags.highlevel.anyreader as anyreader
-import rosbags.typesys as typesys
 
 from revtool.logs import TopicMap, parse_cache
 from revtool.logs.reader import open_log
 from revtool.logs.steps import _read_one
 from sim_logger import run
-
-
-@contextlib.contextmanager
-def rosbags_own_parsers() -> Iterator[None]:
-    """rosbags' parsers back in place for the block (what reading was before the cache)."""
-    saved: dict[Any, dict[str, Any]] = {anyreader: {n: getattr(anyreader, n) for n in ("get_types_from_msg", "get_types_from_idl")}}
-    anyreader.get_types_from_msg = typesys.get_types_from_msg  # type: ignore[attr-defined]
-    anyreader.get_types_from_idl = typesys.get_types_from_idl  # type: ignore[attr-defined]
-    from rosbags.rosbag2.metadata import parse_qos
-
-    for module in parse_cache._qos_modules():
-        saved[module] = {"parse_qos": module.parse_qos}
-        module.parse_qos = parse_qos
-    try:
-        yield
-    finally:
-        for module, names in saved.items():
-            for name, value in names.items():
-                setattr(module, name, value)
 
 
 def cpu(fn: Callable[[], object]) -> float:
@@ -84,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeat):
             best["open cached"] = min(best["open cached"], cpu(open_all))
             best["read cached"] = min(best["read cached"], cpu(read_all))
-            with rosbags_own_parsers():
+            with parse_cache.rosbags_own():
                 best["open rosbags"] = min(best["open rosbags"], cpu(open_all))
                 best["read rosbags"] = min(best["read rosbags"], cpu(read_all))
     print(f"{args.logs} Khepera logs of {args.steps} actions, CPU s, best of {args.repeat}:")

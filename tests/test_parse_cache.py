@@ -41,6 +41,14 @@ def test_installed_where_rosbags_looks():
     assert anyreader.get_types_from_msg is parse_cache.types_from_msg
 
 
+def test_rosbags_own_puts_back_what_install_replaced():
+    memoized_qos = storage_mcap.parse_qos
+    with parse_cache.rosbags_own():
+        assert anyreader.get_types_from_msg is original_types_from_msg
+        assert storage_mcap.parse_qos is original_parse_qos
+    assert anyreader.get_types_from_msg is parse_cache.types_from_msg and storage_mcap.parse_qos is memoized_qos
+
+
 def test_second_log_parses_nothing_again(tmp_path):
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     sim_logger.run("khepera-triangle-v1", "pairs", 30, 1, a)

@@ -15,8 +15,9 @@ tuples), so one reader cannot change what the next one gets.
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import rosbags.highlevel.anyreader as _anyreader
@@ -72,15 +73,32 @@ def _qos_modules() -> list[Any]:
     return modules
 
 
+_REPLACED: list[tuple[Any, str, Any, Any]] = []
+"""(module, name, rosbags' function, the memoized one) for each name :func:`install` replaced."""
+
+
 def install() -> None:
     """Put the memoized parsers in place (once; later calls do nothing)."""
-    if getattr(_anyreader, "_revtool_parse_cache", False):
+    if _REPLACED:
         return
-    _anyreader.get_types_from_msg = types_from_msg  # type: ignore[attr-defined]
-    _anyreader.get_types_from_idl = types_from_idl  # type: ignore[attr-defined]
-    for module in _qos_modules():
-        module.parse_qos = _memoized_qos(module.parse_qos)
-    _anyreader._revtool_parse_cache = True  # type: ignore[attr-defined]
+    memoized = [(_anyreader, "get_types_from_msg", types_from_msg), (_anyreader, "get_types_from_idl", types_from_idl)]
+    memoized += [(module, "parse_qos", _memoized_qos(module.parse_qos)) for module in _qos_modules()]
+    for module, name, fn in memoized:
+        _REPLACED.append((module, name, getattr(module, name), fn))
+        setattr(module, name, fn)
+
+
+@contextlib.contextmanager
+def rosbags_own() -> Iterator[None]:
+    """rosbags' own parsers back in place for the block (``benchmarks/bench_open.py`` times
+    reading with and without the cache in one run)."""
+    for module, name, original, _ in _REPLACED:
+        setattr(module, name, original)
+    try:
+        yield
+    finally:
+        for module, name, _, fn in _REPLACED:
+            setattr(module, name, fn)
 
 
 def cache_info() -> dict[str, Any]:
@@ -92,4 +110,4 @@ def cache_info() -> dict[str, Any]:
     return info
 
 
-__all__ = ["CACHE_SIZE", "cache_info", "install", "types_from_idl", "types_from_msg"]
+__all__ = ["CACHE_SIZE", "cache_info", "install", "rosbags_own", "types_from_idl", "types_from_msg"]
