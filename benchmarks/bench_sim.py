@@ -29,6 +29,7 @@ workers. The machine's load changes all of these; ``os.getloadavg()`` is printed
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import importlib
 import math
@@ -96,14 +97,21 @@ class NullWriter:
         pass
 
 
-def rate_with(writer: object, sid: str, pattern: str, n: int, out: Path) -> float:
-    """Actions per CPU second of ``run()`` with ``writer`` in place of ``RunLogWriter``."""
+@contextlib.contextmanager
+def writer_in_place(writer: object) -> Iterator[None]:
+    """``run()`` writes with ``writer`` instead of ``RunLogWriter`` within the block."""
     real = RUN_MODULE.RunLogWriter
     RUN_MODULE.RunLogWriter = writer
     try:
-        return logged_rate(sid, pattern, n, out)[1]
+        yield
     finally:
         RUN_MODULE.RunLogWriter = real
+
+
+def rate_with(writer: object, sid: str, pattern: str, n: int, out: Path) -> float:
+    """Actions per CPU second of ``run()`` with ``writer`` in place of ``RunLogWriter``."""
+    with writer_in_place(writer):
+        return logged_rate(sid, pattern, n, out)[1]
 
 
 def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
@@ -149,12 +157,8 @@ def in_run_share_unlogged(n: int, repeat: int, tmp: Path) -> list[tuple[float, f
     """:func:`in_run_share` with :class:`NullWriter` in place of the MCAP writer: the most the
     in-run share can read with a writer that cost nothing (the pattern, the scan statistics,
     the loop and the timers stay)."""
-    real = RUN_MODULE.RunLogWriter
-    RUN_MODULE.RunLogWriter = NullWriter
-    try:
+    with writer_in_place(NullWriter):
         return in_run_share(n, repeat, tmp)
-    finally:
-        RUN_MODULE.RunLogWriter = real
 
 
 def clock_read_us(clock: Any = time.process_time, k: int = 20_000) -> float:
