@@ -258,9 +258,11 @@ def _run_local(jobs: list[Job], parts: dict[Path, Path], workers: int, force: bo
                 _check_stop()
             yield s.to_dict()
         return
-    from joblib import Parallel, delayed
+    from joblib import delayed
 
-    par = Parallel(n_jobs=min(workers, len(jobs)), return_as="generator_unordered")
+    from revtool.parallel import process_pool
+
+    par = process_pool(min(workers, len(jobs)), return_as="generator_unordered")
     calls = (delayed(run)(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
                           force=force, part_path=parts[j.path], **_style_kwargs(j)) for j in jobs)
     for s in par(calls):

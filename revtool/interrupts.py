@@ -4,7 +4,8 @@ Every revtool command is stopped the same way (README "Reliability"): SIGINT (Ct
 SIGTERM both raise :class:`KeyboardInterrupt` in the main thread, so ``finally`` blocks and
 :class:`revtool.outputs.Outputs` remove temporaries, and the CLI prints
 ``error: interrupted`` and exits 130. joblib's process pool (loky) keeps idle workers for
-reuse; :func:`stop_workers` kills them so no child outlives an interrupted command.
+reuse; :func:`stop_workers` kills them so no child outlives an interrupted command, and
+:func:`shield_worker_starts` starts them deaf to Ctrl-C, which only the command handles.
 
 This module imports only small standard-library modules: ``revtool.cli`` installs
 :func:`exit_while_importing` as its very first statement, before the heavy imports.
@@ -128,6 +129,43 @@ def deferred() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+_LOKY_FORK_EXEC = "joblib.externals.loky.backend.fork_exec"
+
+
+def _spawn_without_sigint(fork_exec: Any) -> Any:
+    def spawn(*args: Any, **kwargs: Any) -> Any:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return fork_exec(*args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+    spawn.revtool_shielded = True  # type: ignore[attr-defined]
+    return spawn
+
+
+def shield_worker_starts() -> None:
+    """Start joblib's loky workers with SIGINT blocked (idempotent; call before a pool starts).
+
+    Ctrl-C in a terminal reaches the whole process group. A worker whose interpreter is
+    still starting when it arrives dies in its start-up with a "Fatal Python error" and a
+    traceback on the command's stderr. loky spawns each worker with fork and exec from
+    whichever thread needs one; the calling thread now blocks SIGINT around that call, the
+    worker inherits the mask through exec, and nothing in a worker unblocks it. So only the
+    command sees Ctrl-C: it stops and kills the workers (:func:`stop_workers`). SIGTERM keeps
+    its default action in the workers. A loky without this function is left as it is.
+    """
+    import importlib
+
+    try:
+        mod = importlib.import_module(_LOKY_FORK_EXEC)
+    except ImportError:
+        return
+    fork_exec = getattr(mod, "fork_exec", None)
+    if fork_exec is not None and not getattr(fork_exec, "revtool_shielded", False):
+        mod.fork_exec = _spawn_without_sigint(fork_exec)  # type: ignore[attr-defined]
+
+
 def stop_workers() -> None:
     """Kill joblib's reusable loky workers (if any were started); they hold no results we keep."""
     mod = sys.modules.get("joblib.externals.loky.reusable_executor")
@@ -143,5 +181,5 @@ def stop_workers() -> None:
         pass
 
 
-__all__ = ["EXIT_INTERRUPTED", "deferred", "exit_while_importing", "handled", "install_handlers", "restore", "stop_requested",
-           "stop_workers", "stopping"]
+__all__ = ["EXIT_INTERRUPTED", "deferred", "exit_while_importing", "handled", "install_handlers", "restore",
+           "shield_worker_starts", "stop_requested", "stop_workers", "stopping"]

@@ -41,6 +41,17 @@ def check_workers(workers: int, executor: str = "local", scheduler: str | None =
         raise UsageError(f"--workers: must be an integer >= 1, got {workers!r}")
 
 
+def process_pool(n_jobs: int, return_as: str = "generator") -> Any:
+    """``joblib.Parallel(n_jobs, return_as=...)`` on loky worker processes that start deaf to
+    Ctrl-C (:func:`revtool.interrupts.shield_worker_starts`): every revtool pool is made here."""
+    from joblib import Parallel
+
+    from revtool.interrupts import shield_worker_starts
+
+    shield_worker_starts()
+    return Parallel(n_jobs=n_jobs, return_as=return_as)
+
+
 def _guarded(fn: Callable[..., T], path: Any, *args: Any) -> tuple[bool, Any]:
     """Run in a worker: a revtool error comes back as a value, so the parent can raise the
     first one in input order (a raised error would abort the pool at whichever came first)."""
@@ -51,9 +62,9 @@ def _guarded(fn: Callable[..., T], path: Any, *args: Any) -> tuple[bool, Any]:
 
 
 def _local(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], workers: int) -> Iterator[tuple[bool, Any]]:
-    from joblib import Parallel, delayed
+    from joblib import delayed
 
-    par = Parallel(n_jobs=min(workers, len(paths)), return_as="generator")
+    par = process_pool(min(workers, len(paths)))
     yield from par(delayed(_guarded)(fn, p, *args) for p in paths)
 
 
@@ -104,4 +115,4 @@ def parallel_map(fn: Callable[..., T], paths: Sequence[Path | str], *args: Any, 
     return out
 
 
-__all__ = ["EXECUTORS", "check_workers", "dask_client", "parallel_map"]
+__all__ = ["EXECUTORS", "check_workers", "dask_client", "parallel_map", "process_pool"]

@@ -464,6 +464,47 @@ def test_a_signal_stops_the_workers_and_removes_temporaries(tmp_path, case):
     assert not (tmp_path / "out").exists()  # the folder it created for the outputs is gone too
 
 
+def test_ctrl_c_while_the_workers_start_prints_only_the_error_line(tmp_path):
+    """Item 6: Ctrl-C to the whole group the moment loky has started the workers, while their
+    interpreters may still be starting (without the blocked SIGINT, 7 of 20 such stops printed a
+    worker's "Fatal Python error" and traceback): each round, error: interrupted and nothing else."""
+    for k, delay in enumerate((0.0, 0.005, 0.01, 0.02)):
+        folder = tmp_path / str(k)
+        folder.mkdir()
+        proc = _spawn("collect", "--scenario", K, "--steps", "4000", "--runs", "2", "--workers", "2", "-o", "out", "-q",
+                      cwd=folder, start_new_session=True)
+        _wait(lambda p=proc, n=3 + k % 2: len(_session(p.pid)) >= n, proc)  # the tracker, then one or two workers
+        time.sleep(delay)
+        code, err = _stop(proc, signal.SIGINT, group=True)
+        assert "Fatal Python error" not in err, err
+        _assert_clean_stop(proc, code, err, folder)
+
+
+def _signal_mask(name: str) -> tuple[str, int, int]:
+    """In a pool worker: its pid and its blocked-signal mask (/proc SigBlk)."""
+    status = Path("/proc/self/status").read_text()
+    blocked = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigBlk:")), 16)
+    return name, os.getpid(), blocked
+
+
+def test_pool_workers_start_with_sigint_blocked():
+    """Item 6: Ctrl-C reaches the whole process group; a worker still starting its interpreter
+    when it arrives printed "Fatal Python error: init_sys_streams" and a traceback (CI, stop 23).
+    Every revtool pool starts its workers with SIGINT blocked, so only the command handles it."""
+    from revtool.interrupts import stop_workers
+    from revtool.parallel import parallel_map
+
+    stop_workers()  # workers an earlier test started in this process are not this pool's
+    try:
+        rows = parallel_map(_signal_mask, ["a", "b", "c", "d"], workers=2)
+    finally:
+        stop_workers()
+    assert [r[0] for r in rows] == ["a", "b", "c", "d"] and all(pid != os.getpid() for _, pid, _ in rows)
+    assert all(mask & 1 << (signal.SIGINT - 1) for _, _, mask in rows), rows
+    assert not any(mask & 1 << (signal.SIGTERM - 1) for _, _, mask in rows), rows
+    assert not signal.pthread_sigmask(signal.SIG_BLOCK, set()) & {signal.SIGINT}  # the command's own mask is as it was
+
+
 def test_sigterm_during_evaluate_leaves_all_outputs_or_none(tmp_path, inputs):
     """Items 5/6: stopped at any moment once it writes, evaluate leaves its whole output set or nothing."""
     outs = ["p.csv", "plots/success_rate.png", "plots/confusion.png", "plots/roc_pr.png"]

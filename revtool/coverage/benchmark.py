@@ -361,9 +361,11 @@ def run_benchmark(
             if on_progress:
                 on_progress(k + 1, len(tasks))
     else:
-        from joblib import Parallel, delayed
+        from joblib import delayed
 
-        par = Parallel(n_jobs=config.workers, return_as="generator")
+        from revtool.parallel import process_pool
+
+        par = process_pool(config.workers)
         gen = par(delayed(run_one)(config, setup, g, i, objs[i], log_dir) for g, i in tasks)
         for k, out in enumerate(gen):
             outputs.append(out)

@@ -206,9 +206,11 @@ class CycleTable:
         if on_progress:
             on_progress(0, len(problems))
         if workers > 1 and len(chunks) > 1:
-            from joblib import Parallel, delayed
+            from joblib import delayed
 
-            gen = Parallel(n_jobs=workers, return_as="generator")(
+            from revtool.parallel import process_pool
+
+            gen = process_pool(workers)(
                 delayed(_solve_chunk)(md, max_len, cell, sectors, c) for c in chunks
             )
             for i, res in enumerate(gen):

@@ -231,9 +231,11 @@ def run_benchmark(params: BenchmarkParams, *, priors: dict[str, Any] | None = No
             for s in params.scenarios for a in params.agents for c in params.conditions for r in range(params.seeds)]
     out: list[RunTrace] = []
     if workers > 1:
-        from joblib import Parallel, delayed
+        from joblib import delayed
 
-        results = Parallel(n_jobs=workers, return_as="generator")(delayed(_job)(j) for j in jobs)
+        from revtool.parallel import process_pool
+
+        results = process_pool(workers)(delayed(_job)(j) for j in jobs)
     else:
         results = (_job(j) for j in jobs)
     for i, res in enumerate(results):
