@@ -466,8 +466,8 @@ def test_a_signal_stops_the_workers_and_removes_temporaries(tmp_path, case):
 
 def test_ctrl_c_while_the_workers_start_prints_only_the_error_line(tmp_path):
     """Item 6: Ctrl-C to the whole group the moment loky has started the workers, while their
-    interpreters may still be starting (without the blocked SIGINT, 7 of 20 such stops printed a
-    worker's "Fatal Python error" and traceback): each round, error: interrupted and nothing else."""
+    interpreters may still be starting (without the blocked SIGINT, a worker could print its
+    "Fatal Python error" and traceback): each round, error: interrupted and nothing else."""
     for k, delay in enumerate((0.0, 0.005, 0.01, 0.02)):
         folder = tmp_path / str(k)
         folder.mkdir()
