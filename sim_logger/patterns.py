@@ -76,9 +76,24 @@ class Pattern:
         self.scenario = scenario
         self.rng = rng
         self.names = scenario.action_names
+        self._ahead: list[int] = []  # indices drawn ahead, the next last (drawn_ahead)
 
     def random_action(self) -> str:
         return self.names[int(self.rng.integers(len(self.names)))]
+
+    #: How many action indices :meth:`drawn_ahead` draws at once.
+    BLOCK = 256
+
+    def drawn_ahead(self) -> str:
+        """:meth:`random_action` for a pattern that draws nothing else from its generator,
+        :attr:`BLOCK` indices in one call: numpy's ``Generator.integers(n)`` gives the same
+        values one by one or as one array (each bounded int64 draw takes its own 64-bit
+        output; tests/test_sim.py), so the actions are the same; only the generator's own
+        state runs up to a block ahead. One scalar draw costs microseconds of argument handling."""
+        ahead = self._ahead
+        if not ahead:
+            ahead.extend(reversed(self.rng.integers(len(self.names), size=self.BLOCK).tolist()))
+        return self.names[ahead.pop()]
 
     def next_action(self, world: Any = None) -> Action:  # pragma: no cover - abstract
         """The next action; ``world`` (a :class:`sim_logger.world.World`) is optional context."""
@@ -110,7 +125,7 @@ class Pairs(Pattern):
         if phase == 1:
             self._last = self.reverse_of(self._last)
         else:
-            self._last = self.random_action()
+            self._last = self.drawn_ahead()
         return self._last
 
 
@@ -289,7 +304,7 @@ class Random(Pattern):
     name = "random"
 
     def next_action(self, world: Any = None) -> str:
-        return self.random_action()
+        return self.drawn_ahead()
 
 
 def make_pattern(name: str, scenario: Scenario, rng: np.random.Generator, *,

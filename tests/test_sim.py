@@ -214,6 +214,24 @@ def test_same_seed_same_rollout_and_reset_replays():
     assert rollout(World("scitos-box-v1", seed=8)) != ra
 
 
+@pytest.mark.parametrize("sid", ["khepera-triangle-v1", "scitos-box-v1", "coverage-room-v1"])
+@pytest.mark.parametrize("name", ["pairs", "random"])
+def test_patterns_drawing_ahead_give_the_actions_of_one_draw_at_a_time(sid, name):
+    """Pairs and Random draw their action indices a block at a time: the same actions as one
+    ``integers(n)`` call per random action (what they did before), across several blocks."""
+    sc = load_scenario(sid)
+    pat = make_pattern(name, sc, np.random.default_rng(11))
+    rng = np.random.default_rng(11)
+    expected, last = [], ""
+    for i in range(3 * pat.BLOCK + 7):
+        if name == "pairs" and i % 3 == 1:
+            last = sc.reverse[last]
+        else:
+            last = sc.action_names[int(rng.integers(len(sc.action_names)))]
+        expected.append(last)
+    assert [pat.next_action() for _ in expected] == expected
+
+
 def test_execute_rejects_bad_actions():
     world = World("khepera-triangle-v1")
     with pytest.raises(ScenarioError, match="unknown action 'X'"):
