@@ -42,7 +42,7 @@ def record(n: int) -> tuple[list[tuple[str, tuple[Any, ...]]], float, dict[str, 
     world = World(SCENARIO, seed=1)
     sc = world.scenario
     se = sc.sensors
-    pat = make_pattern(PATTERN, sc, np.random.Generator(np.random.PCG64(np.random.SeedSequence(1).spawn(1)[0])))
+    pat = make_pattern(PATTERN, sc, np.random.Generator(np.random.PCG64(np.random.SeedSequence(1).spawn(1)[0])), own_rng=True)
     geometry = (se.angle_min, se.angle_increment, se.range_min, se.range_max)
     setup = {"run_info": run_info(sc, PATTERN, n, 1), "scan_frame": se.frame_id,
              "static_transforms": robot_static_transforms(world.pose, se.frame_id, se.origin)}  # fmt: skip

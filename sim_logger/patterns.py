@@ -76,6 +76,7 @@ class Pattern:
         self.scenario = scenario
         self.rng = rng
         self.names = scenario.action_names
+        self.draw_ahead = False  # the generator is this pattern's alone: drawn_ahead() may draw a block
         self._ahead: list[int] = []  # indices drawn ahead, the next last (drawn_ahead)
 
     def random_action(self) -> str:
@@ -85,11 +86,15 @@ class Pattern:
     BLOCK = 256
 
     def drawn_ahead(self) -> str:
-        """:meth:`random_action` for a pattern that draws nothing else from its generator,
-        :attr:`BLOCK` indices in one call: numpy's ``Generator.integers(n)`` gives the same
-        values one by one or as one array (each bounded int64 draw takes its own 64-bit
-        output; tests/test_sim.py), so the actions are the same; only the generator's own
-        state runs up to a block ahead. One scalar draw costs microseconds of argument handling."""
+        """:meth:`random_action`, with :attr:`draw_ahead` (``make_pattern(..., own_rng=True)``:
+        nothing but this pattern draws from its generator) :attr:`BLOCK` indices in one call.
+        numpy's ``Generator.integers(n)`` gives the same values one by one or as one array
+        (each bounded int64 draw takes its own 64-bit output; tests/test_sim.py), so the
+        actions are the same; only the generator's state runs up to a block ahead, which is
+        why a generator shared with other draws (the coverage acquisition's) must not. One
+        scalar draw costs microseconds of argument handling."""
+        if not self.draw_ahead:
+            return self.random_action()
         ahead = self._ahead
         if not ahead:
             ahead.extend(reversed(self.rng.integers(len(self.names), size=self.BLOCK).tolist()))
@@ -308,16 +313,18 @@ class Random(Pattern):
 
 
 def make_pattern(name: str, scenario: Scenario, rng: np.random.Generator, *,
-                 model: str | Path | ModelBytes | Chooser | None = None) -> Pattern:
-    """The pattern ``name`` (one of :data:`PATTERNS`) for ``scenario``."""
-    if name == "pairs":
-        return Pairs(scenario, rng)
+                 model: str | Path | ModelBytes | Chooser | None = None, own_rng: bool = False) -> Pattern:
+    """The pattern ``name`` (one of :data:`PATTERNS`) for ``scenario``. ``own_rng``: nothing
+    else draws from ``rng``, so ``pairs`` and ``random`` may draw their actions a block ahead
+    (the same actions: :meth:`Pattern.drawn_ahead`)."""
+    if name in ("pairs", "random"):
+        pat: Pattern = Pairs(scenario, rng) if name == "pairs" else Random(scenario, rng)
+        pat.draw_ahead = own_rng
+        return pat
     if name == "model-pairs":
         return ModelPairs(scenario, rng, model)
     if name == "continuous":
         return Continuous(scenario, rng)
-    if name == "random":
-        return Random(scenario, rng)
     raise PatternError(f"unknown pattern {name!r} (valid: {', '.join(PATTERNS)})")
 
 

@@ -576,7 +576,7 @@ def record(scenario: Scenario, pattern: str, steps: int, seed: int, target: Path
             if pattern == TELEOP:
                 rec.teleop(int(steps), tick)
             else:
-                pat = make_pattern(pattern, rec.sc, rec.pattern_rng, model=model)
+                pat = make_pattern(pattern, rec.sc, rec.pattern_rng, model=model, own_rng=True)
                 for i in range(int(steps)):
                     rec.execute(pat.next_action(rec.world))
                     tick(i)

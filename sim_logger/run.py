@@ -215,7 +215,7 @@ def run(
     _validate(steps, seed)
     world = World(sc, seed=int(seed))
     pattern_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed)).spawn(1)[0]))
-    pat = make_pattern(pattern, sc, pattern_rng, model=model) if style == "revtool" else None
+    pat = make_pattern(pattern, sc, pattern_rng, model=model, own_rng=True) if style == "revtool" else None
     info = run_info(sc, pattern, int(steps), int(seed), model)
 
     final: Path | None = None

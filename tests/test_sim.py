@@ -220,7 +220,7 @@ def test_patterns_drawing_ahead_give_the_actions_of_one_draw_at_a_time(sid, name
     """Pairs and Random draw their action indices a block at a time: the same actions as one
     ``integers(n)`` call per random action (what they did before), across several blocks."""
     sc = load_scenario(sid)
-    pat = make_pattern(name, sc, np.random.default_rng(11))
+    pat = make_pattern(name, sc, np.random.default_rng(11), own_rng=True)
     rng = np.random.default_rng(11)
     expected, last = [], ""
     for i in range(3 * pat.BLOCK + 7):
@@ -230,6 +230,13 @@ def test_patterns_drawing_ahead_give_the_actions_of_one_draw_at_a_time(sid, name
             last = sc.action_names[int(rng.integers(len(sc.action_names)))]
         expected.append(last)
     assert [pat.next_action() for _ in expected] == expected
+    # A generator shared with other draws (the coverage acquisition's): one draw per action.
+    shared = np.random.default_rng(11)
+    pat = make_pattern(name, sc, shared)
+    pat.next_action()
+    one = np.random.default_rng(11)
+    one.integers(len(sc.action_names))
+    assert shared.bit_generator.state == one.bit_generator.state  # one action, one draw: nothing drawn ahead
 
 
 def test_execute_rejects_bad_actions():
