@@ -6,7 +6,8 @@ of a Dask cluster at ``scheduler`` (``tcp://host:8786``). The Dask workers open 
 the paths given, so they must see the same filesystem at the same paths (a shared disk, or
 a cluster on this machine).
 
-Results come back in input order, whatever order the workers finish in; when files fail,
+Results come back in input order, whatever order the workers finish in (large ones through
+shared memory, :mod:`revtool.shared_results`); when files fail,
 the error raised is the first failing file's in input order (as a one-by-one run would
 raise it). ``read_steps(paths, workers=N)`` and ``revtool inspect -j N`` use this;
 :func:`check_workers` and :func:`dask_client` are the flag checks and the cluster
@@ -19,7 +20,8 @@ connection of every command with ``--workers/--executor/--scheduler``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+import contextlib
+from collections.abc import Callable, Generator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -52,20 +54,30 @@ def process_pool(n_jobs: int, return_as: str = "generator") -> Any:
     return Parallel(n_jobs=n_jobs, return_as=return_as)
 
 
-def _guarded(fn: Callable[..., T], path: Any, *args: Any) -> tuple[bool, Any]:
+def _guarded(fn: Callable[..., T], path: Any, *args: Any, folder: str | None = None) -> tuple[bool, Any]:
     """Run in a worker: a revtool error comes back as a value, so the parent can raise the
-    first one in input order (a raised error would abort the pool at whichever came first)."""
+    first one in input order (a raised error would abort the pool at whichever came first).
+    A large result waits in ``folder`` (:mod:`revtool.shared_results`)."""
+    from revtool.shared_results import ship
+
     try:
-        return True, fn(path, *args)
+        return True, ship(fn(path, *args), folder)
     except RevtoolError as err:
         return False, err
 
 
-def _local(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], workers: int) -> Iterator[tuple[bool, Any]]:
+def _local(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], workers: int) -> Generator[tuple[bool, Any], None, None]:
     from joblib import delayed
 
-    par = process_pool(min(workers, len(paths)))
-    yield from par(delayed(_guarded)(fn, p, *args) for p in paths)
+    from revtool.shared_results import receive, results_folder
+
+    with results_folder() as folder:
+        results = process_pool(min(workers, len(paths)))(delayed(_guarded)(fn, p, *args, folder=folder) for p in paths)
+        try:
+            for ok, value in results:
+                yield ok, receive(value) if ok else value
+        finally:
+            results.close()  # stopped early (an error, Ctrl-C): joblib stops the workers before the folder goes
 
 
 def dask_client(scheduler: str) -> Any:
@@ -81,7 +93,7 @@ def dask_client(scheduler: str) -> Any:
         raise RevtoolError(f"--scheduler {scheduler}: cannot connect ({err})") from err
 
 
-def _dask(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], scheduler: str) -> Iterator[tuple[bool, Any]]:
+def _dask(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], scheduler: str) -> Generator[tuple[bool, Any], None, None]:
     with dask_client(scheduler) as client:
         futures = [client.submit(_guarded, fn, p, *args, pure=False) for p in paths]
         for fut in futures:  # in input order
@@ -106,12 +118,13 @@ def parallel_map(fn: Callable[..., T], paths: Sequence[Path | str], *args: Any, 
         return out
     results = _dask(fn, paths, args, scheduler or "") if executor == "dask" else _local(fn, paths, args, workers)
     out = []
-    for k, (ok, value) in enumerate(results):
-        if not ok:
-            raise value
-        out.append(value)
-        if on_done is not None:
-            on_done(k + 1, len(paths))
+    with contextlib.closing(results):
+        for k, (ok, value) in enumerate(results):
+            if not ok:
+                raise value
+            out.append(value)
+            if on_done is not None:
+                on_done(k + 1, len(paths))
     return out
 
 
