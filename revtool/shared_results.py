@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from revtool.errors import RevtoolError
+
 #: Results whose arrays take fewer bytes than this go through the pipe.
 SHIP_BYTES = 1 << 20
 SHARED_MEMORY = "/dev/shm"
@@ -99,6 +101,8 @@ def receive(value: Any) -> Any:
     try:
         with open(value.path, "rb") as fh:
             mem: Any = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_COPY) if sum(value.sizes) else b""
+    except OSError as err:  # removed from /dev/shm meanwhile, by someone else
+        raise RevtoolError(f"{value.path}: a worker's result is gone ({err.strerror or err})") from None
     finally:
         with contextlib.suppress(OSError):
             os.unlink(value.path)

@@ -11,7 +11,7 @@ import pytest
 from logfactory import write_log
 from test_logs_fast import assert_same
 
-from revtool.errors import LogError
+from revtool.errors import LogError, RevtoolError
 from revtool.logs import read_steps
 from revtool.reversibility.synthetic import khepera_like
 from revtool.shared_results import SHARED_MEMORY, SHIP_BYTES, Shipped, receive, results_folder, ship
@@ -47,6 +47,14 @@ def test_small_results_and_no_folder_go_through_the_pipe():
         assert ship(big, None) is big
         assert ship(big, str(Path(folder) / "gone")) is big  # the folder removed meanwhile
     assert receive(small) is small
+
+
+def test_a_result_removed_meanwhile_is_an_error_not_a_traceback():
+    with results_folder() as folder:
+        shipped = ship(khepera_like(20_000, seed=5), folder)
+        os.unlink(shipped.path)
+        with pytest.raises(RevtoolError, match="a worker's result is gone"):
+            receive(shipped)
 
 
 def test_the_folder_goes_whatever_happens():
