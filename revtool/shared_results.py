@@ -8,7 +8,7 @@ its arrays out of band (pickle protocol 5): the arrays go into one file of the p
 private folder in ``/dev/shm`` (tmpfs: memory, no disk), the worker returns only the small
 pickle and the file's name, and the parent maps the file (copy on write) and unpickles the
 arrays onto the mapping, without copying them; the file is unlinked as soon as it is
-mapped. The value is the same, array for array (tests/test_logs_parallel.py).
+mapped. The value is the same, array for array (tests/test_shared_results.py).
 
 The folder (``revtool-<pid>-...``, mode 0700) is removed when the pool's work ends, however
 it ends (an error, Ctrl-C); the callers stop the workers before that. Where ``/dev/shm`` is

@@ -391,14 +391,18 @@ def _session(sid: int) -> list[int]:
     return out
 
 
+def _signal_set(status: str, field: str) -> int:
+    """The bit set ``field`` (``SigCgt``, ``SigBlk``, ...) of a /proc/PID/status text."""
+    return int(next(line.split()[1] for line in status.splitlines() if line.startswith(f"{field}:")), 16)
+
+
 def _catches_sigterm(pid: int) -> bool:
     """revtool's own handler is installed (the interpreter itself never catches SIGTERM)."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return False
-    caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
-    return bool(caught & (1 << (signal.SIGTERM - 1)))
+    return bool(_signal_set(status, "SigCgt") & (1 << (signal.SIGTERM - 1)))
 
 
 def _wait(cond, proc: subprocess.Popen, timeout: float = 240.0) -> None:
@@ -482,9 +486,7 @@ def test_ctrl_c_while_the_workers_start_prints_only_the_error_line(tmp_path):
 
 def _signal_mask(name: str) -> tuple[str, int, int]:
     """In a pool worker: its pid and its blocked-signal mask (/proc SigBlk)."""
-    status = Path("/proc/self/status").read_text()
-    blocked = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigBlk:")), 16)
-    return name, os.getpid(), blocked
+    return name, os.getpid(), _signal_set(Path("/proc/self/status").read_text(), "SigBlk")
 
 
 def test_pool_workers_start_with_sigint_blocked():
