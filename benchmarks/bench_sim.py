@@ -5,19 +5,23 @@
 
 For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per action, one
 process = one core) and the full ``run()`` including MCAP logging, both per CPU second of
-this process (robust to other processes sharing the cores) and per wall second. On
-khepera-triangle-v1 the two are measured interleaved, best of ``--repeat`` each, and their
-ratio is the logging bar (issue 18): logged actions per CPU second >= 80 % of simulated
-actions per CPU second (the logger keeps up with the simulation). The same ratio is also
-measured inside each logged run (``World.execute`` and ``World.scan`` timed where the run
-calls them: both sides the same actions at the same moment); on this machine, whose speed
-drifts (the same logged run took 263-352 us per action within one invocation), the separate
-loops' ratio swings by 10-20 points between runs of the same code, the in-run share by
-about one; the same in-run share with a writer that writes nothing follows (the ceiling of
-that share), with the cost of one read of the CPU clock. Interleaved with the separate loops, the
+this process (robust to other processes sharing the cores) and per wall second.
+
+The logging bar (issue 18): logged actions per CPU second >= 80 % of simulated actions per
+CPU second on Khepera (the logger keeps up with the simulation), measured inside each logged
+run: ``World.execute`` and ``World.scan`` timed where the run calls them, their share of the
+run's CPU time (both sides the same actions at the same moment; everything else, the
+pattern, the writer, the run's bookkeeping and the timers, counts against it); median of
+``--repeat`` runs. Beside it, the same with the writer's C packer off (struct packs every
+record: the same bytes) and with a writer that writes nothing (the ceiling of that share),
+with the cost of one read of the CPU clock. For comparison only, the ratio of separate
+loops, interleaved, best of ``--repeat`` each: on this machine, whose speed drifts (the same
+logged run took 263-352 us per action within one invocation), it swings by 10-20 points
+between runs of the same code, and its simulated loop draws its actions ahead and records
+no cmd_vel. Interleaved with the separate loops, the
 same ``run()`` with its MCAP writer replaced by one that writes nothing ("unlogged": pattern,
 simulation, scans, the run's summary statistics and file handling, no messages): logged /
-unlogged is the writer's own cost, unlogged / simulated the most the bar could read with a
+unlogged is the writer's own cost, unlogged / simulated the most that ratio could read with a
 writer that cost nothing; and the same run written with uncompressed chunks (other bytes: the
 price of zstd, printed for comparison only). Then the same two logged
 runs made one after the other (1 worker) and with ``revtool collect``'s joblib executor
@@ -153,6 +157,28 @@ def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
     return [(total / n, spent["simulation"] / total) for total, spent in timed_runs(n, repeat, tmp / "inrun.mcap", SIMULATION)]
 
 
+def in_run_share_struct(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
+    """:func:`in_run_share` with the writer's C packer off (``struct`` packs every record: the
+    same bytes): what the C packer (sim_logger/_records.c) adds to the share."""
+    import sim_logger.mcap_log as log_mod
+
+    packer = log_mod._c_records
+    log_mod._c_records = None
+    try:
+        return in_run_share(n, repeat, tmp)
+    finally:
+        log_mod._c_records = packer
+
+
+def packer_name() -> str:
+    """Which packer the MCAP writer uses here."""
+    import sim_logger.mcap_log as log_mod
+
+    if log_mod._c_records is None:
+        return "struct only (_sim_logger_records is not built: no C compiler at install?)"
+    return "C (_sim_logger_records), struct for each layout's first records"
+
+
 def in_run_share_unlogged(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
     """:func:`in_run_share` with :class:`NullWriter` in place of the MCAP writer: the most the
     in-run share can read with a writer that cost nothing (the pattern, the scan statistics,
@@ -225,10 +251,12 @@ def main() -> int:
     if args.split:
         with tempfile.TemporaryDirectory() as d:
             run("khepera-triangle-v1", "pairs", 50, 1, Path(d) / "warm.mcap", force=True)
-            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; khepera-triangle-v1, 5000 actions:")
+            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; records packed by {packer_name()}; "
+                  "khepera-triangle-v1, 5000 actions:")
             in_run_split(5000, args.repeat, Path(d))
         return 0
     print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"MCAP records packed by: {packer_name()}")
     print("sim = World.execute + scan; per wall second and per CPU second of the process (= per core,")
     print("robust to other processes sharing the cores); logged = run() writing the MCAP log (wall).")
     print(f"{'scenario':22s} {'pattern':11s} {'actions':>8s} {'sim act/s':>10s} {'sim act/s/cpu':>14s} "
@@ -252,8 +280,6 @@ def main() -> int:
         share_rates = logging_share(n, args.repeat, tmp)
         sim_c, null_c, log_c = share_rates["sim"], share_rates["null"], share_rates["log"]
         share = log_c / sim_c
-        bar = share >= 0.8
-        ok &= bar
         print(f"khepera-triangle-v1, {n} actions, best of {args.repeat} interleaved: simulated {sim_c:.0f}/CPU s, "
               f"unlogged run() {null_c:.0f}/CPU s, logged {log_c:.0f}/CPU s")
         print(f"  per action: simulation {1e6 / sim_c:.0f} us, the rest of run() {1e6 / null_c - 1e6 / sim_c:.0f} us, "
@@ -261,13 +287,22 @@ def main() -> int:
               f"unlogged / simulated {100 * null_c / sim_c:.0f} % (the bar's ceiling with a writer that cost nothing)")
         print(f"  uncompressed chunks (other bytes, not an option: the logs must stay as they are): {share_rates['none']:.0f}/CPU s, "
               f"{100 * share_rates['none'] / sim_c:.0f} % of simulated")
-        print(f"bar: logged >= 80 % of simulated actions per CPU second: {100 * share:.0f} % -> {'PASS' if bar else 'FAIL'}")
+        print(f"  separate loops: logged / simulated {100 * share:.0f} % (not the bar: these loops drift with this machine's "
+              "speed, and the simulated one records no cmd_vel and draws its actions ahead)")
         inrun = in_run_share(n, args.repeat, tmp)
         median = sorted(x[1] for x in inrun)[len(inrun) // 2]
-        print(f"  the same, simulation timed inside each logged run ({args.repeat} runs of {n} actions; steady where the "
-              f"separate loops above drift with this machine's speed): run {', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} "
-              f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median "
-              f"{100 * median:.1f} % -> {'PASS' if median >= 0.8 else 'FAIL'}")
+        bar = median >= 0.8
+        ok &= bar
+        print(f"bar: logged >= 80 % of simulated actions per CPU second, the simulation timed inside each logged run "
+              f"({args.repeat} runs of {n} actions: the same actions at the same moment): run "
+              f"{', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} us per action, simulated share "
+              f"{', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median {100 * median:.1f} % -> {'PASS' if bar else 'FAIL'}")
+        if packer_name().startswith("C"):
+            plain = in_run_share_struct(n, args.repeat, tmp)
+            print(f"  the same with struct packing every record (the writer without its C packer, same bytes): run "
+                  f"{', '.join(f'{1e6 * x[0]:.0f}' for x in plain)} us per action, simulated share "
+                  f"{', '.join(f'{100 * x[1]:.1f}' for x in plain)} %, median "
+                  f"{100 * sorted(x[1] for x in plain)[len(plain) // 2]:.1f} %")
         null = in_run_share_unlogged(n, args.repeat, tmp)
         print(f"  the same with a writer that writes nothing (the ceiling): run {', '.join(f'{1e6 * x[0]:.0f}' for x in null)} "
               f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in null)} %; one read of the CPU clock "
