@@ -12,7 +12,10 @@
  *
  * On any error a Python exception is raised and nothing counts as written (the caller keeps
  * its chunk length); RunLogWriter then packs the same call with struct, which raises the
- * error users see.
+ * error users see. Values are read through ``__float__``/``__index__``, which may run Python
+ * code: the bytearray stays exported during a call (it cannot be resized), sequences are read
+ * as tuples (a list changed meanwhile cannot move their items), and a topic state is checked
+ * again before its sequence is counted up.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -34,6 +37,7 @@ static void put_u64(char *p, uint64_t v) {
 
 /* The destination of one call: the chunk buffer, where the records start, and the slots. */
 typedef struct {
+    Py_buffer view;      /* the bytearray, exported while the call writes (no resize meanwhile) */
     char *base;          /* the bytearray's memory at the records' start */
     Py_ssize_t size;     /* bytes of the records (the template's length, times copies) */
     const char *slots;   /* uint32 little endian */
@@ -156,6 +160,10 @@ static int put_head(Target *t, PyObject *state, uint64_t time_ns, int stamp) {
 /* Count each state's sequence up by ``by`` (after every field of the call is written). */
 static int advance(PyObject *const *states, Py_ssize_t n, Py_ssize_t by) {
     for (Py_ssize_t k = 0; k < n; k++) {
+        if (!PyList_CheckExact(states[k]) || PyList_GET_SIZE(states[k]) != 2) {
+            PyErr_SetString(PyExc_TypeError, "_sim_logger_records: a topic state is a list [channel, sequence]");
+            return -1;
+        }
         long long seq = PyLong_AsLongLong(PyList_GET_ITEM(states[k], 1));
         if (seq == -1 && PyErr_Occurred()) return -1;
         PyObject *next = PyLong_FromLongLong(seq + by);
@@ -167,10 +175,10 @@ static int advance(PyObject *const *states, Py_ssize_t n, Py_ssize_t by) {
 
 /* A planar pose (x, y, yaw): x, y and the quaternion's z, w = sin, cos(yaw / 2). */
 static int put_pose(Target *t, PyObject *pose, int quaternion) {
-    PyObject *seq = PySequence_Fast(pose, "_sim_logger_records: a pose is a sequence");
+    PyObject *seq = PySequence_Tuple(pose);
     if (seq == NULL) return -1;
-    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
-    PyObject **items = PySequence_Fast_ITEMS(seq);
+    Py_ssize_t n = PyTuple_GET_SIZE(seq);
+    PyObject **items = ((PyTupleObject *)seq)->ob_item;
     int rc = -1;
     if (n != (quaternion ? 3 : 2)) {
         PyErr_SetString(PyExc_ValueError, "_sim_logger_records: a pose of the wrong length");
@@ -188,7 +196,8 @@ static int put_pose(Target *t, PyObject *pose, int quaternion) {
 
 static int put_pair(Target *t, PyObject *pair) { return put_pose(t, pair, 0); }
 
-/* The records' destination: ``buf[offset:offset + size]``, copied from ``template`` ``copies`` times. */
+/* The records' destination: ``buf[offset:offset + size]``, copied from ``template`` ``copies``
+ * times; ``buf`` exported until :c:func:`close_target`. */
 static int open_target(Target *t, PyObject *buf, PyObject *offset_obj, PyObject *template, PyObject *slots,
                        Py_ssize_t copies) {
     if (!PyByteArray_CheckExact(buf) || !PyBytes_CheckExact(template) || !PyBytes_CheckExact(slots)) {
@@ -197,12 +206,14 @@ static int open_target(Target *t, PyObject *buf, PyObject *offset_obj, PyObject 
     }
     Py_ssize_t offset = PyLong_AsSsize_t(offset_obj);
     if (offset == -1 && PyErr_Occurred()) return -1;
+    if (PyObject_GetBuffer(buf, &t->view, PyBUF_WRITABLE) < 0) return -1;
     Py_ssize_t one = PyBytes_GET_SIZE(template);
-    if (offset < 0 || copies < 0 || (copies > 0 && one > (PyByteArray_GET_SIZE(buf) - offset) / copies)) {
+    if (offset < 0 || copies < 0 || offset > t->view.len || (copies > 0 && one > (t->view.len - offset) / copies)) {
+        PyBuffer_Release(&t->view);
         PyErr_SetString(PyExc_RuntimeError, "_sim_logger_records: the records do not fit in the buffer");
         return -1;
     }
-    t->base = PyByteArray_AS_STRING(buf) + offset;
+    t->base = (char *)t->view.buf + offset;
     t->size = one;
     t->slots = PyBytes_AS_STRING(slots);
     t->n_slots = PyBytes_GET_SIZE(slots) / 4;
@@ -211,6 +222,8 @@ static int open_target(Target *t, PyObject *buf, PyObject *offset_obj, PyObject 
     for (Py_ssize_t k = 0; k < copies; k++) memcpy(t->base + k * one, PyBytes_AS_STRING(template), (size_t)one);
     return 0;
 }
+
+static void close_target(Target *t) { PyBuffer_Release(&t->view); }
 
 static int get_time(PyObject *obj, uint64_t *out) {
     unsigned long long v = PyLong_AsUnsignedLongLong(obj);
@@ -231,7 +244,7 @@ static int put_ranges(Target *t, PyObject *ranges, Py_ssize_t *beams) {
     if (PyObject_GetBuffer(ranges, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return -1;
     int rc = -1;
     const char *f = view.format ? view.format : "B";
-    if (*f == '<' || *f == '=' || *f == '@') f++;
+    if (*f == '=' || *f == '@' || (*f == '<' && PY_LITTLE_ENDIAN)) f++;
     if (view.ndim != 1 || (strcmp(f, "d") != 0 && strcmp(f, "f") != 0)) {
         PyErr_SetString(PyExc_TypeError, "_sim_logger_records: ranges must be 1-D float64 or float32");
     } else {
@@ -258,7 +271,7 @@ static int put_ranges(Target *t, PyObject *ranges, Py_ssize_t *beams) {
 }
 
 #define CHECK(expr) \
-    if ((expr) < 0) return NULL
+    if ((expr) < 0) return -1
 
 /* ``nargs`` is ``want``, or a TypeError naming ``name``. */
 static int check_nargs(Py_ssize_t nargs, Py_ssize_t want, const char *name) {
@@ -269,14 +282,52 @@ static int check_nargs(Py_ssize_t nargs, Py_ssize_t want, const char *name) {
 
 /* After the fields: every slot filled (else the layout and this packer disagree), the
  * states' sequences counted up by ``by``; the end offset of ``copies`` records. */
-static PyObject *finish(Target *t, PyObject *const *states, Py_ssize_t n, Py_ssize_t by, Py_ssize_t copies,
-                        const char *name) {
+static PyObject *finish(Target *t, PyObject *states, Py_ssize_t by, Py_ssize_t copies, const char *name) {
     if (t->next != t->n_slots) {
         PyErr_Format(PyExc_RuntimeError, "%s(): more slots than fields", name);
         return NULL;
     }
-    if (advance(states, n, by) < 0) return NULL;
+    if (advance(((PyTupleObject *)states)->ob_item, PyTuple_GET_SIZE(states), by) < 0) return NULL;
     return PyLong_FromSsize_t(t->offset + copies * t->size);
+}
+
+/* /scan, /odom, /ground_truth, /tf and (object_xy not None) /revtool/object; ``st``: their states. */
+static int fill_boundary(Target *t, PyObject *const *args, PyObject *const *st, int with_object) {
+    uint64_t time_ns;
+    double amin, ainc, rmin, rmax;
+    CHECK(get_time(args[4], &time_ns));
+    CHECK(get_double(args[6], &amin));
+    CHECK(get_double(args[7], &ainc));
+    CHECK(get_double(args[8], &rmin));
+    CHECK(get_double(args[9], &rmax));
+    /* /scan; angle_max needs the beam count: its slot is filled after the ranges' */
+    CHECK(put_head(t, st[0], time_ns, 1));
+    CHECK(put_object_float(t, amin));
+    Py_ssize_t angle_max_slot = t->next++;
+    CHECK(put_object_float(t, ainc));
+    CHECK(put_object_float(t, rmin));
+    CHECK(put_object_float(t, rmax));
+    Py_ssize_t beams_slot = t->next++;
+    Py_ssize_t beams = 0;
+    CHECK(put_ranges(t, args[5], &beams));
+    Py_ssize_t after = t->next;
+    t->next = angle_max_slot;
+    CHECK(put_object_float(t, amin + ainc * (double)(beams > 1 ? beams - 1 : 0)));
+    t->next = beams_slot;
+    CHECK(put_uint32(t, (uint64_t)beams));
+    t->next = after;
+    /* /odom, /ground_truth, /tf */
+    CHECK(put_head(t, st[1], time_ns, 1));
+    CHECK(put_pose(t, args[10], 1));
+    CHECK(put_head(t, st[2], time_ns, 1));
+    CHECK(put_pose(t, args[11], 1));
+    CHECK(put_head(t, st[3], time_ns, 1));
+    CHECK(put_pose(t, args[10], 1));
+    if (with_object) {
+        CHECK(put_head(t, st[4], time_ns, 1));
+        CHECK(put_pair(t, args[12]));
+    }
+    return 0;
 }
 
 /* boundary(buf, offset, template, slots, t, ranges, angle_min, angle_increment, range_min,
@@ -288,51 +339,45 @@ static PyObject *finish(Target *t, PyObject *const *states, Py_ssize_t n, Py_ssi
  * odometry: x, y, qz, qw (twice: odom, ground truth); tf: x, y, qz, qw; object: x, y. */
 static PyObject *boundary(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    CHECK(check_nargs(nargs, 14, "boundary"));
+    if (check_nargs(nargs, 14, "boundary") < 0) return NULL;
+    int with_object = args[12] != Py_None;
+    PyObject *states = PySequence_Tuple(args[13]);
+    if (states == NULL) return NULL;
+    PyObject *result = NULL;
     Target t;
-    uint64_t time_ns;
-    double amin, ainc, rmin, rmax;
-    PyObject *object_xy = args[12], *states = args[13];
-    int with_object = object_xy != Py_None;
-    CHECK(open_target(&t, args[0], args[1], args[2], args[3], 1));
-    CHECK(get_time(args[4], &time_ns));
-    CHECK(get_double(args[6], &amin));
-    CHECK(get_double(args[7], &ainc));
-    CHECK(get_double(args[8], &rmin));
-    CHECK(get_double(args[9], &rmax));
-    if (!PyList_CheckExact(states) || PyList_GET_SIZE(states) != 4 + with_object) {
-        PyErr_SetString(PyExc_TypeError, "boundary(): states must be a list of one state per record");
-        return NULL;
+    if (PyTuple_GET_SIZE(states) != 4 + with_object) {
+        PyErr_SetString(PyExc_TypeError, "boundary(): one topic state per record");
+    } else if (open_target(&t, args[0], args[1], args[2], args[3], 1) == 0) {
+        int rc = fill_boundary(&t, args, ((PyTupleObject *)states)->ob_item, with_object);
+        close_target(&t);
+        if (rc == 0) result = finish(&t, states, 1, 1, "boundary");
     }
-    PyObject *const *st = ((PyListObject *)states)->ob_item;
-    /* /scan; angle_max needs the beam count: its slot is filled after the ranges' */
-    CHECK(put_head(&t, st[0], time_ns, 1));
-    CHECK(put_object_float(&t, amin));
-    Py_ssize_t angle_max_slot = t.next++;
-    CHECK(put_object_float(&t, ainc));
-    CHECK(put_object_float(&t, rmin));
-    CHECK(put_object_float(&t, rmax));
-    Py_ssize_t beams_slot = t.next++;
-    Py_ssize_t beams = 0;
-    CHECK(put_ranges(&t, args[5], &beams));
-    Py_ssize_t after = t.next;
-    t.next = angle_max_slot;
-    CHECK(put_object_float(&t, amin + ainc * (double)(beams > 1 ? beams - 1 : 0)));
-    t.next = beams_slot;
-    CHECK(put_uint32(&t, (uint64_t)beams));
-    t.next = after;
-    /* /odom, /ground_truth, /tf */
-    CHECK(put_head(&t, st[1], time_ns, 1));
-    CHECK(put_pose(&t, args[10], 1));
-    CHECK(put_head(&t, st[2], time_ns, 1));
-    CHECK(put_pose(&t, args[11], 1));
-    CHECK(put_head(&t, st[3], time_ns, 1));
-    CHECK(put_pose(&t, args[10], 1));
-    if (with_object) {
-        CHECK(put_head(&t, st[4], time_ns, 1));
-        CHECK(put_pair(&t, object_xy));
+    Py_DECREF(states);
+    return result;
+}
+
+static int fill_action(Target *t, PyObject *const *args) {
+    uint64_t start_ns, end_ns;
+    CHECK(get_time(args[5], &start_ns));
+    CHECK(get_time(args[6], &end_ns));
+    CHECK(put_head(t, args[4], end_ns, 1));
+    uint64_t sec0 = start_ns / 1000000000u;
+    if (sec0 > INT32_MAX) {
+        PyErr_SetString(PyExc_OverflowError, "action(): start time out of range for a ROS stamp");
+        return -1;
     }
-    return finish(&t, st, 4 + with_object, 1, 1, "boundary");
+    CHECK(put_int32(t, (long long)sec0));
+    CHECK(put_uint32(t, start_ns % 1000000000u));
+    CHECK(put_object_uint32(t, args[7])); /* episode, step: uint32 */
+    CHECK(put_object_uint32(t, args[8]));
+    CHECK(put_object_int32(t, args[9]));
+    CHECK(put_pair(t, args[10]));
+    CHECK(put_pair(t, args[11]));
+    CHECK(put_pair(t, args[12]));
+    CHECK(put_bool(t, args[13]));
+    CHECK(put_bool(t, args[14]));
+    CHECK(put_object_double(t, args[15]));
+    return put_object_double(t, args[16]);
 }
 
 /* action(buf, offset, template, slots, state, start_t, end_t, episode, step, action_id,
@@ -344,91 +389,84 @@ static PyObject *boundary(PyObject *module, PyObject *const *args, Py_ssize_t na
  * vectors (6), collision, stalled, completed, reward. */
 static PyObject *action(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    CHECK(check_nargs(nargs, 17, "action"));
+    if (check_nargs(nargs, 17, "action") < 0) return NULL;
+    PyObject *states = PyTuple_Pack(1, args[4]);
+    if (states == NULL) return NULL;
+    PyObject *result = NULL;
     Target t;
-    uint64_t start_ns, end_ns;
-    CHECK(open_target(&t, args[0], args[1], args[2], args[3], 1));
-    CHECK(get_time(args[5], &start_ns));
-    CHECK(get_time(args[6], &end_ns));
-    CHECK(put_head(&t, args[4], end_ns, 1));
-    uint64_t sec0 = start_ns / 1000000000u;
-    if (sec0 > INT32_MAX) {
-        PyErr_SetString(PyExc_OverflowError, "action(): start time out of range for a ROS stamp");
-        return NULL;
+    if (open_target(&t, args[0], args[1], args[2], args[3], 1) == 0) {
+        int rc = fill_action(&t, args);
+        close_target(&t);
+        if (rc == 0) result = finish(&t, states, 1, 1, "action");
     }
-    CHECK(put_int32(&t, (long long)sec0));
-    CHECK(put_uint32(&t, start_ns % 1000000000u));
-    CHECK(put_object_uint32(&t, args[7])); /* episode, step: uint32 */
-    CHECK(put_object_uint32(&t, args[8]));
-    CHECK(put_object_int32(&t, args[9]));
-    CHECK(put_pair(&t, args[10]));
-    CHECK(put_pair(&t, args[11]));
-    CHECK(put_pair(&t, args[12]));
-    CHECK(put_bool(&t, args[13]));
-    CHECK(put_bool(&t, args[14]));
-    CHECK(put_object_double(&t, args[15]));
-    CHECK(put_object_double(&t, args[16]));
-    return finish(&t, &args[4], 1, 1, 1, "action");
+    Py_DECREF(states);
+    return result;
+}
+
+/* One Twist record per command of ``commands`` (a tuple), each from the template. */
+static int fill_twists(Target *t, PyObject *state, PyObject *commands, uint64_t time_offset) {
+    if (!PyList_CheckExact(state) || PyList_GET_SIZE(state) != 2) {
+        PyErr_SetString(PyExc_TypeError, "twists(): a topic state is a list [channel, sequence]");
+        return -1;
+    }
+    long long first = PyLong_AsLongLong(PyList_GET_ITEM(state, 1));
+    if (first == -1 && PyErr_Occurred()) return -1;
+    if (first < 0) {
+        PyErr_SetString(PyExc_OverflowError, "twists(): negative sequence number");
+        return -1;
+    }
+    char *base = t->base;
+    for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(commands); k++) {
+        PyObject *cmd = PyTuple_GET_ITEM(commands, k);
+        if (!PyTuple_CheckExact(cmd) || PyTuple_GET_SIZE(cmd) != 3) {
+            PyErr_SetString(PyExc_TypeError, "twists(): each command is a tuple (t, v, w)");
+            return -1;
+        }
+        uint64_t time_ns;
+        t->base = base + k * t->size;
+        t->next = 0;
+        CHECK(put_uint32(t, (uint64_t)(first + k)));
+        CHECK(get_time(PyTuple_GET_ITEM(cmd, 0), &time_ns));
+        time_ns += time_offset;
+        char *p = next_field(t, 8);
+        if (p == NULL) return -1;
+        put_u64(p, time_ns);
+        if ((p = next_field(t, 8)) == NULL) return -1;
+        put_u64(p, time_ns);
+        CHECK(put_object_double(t, PyTuple_GET_ITEM(cmd, 1)));
+        CHECK(put_object_double(t, PyTuple_GET_ITEM(cmd, 2)));
+        if (t->next != t->n_slots) {
+            PyErr_SetString(PyExc_RuntimeError, "twists(): more slots than fields");
+            return -1;
+        }
+    }
+    t->base = base;
+    t->next = t->n_slots; /* each record's slots were checked in the loop */
+    return 0;
 }
 
 /* twists(buf, offset, template, slots, state, commands, time_offset) -> end offset
  *
  * One geometry_msgs/Twist record per command ``(t, v, w)`` (t: simulation ns, the record's
- * time ``t + time_offset``), back to back,
- * each from ``template``. Slots of one record: sequence, log time, publish time, linear.x,
- * angular.z. */
+ * time ``t + time_offset``), back to back, each from ``template``. Slots of one record:
+ * sequence, log time, publish time, linear.x, angular.z. */
 static PyObject *twists(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    CHECK(check_nargs(nargs, 7, "twists"));
+    if (check_nargs(nargs, 7, "twists") < 0) return NULL;
     uint64_t time_offset;
     if (get_time(args[6], &time_offset) < 0) return NULL;
-    PyObject *state = args[4];
-    PyObject *seq = PySequence_Fast(args[5], "twists(): commands must be a sequence");
-    if (seq == NULL) return NULL;
-    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
-    PyObject **items = PySequence_Fast_ITEMS(seq);
-    Target t;
+    PyObject *commands = PySequence_Tuple(args[5]);
+    if (commands == NULL) return NULL;
+    PyObject *states = PyTuple_Pack(1, args[4]);
     PyObject *result = NULL;
-    if (open_target(&t, args[0], args[1], args[2], args[3], n) < 0) goto done;
-    if (!PyList_CheckExact(state) || PyList_GET_SIZE(state) != 2) {
-        PyErr_SetString(PyExc_TypeError, "twists(): a topic state is a list [channel, sequence]");
-        goto done;
+    Target t;
+    if (states != NULL && open_target(&t, args[0], args[1], args[2], args[3], PyTuple_GET_SIZE(commands)) == 0) {
+        int rc = fill_twists(&t, args[4], commands, time_offset);
+        close_target(&t);
+        if (rc == 0) result = finish(&t, states, PyTuple_GET_SIZE(commands), PyTuple_GET_SIZE(commands), "twists");
     }
-    long long first = PyLong_AsLongLong(PyList_GET_ITEM(state, 1));
-    if (first == -1 && PyErr_Occurred()) goto done;
-    char *base = t.base;
-    for (Py_ssize_t k = 0; k < n; k++) {
-        PyObject *cmd = items[k];
-        if (!PyTuple_CheckExact(cmd) || PyTuple_GET_SIZE(cmd) != 3) {
-            PyErr_SetString(PyExc_TypeError, "twists(): each command is a tuple (t, v, w)");
-            goto done;
-        }
-        uint64_t time_ns;
-        t.base = base + k * t.size;
-        t.next = 0;
-        if (first < 0) {
-            PyErr_SetString(PyExc_OverflowError, "twists(): negative sequence number");
-            goto done;
-        }
-        if (put_uint32(&t, (uint64_t)(first + k)) < 0) goto done;
-        if (get_time(PyTuple_GET_ITEM(cmd, 0), &time_ns) < 0) goto done;
-        time_ns += time_offset;
-        char *p = next_field(&t, 8);
-        if (p == NULL) goto done;
-        put_u64(p, time_ns);
-        if ((p = next_field(&t, 8)) == NULL) goto done;
-        put_u64(p, time_ns);
-        if (put_object_double(&t, PyTuple_GET_ITEM(cmd, 1)) < 0 || put_object_double(&t, PyTuple_GET_ITEM(cmd, 2)) < 0) goto done;
-        if (t.next != t.n_slots) {
-            PyErr_SetString(PyExc_RuntimeError, "twists(): more slots than fields");
-            goto done;
-        }
-    }
-    t.base = base;
-    t.next = t.n_slots; /* each record's slots were checked in the loop */
-    result = finish(&t, &args[4], 1, n, n, "twists");
-done:
-    Py_DECREF(seq);
+    Py_XDECREF(states);
+    Py_DECREF(commands);
     return result;
 }
 

@@ -7,6 +7,7 @@ through ``mcap.writer.Writer.add_message``) and against the reference logs in da
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
@@ -508,3 +509,47 @@ def test_field_offsets_follow_struct():
     assert len(offsets) == len(values)
     assert [struct.unpack_from("<d", data, at)[0] for at in offsets[10:]] == values[10:]
     assert data[offsets[9]: offsets[9] + len(frames)] == frames
+
+
+class _Meddler:
+    """A value whose ``__float__`` changes the writer while a record is packed."""
+
+    def __init__(self, log: RunLogWriter, commands: list) -> None:
+        self.log, self.commands = log, commands
+
+    def __float__(self) -> float:
+        with contextlib.suppress(BufferError):  # the C packer holds the chunk buffer: it cannot be resized
+            self.log._chunk.data.extend(bytes(64))
+        self.commands.clear()
+        for state in self.log._topics.values():
+            state[1] = state[1] + 1000
+        return 0.25
+
+
+def test_c_packer_survives_values_that_change_the_writer_meanwhile():
+    """Values that run Python code while they are read (growing the chunk buffer, emptying
+    the command list being written, moving the sequence numbers): no crash, and the log and
+    errors struct gives."""
+    if C_RECORDS is None:
+        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
+    out = {}
+    for name, packer_module in (("C", C_RECORDS), ("struct", None)):
+        saved = mcap_log._c_records
+        mcap_log._c_records = packer_module
+        try:
+            buf = io.BytesIO()
+            with RunLogWriter(buf, {}, chunk_size=2000) as log:
+                raised = []
+                for i in range(30):
+                    commands = [(10 * i, 0.1, 0.0), (10 * i + 1, 0.0, 0.0)]
+                    m = _Meddler(log, commands)
+                    calls = [("cmd_vels", (commands if i % 3 else [(10 * i, m, 0.0), (10 * i + 1, 0.0, 0.0)],)),
+                             ("action", (10 * i, 10 * i + 5, 0, i, "F", 0, (m if i % 4 == 1 else 0.1, 0.0), (0.1, 0.0),
+                                         (0.1, 0.0), False, False, 1.0, 1.0)),
+                             ("boundary", (10 * i + 5, np.ones(4), -1.0, 0.5, 0.0, 2.0, (0.1, m if i % 5 == 2 else 0.2, 0.3),
+                                           (0.1, 0.2, 0.3), None))]  # fmt: skip
+                    raised += _apply(log, calls)
+            out[name] = (raised, buf.getvalue())
+        finally:
+            mcap_log._c_records = saved
+    assert out["C"] == out["struct"]
