@@ -128,21 +128,27 @@ static int put_bool(Target *t, PyObject *obj) {
     return 0;
 }
 
-/* A record's sequence number (``state[1]``, a list [channel id, next sequence]), its log
- * and publish time ``t``, and the header stamp's sec, nanosec. The sequence is counted up
- * by the caller's ``advance`` once every field is written. */
-static int put_head(Target *t, PyObject *state, uint64_t time_ns, int stamp) {
+/* The next sequence number of a topic state, a list [channel id, next sequence]. */
+static int read_sequence(PyObject *state, long long *seq) {
     if (!PyList_CheckExact(state) || PyList_GET_SIZE(state) != 2) {
         PyErr_SetString(PyExc_TypeError, "_sim_logger_records: a topic state is a list [channel, sequence]");
         return -1;
     }
-    long long seq = PyLong_AsLongLong(PyList_GET_ITEM(state, 1));
-    if (seq == -1 && PyErr_Occurred()) return -1;
-    if (seq < 0) {
+    *seq = PyLong_AsLongLong(PyList_GET_ITEM(state, 1));
+    if (*seq == -1 && PyErr_Occurred()) return -1;
+    if (*seq < 0) {
         PyErr_SetString(PyExc_OverflowError, "_sim_logger_records: negative sequence number");
         return -1;
     }
-    if (put_uint32(t, (uint64_t)seq) < 0) return -1;
+    return 0;
+}
+
+/* A record's sequence number (``state[1]``), its log and publish time ``t``, and the header
+ * stamp's sec, nanosec. The sequence is counted up by the caller's ``advance`` once every
+ * field is written. */
+static int put_head(Target *t, PyObject *state, uint64_t time_ns, int stamp) {
+    long long seq;
+    if (read_sequence(state, &seq) < 0 || put_uint32(t, (uint64_t)seq) < 0) return -1;
     char *p = next_field(t, 8);
     if (p == NULL) return -1;
     put_u64(p, time_ns);
@@ -160,12 +166,8 @@ static int put_head(Target *t, PyObject *state, uint64_t time_ns, int stamp) {
 /* Count each state's sequence up by ``by`` (after every field of the call is written). */
 static int advance(PyObject *const *states, Py_ssize_t n, Py_ssize_t by) {
     for (Py_ssize_t k = 0; k < n; k++) {
-        if (!PyList_CheckExact(states[k]) || PyList_GET_SIZE(states[k]) != 2) {
-            PyErr_SetString(PyExc_TypeError, "_sim_logger_records: a topic state is a list [channel, sequence]");
-            return -1;
-        }
-        long long seq = PyLong_AsLongLong(PyList_GET_ITEM(states[k], 1));
-        if (seq == -1 && PyErr_Occurred()) return -1;
+        long long seq;
+        if (read_sequence(states[k], &seq) < 0) return -1;
         PyObject *next = PyLong_FromLongLong(seq + by);
         if (next == NULL) return -1;
         PyList_SetItem(states[k], 1, next); /* steals the reference, releases the old one */
@@ -405,16 +407,8 @@ static PyObject *action(PyObject *module, PyObject *const *args, Py_ssize_t narg
 
 /* One Twist record per command of ``commands`` (a tuple), each from the template. */
 static int fill_twists(Target *t, PyObject *state, PyObject *commands, uint64_t time_offset) {
-    if (!PyList_CheckExact(state) || PyList_GET_SIZE(state) != 2) {
-        PyErr_SetString(PyExc_TypeError, "twists(): a topic state is a list [channel, sequence]");
-        return -1;
-    }
-    long long first = PyLong_AsLongLong(PyList_GET_ITEM(state, 1));
-    if (first == -1 && PyErr_Occurred()) return -1;
-    if (first < 0) {
-        PyErr_SetString(PyExc_OverflowError, "twists(): negative sequence number");
-        return -1;
-    }
+    long long first;
+    CHECK(read_sequence(state, &first));
     char *base = t->base;
     for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(commands); k++) {
         PyObject *cmd = PyTuple_GET_ITEM(commands, k);

@@ -404,7 +404,10 @@ class RunLogWriter:
     Messages are encoded without message objects (:mod:`sim_logger.cdr`) and framed as MCAP
     records straight into the chunk (mcap's writer still writes chunks, indexes, summary):
     the same bytes as rosbags' serializer through ``mcap.writer.Writer.add_message``, at a
-    fraction of the cost (what logging still costs beside the simulation: docs/collect.md "Speed").
+    fraction of the cost. ``boundary``, ``action`` and ``cmd_vels`` records are packed in C
+    (``_sim_logger_records``, sim_logger/_records.c) where it was built. Each layout's first
+    records are packed by struct, and their bytes are the C packer's template. What logging
+    still costs beside the simulation: docs/collect.md "Speed".
     """
 
     def __init__(

@@ -50,6 +50,24 @@ def _compiler() -> bool:
     return shutil.which(str(sysconfig.get_config_var("CC") or "cc").split()[0]) is not None
 
 
+def _require_c_packer() -> None:
+    if C_RECORDS is None:
+        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
+
+
+def _both_packers(write):
+    """``write()`` with the C packer, then with struct alone: {"C": ..., "struct": ...}."""
+    out = {}
+    saved = mcap_log._c_records
+    for name, packer_module in (("C", C_RECORDS), ("struct", None)):
+        mcap_log._c_records = packer_module
+        try:
+            out[name] = write()
+        finally:
+            mcap_log._c_records = saved
+    return out
+
+
 @pytest.fixture(params=["C", "struct"])
 def packer(request, monkeypatch):
     """The writer with its C packer (sim_logger/_records.c), then with struct alone: the same bytes."""
@@ -423,8 +441,7 @@ class _CountingPacker:
 def test_run_packs_its_records_in_c_with_the_bytes_of_struct(monkeypatch, scenario, pattern):
     """run()'s steps go through the C packer (all but the first few of each record layout,
     which struct packs and which become the templates), and the log is the struct writer's."""
-    if C_RECORDS is None:
-        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
+    _require_c_packer()
     counting = _CountingPacker()
     monkeypatch.setattr(mcap_log, "_c_records", counting)
     steps = 120
@@ -480,22 +497,18 @@ def test_c_packer_gives_struct_bytes_and_errors_for_any_values(calls):
     """Any values, extreme and wrong ones included (NaN, inf, beyond float32, integers out of
     range, negative or huge times, numpy scalars, ranges of any layout): the C packer writes
     the bytes struct writes, and a call struct refuses raises struct's own error."""
-    if C_RECORDS is None:
-        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
+    _require_c_packer()
     calls = [("boundary", (0, np.ones(3), 0.0, 0.1, 0.0, 5.0, (0, 0, 0), (0, 0, 0), None))] * 3 + [
         ("action", (0, 1, 0, 0, "F", 0, (0, 0), (0, 0), (0, 0), False, False, 0.0, 0.0))] * 2 + [
         ("cmd_vels", ([(0, 0.0, 0.0), (1, 0.0, 0.0)],))] * 2 + calls  # fmt: skip  (templates first)
-    out = {}
-    for name, packer_module in (("C", C_RECORDS), ("struct", None)):
-        saved = mcap_log._c_records
-        mcap_log._c_records = packer_module
-        try:
-            buf = io.BytesIO()
-            with RunLogWriter(buf, {}, chunk_size=900) as log:
-                raised = _apply(log, calls)
-            out[name] = (raised, buf.getvalue())
-        finally:
-            mcap_log._c_records = saved
+
+    def write() -> tuple[list[str], bytes]:
+        buf = io.BytesIO()
+        with RunLogWriter(buf, {}, chunk_size=900) as log:
+            raised = _apply(log, calls)
+        return raised, buf.getvalue()
+
+    out = _both_packers(write)
     assert out["C"][0] == out["struct"][0]
     assert out["C"][1] == out["struct"][1]
 
@@ -530,26 +543,22 @@ def test_c_packer_survives_values_that_change_the_writer_meanwhile():
     """Values that run Python code while they are read (growing the chunk buffer, emptying
     the command list being written, moving the sequence numbers): no crash, and the log and
     errors struct gives."""
-    if C_RECORDS is None:
-        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
-    out = {}
-    for name, packer_module in (("C", C_RECORDS), ("struct", None)):
-        saved = mcap_log._c_records
-        mcap_log._c_records = packer_module
-        try:
-            buf = io.BytesIO()
-            with RunLogWriter(buf, {}, chunk_size=2000) as log:
-                raised = []
-                for i in range(30):
-                    commands = [(10 * i, 0.1, 0.0), (10 * i + 1, 0.0, 0.0)]
-                    m = _Meddler(log, commands)
-                    calls = [("cmd_vels", (commands if i % 3 else [(10 * i, m, 0.0), (10 * i + 1, 0.0, 0.0)],)),
-                             ("action", (10 * i, 10 * i + 5, 0, i, "F", 0, (m if i % 4 == 1 else 0.1, 0.0), (0.1, 0.0),
-                                         (0.1, 0.0), False, False, 1.0, 1.0)),
-                             ("boundary", (10 * i + 5, np.ones(4), -1.0, 0.5, 0.0, 2.0, (0.1, m if i % 5 == 2 else 0.2, 0.3),
-                                           (0.1, 0.2, 0.3), None))]  # fmt: skip
-                    raised += _apply(log, calls)
-            out[name] = (raised, buf.getvalue())
-        finally:
-            mcap_log._c_records = saved
+    _require_c_packer()
+
+    def write() -> tuple[list[str], bytes]:
+        buf = io.BytesIO()
+        raised = []
+        with RunLogWriter(buf, {}, chunk_size=2000) as log:
+            for i in range(30):
+                commands = [(10 * i, 0.1, 0.0), (10 * i + 1, 0.0, 0.0)]
+                m = _Meddler(log, commands)
+                calls = [("cmd_vels", (commands if i % 3 else [(10 * i, m, 0.0), (10 * i + 1, 0.0, 0.0)],)),
+                         ("action", (10 * i, 10 * i + 5, 0, i, "F", 0, (m if i % 4 == 1 else 0.1, 0.0), (0.1, 0.0),
+                                     (0.1, 0.0), False, False, 1.0, 1.0)),
+                         ("boundary", (10 * i + 5, np.ones(4), -1.0, 0.5, 0.0, 2.0, (0.1, m if i % 5 == 2 else 0.2, 0.3),
+                                       (0.1, 0.2, 0.3), None))]  # fmt: skip
+                raised += _apply(log, calls)
+        return raised, buf.getvalue()
+
+    out = _both_packers(write)
     assert out["C"] == out["struct"]
