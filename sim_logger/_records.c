@@ -76,7 +76,7 @@ static int put_object_double(Target *t, PyObject *obj) {
     return put_double(t, x);
 }
 
-static int put_object_float(Target *t, double x) {
+static int put_float(Target *t, double x) {
     char *p = next_field(t, 4);
     return p == NULL ? -1 : PyFloat_Pack4(x, p, 1); /* OverflowError as struct's "f" */
 }
@@ -254,12 +254,13 @@ static int put_ranges(Target *t, PyObject *ranges, Py_ssize_t *beams) {
         *beams = n;
         char *p = next_field(t, 4 * n);
         if (p != NULL) {
-            if (f[0] == 'f') {
+            if (f[0] == 'f' && PY_LITTLE_ENDIAN) {
                 memcpy(p, view.buf, (size_t)(4 * n));
             } else {
                 const double *d = (const double *)view.buf;
+                const float *fl = (const float *)view.buf;
                 for (Py_ssize_t k = 0; k < n; k++) {
-                    float x = (float)d[k];
+                    float x = f[0] == 'f' ? fl[k] : (float)d[k];
                     uint32_t bits;
                     memcpy(&bits, &x, 4);
                     put_u32(p + 4 * k, bits);
@@ -304,17 +305,17 @@ static int fill_boundary(Target *t, PyObject *const *args, PyObject *const *st, 
     CHECK(get_double(args[9], &rmax));
     /* /scan; angle_max needs the beam count: its slot is filled after the ranges' */
     CHECK(put_head(t, st[0], time_ns, 1));
-    CHECK(put_object_float(t, amin));
+    CHECK(put_float(t, amin));
     Py_ssize_t angle_max_slot = t->next++;
-    CHECK(put_object_float(t, ainc));
-    CHECK(put_object_float(t, rmin));
-    CHECK(put_object_float(t, rmax));
+    CHECK(put_float(t, ainc));
+    CHECK(put_float(t, rmin));
+    CHECK(put_float(t, rmax));
     Py_ssize_t beams_slot = t->next++;
     Py_ssize_t beams = 0;
     CHECK(put_ranges(t, args[5], &beams));
     Py_ssize_t after = t->next;
     t->next = angle_max_slot;
-    CHECK(put_object_float(t, amin + ainc * (double)(beams > 1 ? beams - 1 : 0)));
+    CHECK(put_float(t, amin + ainc * (double)(beams > 1 ? beams - 1 : 0)));
     t->next = beams_slot;
     CHECK(put_uint32(t, (uint64_t)beams));
     t->next = after;
