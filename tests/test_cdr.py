@@ -51,8 +51,11 @@ def _compiler() -> bool:
 
 
 def _require_c_packer() -> None:
+    """Fail where a C compiler is but the packer did not build (pip install . builds it); skip where none is."""
     if C_RECORDS is None:
-        (pytest.fail if _compiler() else pytest.skip)("_sim_logger_records is not built")
+        if _compiler():
+            pytest.fail("_sim_logger_records did not build although a C compiler is here (pip install . builds it)")
+        pytest.skip("no C compiler here: _sim_logger_records is not built")
 
 
 def _both_packers(write):
@@ -73,10 +76,8 @@ def packer(request, monkeypatch):
     """The writer with its C packer (sim_logger/_records.c), then with struct alone: the same bytes."""
     if request.param == "struct":
         monkeypatch.setattr(mcap_log, "_c_records", None)
-    elif C_RECORDS is None:
-        if _compiler():
-            pytest.fail("_sim_logger_records did not build although a C compiler is here (pip install . builds it)")
-        pytest.skip("no C compiler here: _sim_logger_records is not built")
+    else:
+        _require_c_packer()
     return request.param
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
