@@ -162,12 +162,8 @@ def in_run_share_struct(n: int, repeat: int, tmp: Path) -> list[tuple[float, flo
     same bytes): what the C packer (sim_logger/_records.c) adds to the share."""
     import sim_logger.mcap_log as log_mod
 
-    packer = log_mod._c_records
-    log_mod._c_records = None
-    try:
+    with log_mod.struct_packing():
         return in_run_share(n, repeat, tmp)
-    finally:
-        log_mod._c_records = packer
 
 
 def packer_name() -> str:

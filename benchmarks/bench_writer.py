@@ -97,12 +97,8 @@ def replay(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any]) -> d
 
 def replay_struct(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any]) -> dict[str, float]:
     """:func:`replay` with the writer's C packer off: struct packs every record (the same bytes)."""
-    packer = log_mod._c_records
-    log_mod._c_records = None
-    try:
+    with log_mod.struct_packing():
         return replay(calls, setup)
-    finally:
-        log_mod._c_records = packer
 
 
 def chunk_costs(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any], n: int) -> None:

@@ -40,11 +40,12 @@ This module must not import revtool.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -178,6 +179,18 @@ ACTION_FIELDS = (3, 4, 5, 7, 8, 10, 11, 12, 13, *range(15, 26))  # end, start, e
 TWIST_FIELDS = (3, 4, 5, 7, 8)  # linear.x, angular.z
 _C_VALUE_ERRORS = (TypeError, ValueError, OverflowError, BufferError)  # struct packs these calls (and raises its error)
 _STRUCT_CODE = re.compile(r"(\d*)([xcbB?hHiIlLqQnNefdspP])")
+
+
+@contextlib.contextmanager
+def struct_packing() -> Iterator[None]:
+    """Within the block, writers made there pack every record with struct, as where the C
+    packer was not built (the same bytes): for comparisons and benchmarks of the two."""
+    global _c_records
+    packer, _c_records = _c_records, None
+    try:
+        yield
+    finally:
+        _c_records = packer
 
 
 def field_offsets(fmt: str) -> list[int]:

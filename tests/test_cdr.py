@@ -60,15 +60,9 @@ def _require_c_packer() -> None:
 
 def _both_packers(write):
     """``write()`` with the C packer, then with struct alone: {"C": ..., "struct": ...}."""
-    out = {}
-    saved = mcap_log._c_records
-    for name, packer_module in (("C", C_RECORDS), ("struct", None)):
-        mcap_log._c_records = packer_module
-        try:
-            out[name] = write()
-        finally:
-            mcap_log._c_records = saved
-    return out
+    fast = write()
+    with mcap_log.struct_packing():
+        return {"C": fast, "struct": write()}
 
 
 @pytest.fixture(params=["C", "struct"])
