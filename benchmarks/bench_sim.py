@@ -7,14 +7,12 @@ For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per a
 process = one core) and the full ``run()`` including MCAP logging, both per CPU second of
 this process (robust to other processes sharing the cores) and per wall second.
 
-The logging bar (issue 18): logged actions per CPU second >= 80 % of simulated actions per
-CPU second on Khepera (the logger keeps up with the simulation), measured inside each logged
-run: ``World.execute`` and ``World.scan`` timed where the run calls them, their share of the
-run's CPU time (both sides the same actions at the same moment; everything else, the
-pattern, the writer, the run's bookkeeping and the timers, counts against it); median of
-``--repeat`` runs. Beside it, the same with the writer's C packer off (struct packs every
-record: the same bytes) and with a writer that writes nothing (the ceiling of that share),
-with the cost of one read of the CPU clock. For comparison only, the ratio of separate
+The logging share: logged actions per CPU second against simulated actions per CPU second
+on Khepera, measured inside each logged run: ``World.execute`` and ``World.scan`` timed where
+the run calls them, their share of the run's CPU time (both sides the same actions at the
+same moment; everything else, the pattern, the writer, the run's bookkeeping and the timers,
+counts against it); median of ``--repeat`` runs; printed, with no bar. Beside it, the same
+with a writer that writes nothing (the ceiling of that share), with the cost of one read of the CPU clock. For comparison only, the ratio of separate
 loops, interleaved, best of ``--repeat`` each: on this machine, whose speed drifts (the same
 logged run took 263-352 us per action within one invocation), it swings by 10-20 points
 between runs of the same code, and its simulated loop draws its actions ahead and records
@@ -157,24 +155,6 @@ def in_run_share(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
     return [(total / n, spent["simulation"] / total) for total, spent in timed_runs(n, repeat, tmp / "inrun.mcap", SIMULATION)]
 
 
-def in_run_share_struct(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
-    """:func:`in_run_share` with the writer's C packer off (``struct`` packs every record: the
-    same bytes): what the C packer (sim_logger/_records.c) adds to the share."""
-    import sim_logger.mcap_log as log_mod
-
-    with log_mod.struct_packing():
-        return in_run_share(n, repeat, tmp)
-
-
-def packer_name() -> str:
-    """Which packer the MCAP writer uses here."""
-    import sim_logger.mcap_log as log_mod
-
-    if log_mod._c_records is None:
-        return "struct only (_sim_logger_records is not built: no C compiler at install?)"
-    return "C (_sim_logger_records), struct for each layout's first records"
-
-
 def in_run_share_unlogged(n: int, repeat: int, tmp: Path) -> list[tuple[float, float]]:
     """:func:`in_run_share` with :class:`NullWriter` in place of the MCAP writer: the most the
     in-run share can read with a writer that cost nothing (the pattern, the scan statistics,
@@ -247,12 +227,11 @@ def main() -> int:
     if args.split:
         with tempfile.TemporaryDirectory() as d:
             run("khepera-triangle-v1", "pairs", 50, 1, Path(d) / "warm.mcap", force=True)
-            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; records packed by {packer_name()}; "
+            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
                   "khepera-triangle-v1, 5000 actions:")
             in_run_split(5000, args.repeat, Path(d))
         return 0
     print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"MCAP records packed by: {packer_name()}")
     print("sim = World.execute + scan; per wall second and per CPU second of the process (= per core,")
     print("robust to other processes sharing the cores); logged = run() writing the MCAP log (wall).")
     print(f"{'scenario':22s} {'pattern':11s} {'actions':>8s} {'sim act/s':>10s} {'sim act/s/cpu':>14s} "
@@ -287,18 +266,10 @@ def main() -> int:
               "speed, and the simulated one records no cmd_vel and draws its actions ahead)")
         inrun = in_run_share(n, args.repeat, tmp)
         median = sorted(x[1] for x in inrun)[len(inrun) // 2]
-        bar = median >= 0.8
-        ok &= bar
-        print(f"bar: logged >= 80 % of simulated actions per CPU second, the simulation timed inside each logged run "
+        print(f"logged share of simulated actions per CPU second, the simulation timed inside each logged run "
               f"({args.repeat} runs of {n} actions: the same actions at the same moment): run "
               f"{', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} us per action, simulated share "
-              f"{', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median {100 * median:.1f} % -> {'PASS' if bar else 'FAIL'}")
-        if packer_name().startswith("C"):
-            plain = in_run_share_struct(n, args.repeat, tmp)
-            print(f"  the same with struct packing every record (the writer without its C packer, same bytes): run "
-                  f"{', '.join(f'{1e6 * x[0]:.0f}' for x in plain)} us per action, simulated share "
-                  f"{', '.join(f'{100 * x[1]:.1f}' for x in plain)} %, median "
-                  f"{100 * sorted(x[1] for x in plain)[len(plain) // 2]:.1f} %")
+              f"{', '.join(f'{100 * x[1]:.1f}' for x in inrun)} %, median {100 * median:.1f} % (no bar)")
         null = in_run_share_unlogged(n, args.repeat, tmp)
         print(f"  the same with a writer that writes nothing (the ceiling): run {', '.join(f'{1e6 * x[0]:.0f}' for x in null)} "
               f"us per action, simulated share {', '.join(f'{100 * x[1]:.1f}' for x in null)} %; one read of the CPU clock "

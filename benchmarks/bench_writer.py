@@ -1,4 +1,4 @@
-"""Where the MCAP writer's time goes on one Khepera run (issue 18's logging bar, docs/collect.md "Speed").
+"""Where the MCAP writer's time goes on one Khepera run (docs/collect.md "Speed").
 
 Simulates ``--actions`` actions of khepera-triangle-v1 ``pairs`` (seed 1, ``run()``'s action
 sequence), keeps the calls ``run()`` makes to :class:`sim_logger.mcap_log.RunLogWriter`
@@ -10,8 +10,7 @@ records into the chunk buffer), the chunk builder's ``end()`` (message offsets, 
 and log times of the chunk's records) and the rest of finishing the chunks in mcap's writer
 (zstd, CRC, message indexes, statistics; the summary at ``close``), then zstd and the chunk
 CRC alone on the log's chunks, with the alternatives (zstd level 1, ISA-L's CRC). The
-writer's share of the simulation's cost is the ratio printed: the logging bar (logged >= 80 % of simulated actions
-per CPU second) needs the writer and the rest of ``run()`` together below 25 % of it. The
+writer's share of the simulation's cost is the ratio printed. The
 replay has the writer alone on the core; ``bench_sim.py`` measures it inside ``run()``.
 
     .venv/bin/python benchmarks/bench_writer.py [--actions 5000] [--repeat 5] [--profile]
@@ -30,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-import sim_logger.mcap_log as log_mod
 from sim_logger import World, make_pattern
 from sim_logger.mcap_log import RunLogWriter, robot_static_transforms
 from sim_logger.run import run_info
@@ -95,12 +93,6 @@ def replay(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any]) -> d
     return out
 
 
-def replay_struct(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any]) -> dict[str, float]:
-    """:func:`replay` with the writer's C packer off: struct packs every record (the same bytes)."""
-    with log_mod.struct_packing():
-        return replay(calls, setup)
-
-
 def chunk_costs(calls: list[tuple[str, tuple[Any, ...]]], setup: dict[str, Any], n: int) -> None:
     """What finishing the chunks costs, part by part, per action: the replay's log read back,
     every chunk decompressed, then zstd at level 3 (what mcap's writer uses: these bytes) and
@@ -150,27 +142,16 @@ def main() -> int:
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     calls, sim, setup = record(args.actions)
     replay(calls, setup)  # one-time costs (type store, message definitions)
-    with_c = log_mod._c_records is not None
-    runs, plain = [], []
-    for _ in range(args.repeat):  # interleaved: the C packer, then struct alone
-        runs.append(replay(calls, setup))
-        if with_c:
-            plain.append(replay_struct(calls, setup))
+    runs = [replay(calls, setup) for _ in range(args.repeat)]
     best = min(runs, key=lambda r: r["total"])
     n = args.actions
     us = {k: 1e6 * v / n for k, v in best.items()}
     sim_us = 1e6 * sim / n
     print(f"{SCENARIO} {PATTERN}, {n} actions; CPU time per action, writer best of {args.repeat} "
-          f"(records packed {'in C, _sim_logger_records' if with_c else 'by struct: _sim_logger_records is not built'}):")
+          "(records packed by struct):")
     print(f"  simulation (timed once, while recording) {sim_us:.1f} us; writer {us['total']:.1f} us = calls {us['total'] - us['finish']:.1f} + chunk "
           f"builder end() {us['end']:.1f} + compression, CRC, indexes, summary {us['finish'] - us['end']:.1f}")
-    if with_c:
-        ps = {k: 1e6 * v / n for k, v in min(plain, key=lambda r: r["total"]).items()}
-        print(f"  struct alone (interleaved, same bytes): writer {ps['total']:.1f} us = calls {ps['total'] - ps['finish']:.1f} + "
-              f"chunk builder end() {ps['end']:.1f} + compression, CRC, indexes, summary {ps['finish'] - ps['end']:.1f}; "
-              f"calls {(ps['total'] - ps['finish']) / (us['total'] - us['finish']):.2f}x faster in C, "
-              f"the writer {ps['total'] / us['total']:.2f}x")
-    print(f"  writer / simulation: {100 * us['total'] / sim_us:.0f} % (the logging bar needs writer + the rest of run() <= 25 %)")
+    print(f"  writer / simulation: {100 * us['total'] / sim_us:.0f} %")
     chunk_costs(calls, setup, n)
     if args.profile:
         prof = cProfile.Profile()

@@ -40,12 +40,10 @@ This module must not import revtool.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import re
 import struct
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -60,11 +58,6 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from sim_logger import bagmeta, cdr
-
-try:  # the per-step records packed in C (sim_logger/_records.c), built by pip where a C compiler is
-    import _sim_logger_records as _c_records
-except ImportError:  # pragma: no cover - built without a compiler: struct packs every record (same bytes)
-    _c_records = None
 
 TIME_OFFSET_NS = 1_000_000_000
 PROFILE = "ros2"
@@ -167,64 +160,12 @@ _MESSAGE = struct.Struct("<" + RECORD)
 _HEAD_FIELDS = np.r_[9:11, 15:23]  # a message record's channel id and log time
 
 
-# The variable fields of each record kind the C packer writes, as indices of the record's
-# ``pack`` arguments (the Message record header's six, then the payload's, as cdr's layouts
-# list them): the sequence (3), log and publish time (4, 5), the rest of the payload's values;
-# the constants (opcode, lengths, channel id, encapsulation, frame ids, counts) stay the template's.
-SCAN_FIELDS = (3, 4, 5, 7, 8, 10, 11, 12, 13, 14, 15, 16)  # stamp, the angles, the range limits, beams, ranges
-ODOM_FIELDS = (3, 4, 5, 7, 8, 10, 11, 12, 13)  # stamp, x, y, qz, qw (the twist is 0 at a boundary)
-TF_FIELDS = (3, 4, 5, 8, 9, 11, 12, 13, 14)  # stamp, x, y, qz, qw (after the count: 1)
-POINT_FIELDS = (3, 4, 5, 7, 8, 10, 11)  # stamp, x, y
-ACTION_FIELDS = (3, 4, 5, 7, 8, 10, 11, 12, 13, *range(15, 26))  # end, start, episode, step, id, vectors, flags, ...
-TWIST_FIELDS = (3, 4, 5, 7, 8)  # linear.x, angular.z
-_C_VALUE_ERRORS = (TypeError, ValueError, OverflowError, BufferError)  # struct packs these calls (and raises its error)
-_STRUCT_CODE = re.compile(r"(\d*)([xcbB?hHiIlLqQnNefdspP])")
-
-
-@contextlib.contextmanager
-def struct_packing() -> Iterator[None]:
-    """Within the block, writers made there pack every record with struct, as where the C
-    packer was not built (the same bytes): for comparisons and benchmarks of the two."""
-    global _c_records
-    packer, _c_records = _c_records, None
-    try:
-        yield
-    finally:
-        _c_records = packer
-
-
-def field_offsets(fmt: str) -> list[int]:
-    """The byte offset of each argument that ``struct.pack("<" + fmt, ...)`` takes (standard
-    sizes, no alignment; an ``s`` field is one argument, ``x`` pad bytes none): for a Twist
-    record, ``RECORD + cdr.TWIST_FORMAT``, ``[0, 1, 9, 11, 15, 23, 31, 35, 75]``
-    (tests/test_cdr.py)."""
-    offsets, pos = [], 0
-    for count, code in _STRUCT_CODE.findall(fmt):
-        k, size = int(count or 1), struct.calcsize("<" + code)
-        if code == "x":
-            pos += k
-        elif code in "sp":
-            offsets.append(pos)
-            pos += k
-        else:
-            offsets += range(pos, pos + k * size, size)
-            pos += k * size
-    if pos != struct.calcsize("<" + fmt):
-        raise ValueError(f"field_offsets: cannot read the format {fmt!r}")
-    return offsets
-
-
 class _Record:
     """The Struct of whole Message records of one layout (or of several, back to back): the
     record headers and the CDR payloads packed in one ``pack_into`` call. ``ident`` numbers
-    the layout in its :class:`_ChunkBuffer` (which finds the messages' offsets from it).
+    the layout in its :class:`_ChunkBuffer` (which finds the messages' offsets from it)."""
 
-    With ``fields`` (per record, the indices of its variable ``pack`` arguments: ``*_FIELDS``)
-    the C packer can write it: ``slots`` are those fields' byte offsets in the records, and
-    ``template`` is the first records that struct packed (kept by :meth:`_ChunkBuffer.add`),
-    whose constants every later copy keeps."""
-
-    def __init__(self, ident: int, *payload_formats: str, fields: Sequence[Sequence[int]] = ()) -> None:
+    def __init__(self, ident: int, *payload_formats: str) -> None:
         sizes = [RECORD_HEADER + struct.calcsize("<" + f) for f in payload_formats]
         self.ident = ident
         self.pack_into = struct.Struct("<" + "".join(RECORD + f for f in payload_formats)).pack_into
@@ -233,12 +174,6 @@ class _Record:
         self.size = sum(sizes)
         self.n_messages = len(sizes)
         self.before_last = self.size - sizes[-1]
-        self.template: bytes | None = None
-        self.slots = b""
-        if fields and _c_records is not None:
-            slots = [start + field_offsets(RECORD + f)[i]
-                     for start, f, kept in zip(self.starts, payload_formats, fields, strict=True) for i in kept]
-            self.slots = struct.pack(f"<{len(slots)}I", *slots)
 
 
 class _MessageIndex:
@@ -283,9 +218,9 @@ class _ChunkBuffer:
         self._channels = np.zeros(0, np.uint16)
         self._times = np.zeros(0, np.uint64)
 
-    def record(self, *payload_formats: str, fields: Sequence[Sequence[int]] = ()) -> _Record:
+    def record(self, *payload_formats: str) -> _Record:
         """A new layout of whole message records (see :class:`_Record`)."""
-        rec = _Record(len(self._records) + 2, *payload_formats, fields=fields)
+        rec = _Record(len(self._records) + 2, *payload_formats)
         self._records.append(rec)
         self._tables = None
         return rec
@@ -304,8 +239,6 @@ class _ChunkBuffer:
         if end > len(self.data):
             self._room(end)
         rec.pack_into(self.data, c, *args)
-        if rec.slots and rec.template is None:
-            rec.template = bytes(self.data[c:end])
         self.count = end
         self.layouts.append(rec.ident)
         self.num_messages += rec.n_messages
@@ -417,10 +350,8 @@ class RunLogWriter:
     Messages are encoded without message objects (:mod:`sim_logger.cdr`) and framed as MCAP
     records straight into the chunk (mcap's writer still writes chunks, indexes, summary):
     the same bytes as rosbags' serializer through ``mcap.writer.Writer.add_message``, at a
-    fraction of the cost. ``boundary``, ``action`` and ``cmd_vels`` records are packed in C
-    (``_sim_logger_records``, sim_logger/_records.c) where it was built. Each layout's first
-    records are packed by struct, and their bytes are the C packer's template. What logging
-    still costs beside the simulation: docs/collect.md "Speed".
+    fraction of the cost: each record layout is one precompiled ``struct.Struct``, and a step
+    boundary's five records are packed in one call.
     """
 
     def __init__(
@@ -461,7 +392,7 @@ class RunLogWriter:
         chunk = self._chunk
         self._rec_odom, self._rec_truth = chunk.record(odom_fmt), chunk.record(truth_fmt)
         self._rec_tf, self._rec_point = chunk.record(tf_fmt), chunk.record(point_fmt)
-        self._rec_twist = chunk.record(cdr.TWIST_FORMAT, fields=[TWIST_FIELDS])
+        self._rec_twist = chunk.record(cdr.TWIST_FORMAT)
         self._rec_scan: dict[int, tuple[_Record, bytes]] = {}  # by beam count
         self._rec_action: dict[str, tuple[_Record, bytes, bytes]] = {}  # by action label
         # by (beams, with the object): the records, the scan frame, the topics' [channel id, sequence]
@@ -583,27 +514,10 @@ class RunLogWriter:
         layout = self._rec_action.get(label)
         if layout is None:
             fmt, frame, text = cdr.action_step_layout("base_link", label)
-            layout = self._rec_action[label] = (self._chunk.record(fmt, fields=[ACTION_FIELDS]), frame, text)
+            layout = self._rec_action[label] = (self._chunk.record(fmt), frame, text)
         rec, frame, text = layout
         t = int(end_ns) + TIME_OFFSET_NS
         st = self._topics.get("/revtool/action") or self._topic("/revtool/action", ACTION_STEP)
-        chunk = self._chunk
-        if rec.template is not None and not self._closed:  # packed in C (rec.template: the C packer is there)
-            c = chunk.count
-            if c + rec.size > len(chunk.data):
-                chunk._room(c + rec.size)
-            try:
-                chunk.count = _c_records.action(chunk.data, c, rec.template, rec.slots, st, int(start_ns) + TIME_OFFSET_NS,
-                                                t, episode, step, action_id, action_vec, achieved_delta, odom_delta,
-                                                collision, stalled, completed, reward)  # fmt: skip
-            except _C_VALUE_ERRORS:
-                pass  # struct packs it below, and raises what it raises
-            else:
-                chunk.layouts.append(rec.ident)
-                chunk.num_messages += 1
-                if chunk.count > self._chunk_size:
-                    self._finalize_chunk()
-                return
         sec, nsec = divmod(t, 1_000_000_000)
         sec0, nsec0 = divmod(int(start_ns) + TIME_OFFSET_NS, 1_000_000_000)
         a0, a1 = action_vec
@@ -637,33 +551,18 @@ class RunLogWriter:
         """``cmd_vel(t_ns, v, w)`` for each command, in one ``pack`` (the same bytes)."""
         k = len(commands)
         st = self._topics.get("/cmd_vel")
-        one = self._rec_twist
-        if st is None or k < 2 - (one.template is not None) or self._closed:
+        if st is None or k < 2 or self._closed:
             for t_ns, v, w in commands:
                 self.cmd_vel(t_ns, v, w)
             return
         rec = self._rec_cmd.get(k)
         if rec is None:
-            rec = self._rec_cmd[k] = one if k == 1 else self._chunk.record(*[cdr.TWIST_FORMAT] * k)
+            rec = self._rec_cmd[k] = self._chunk.record(*[cdr.TWIST_FORMAT] * k)
         chunk = self._chunk
         if chunk.count + rec.before_last > self._chunk_size:  # a chunk ends among them
             for t_ns, v, w in commands:
                 self.cmd_vel(t_ns, v, w)
             return
-        if one.template is not None:  # packed in C, each record a copy of the first Twist record
-            c = chunk.count
-            if c + rec.size > len(chunk.data):
-                chunk._room(c + rec.size)
-            try:
-                chunk.count = _c_records.twists(chunk.data, c, one.template, one.slots, st, commands, TIME_OFFSET_NS)
-            except _C_VALUE_ERRORS:
-                pass  # struct packs them below
-            else:
-                chunk.layouts.append(rec.ident)
-                chunk.num_messages += k
-                if chunk.count > self._chunk_size:
-                    self._finalize_chunk()
-                return
         length, enc = rec.lengths[0], cdr.ENCAPSULATION
         cid, seq = st
         args: list[Any] = []
@@ -708,26 +607,6 @@ class RunLogWriter:
         the same bytes as ``scan``, ``odom`` (``/odom``, then ``/ground_truth``), ``tf`` and,
         with ``object_xy``, ``object``, one after the other."""
         chunk = self._chunk
-        if type(ranges) is np.ndarray and ranges.ndim == 1:
-            known = self._rec_boundary.get((ranges.shape[0], object_xy is not None))
-            if known is not None and known[0].template is not None and not self._closed:  # packed in C
-                rec = known[0]
-                c = chunk.count
-                if c + rec.before_last <= self._chunk_size:  # no chunk ends inside
-                    if c + rec.size > len(chunk.data):
-                        chunk._room(c + rec.size)
-                    try:
-                        chunk.count = _c_records.boundary(chunk.data, c, rec.template, rec.slots, int(t_ns) + TIME_OFFSET_NS,
-                                                          ranges, angle_min, angle_increment, range_min, range_max, odom_pose,
-                                                          truth_pose, object_xy, known[2])  # fmt: skip
-                    except _C_VALUE_ERRORS:
-                        pass  # struct packs them below
-                    else:
-                        chunk.layouts.append(rec.ident)
-                        chunk.num_messages += rec.n_messages
-                        if chunk.count > self._chunk_size:
-                            self._finalize_chunk()
-                        return
         rng = ranges.astype(_F4) if type(ranges) is np.ndarray and ranges.ndim == 1 else np.asarray(ranges, _F4).reshape(-1)
         n = rng.shape[0]
         known = self._rec_boundary.get((n, object_xy is not None))
@@ -743,13 +622,11 @@ class RunLogWriter:
                 formats = [cdr.laser_scan_layout(self._scan_frame, n)[0], cdr.odometry_layout(ODOM_FRAME, BASE_FRAME)[0],
                            cdr.odometry_layout(WORLD_FRAME, BASE_FRAME)[0], cdr.tf_message_layout(ODOM_FRAME, BASE_FRAME)[0]]
                 topics = ["/scan", "/odom", GROUND_TRUTH_TOPIC, "/tf"]
-                fields = [SCAN_FIELDS, ODOM_FIELDS, ODOM_FIELDS, TF_FIELDS]
                 if object_xy is not None:
                     formats.append(cdr.point_stamped_layout(WORLD_FRAME)[0])
                     topics.append("/revtool/object")
-                    fields.append(POINT_FIELDS)
                 self._rec_boundary[(n, object_xy is not None)] = (
-                    chunk.record(*formats, fields=fields), self._scan_record(n)[1], [self._topics[k] for k in topics])
+                    chunk.record(*formats), self._scan_record(n)[1], [self._topics[k] for k in topics])
             return
         rec, scan_frame, states = known
         sc, od, gt, tf = states[:4]

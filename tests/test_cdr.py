@@ -7,15 +7,11 @@ through ``mcap.writer.Writer.add_message``) and against the reference logs in da
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import json
 import math
-import shutil
-import struct
 import sys
-import sysconfig
 from pathlib import Path
 from typing import ClassVar
 
@@ -27,7 +23,6 @@ from mcap.records import Channel, Message, MessageIndex
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-import sim_logger.mcap_log as mcap_log
 from sim_logger import bagmeta, cdr, run
 from sim_logger.mcap_log import (
     ACTION_STEP,
@@ -43,37 +38,6 @@ from sim_logger.mcap_log import (
 ROOT = Path(__file__).resolve().parents[1]
 STORE = typestore()
 T = STORE.types
-C_RECORDS = mcap_log._c_records  # the C packer, None where it was not built
-
-
-def _compiler() -> bool:
-    return shutil.which(str(sysconfig.get_config_var("CC") or "cc").split()[0]) is not None
-
-
-def _require_c_packer() -> None:
-    """Fail where a C compiler is but the packer did not build (pip install . builds it); skip where none is."""
-    if C_RECORDS is None:
-        if _compiler():
-            pytest.fail("_sim_logger_records did not build although a C compiler is here (pip install . builds it)")
-        pytest.skip("no C compiler here: _sim_logger_records is not built")
-
-
-def _both_packers(write):
-    """``write()`` with the C packer, then with struct alone: {"C": ..., "struct": ...}."""
-    fast = write()
-    with mcap_log.struct_packing():
-        return {"C": fast, "struct": write()}
-
-
-@pytest.fixture(params=["C", "struct"])
-def packer(request, monkeypatch):
-    """The writer with its C packer (sim_logger/_records.c), then with struct alone: the same bytes."""
-    if request.param == "struct":
-        monkeypatch.setattr(mcap_log, "_c_records", None)
-    else:
-        _require_c_packer()
-    return request.param
-
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 anyfloat = st.floats(width=64)
 frames = st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=12)
@@ -343,7 +307,7 @@ def _write_reference(calls: list[tuple], info: dict, chunk_size: int, compressio
 
 
 @pytest.mark.parametrize(("seed", "chunk_size", "compression"), [(0, 1 << 20, "zstd"), (1, 3000, "zstd"), (2, 700, "lz4"), (3, 1500, "none")])
-def test_whole_log_same_bytes_as_mcap_writer(seed, chunk_size, compression, packer):
+def test_whole_log_same_bytes_as_mcap_writer(seed, chunk_size, compression):
     calls = _calls(np.random.default_rng(seed), 400)
     info = {"scenario": "cdr-v1", "seed": seed}
     assert _write_fast(calls, info, chunk_size, compression) == _write_reference(calls, info, chunk_size, compression)
@@ -377,8 +341,7 @@ class _Recording(RunLogWriter):
 @pytest.mark.parametrize(("scenario", "pattern", "steps", "chunk_size"), [
     ("khepera-triangle-v1", "pairs", 60, 2500), ("coverage-room-v1", "random", 12, 1800),
 ])  # fmt: skip
-def test_run_log_with_small_chunks_same_bytes_as_mcap_writer(tmp_path, monkeypatch, scenario, pattern, steps, chunk_size,
-                                                             packer):
+def test_run_log_with_small_chunks_same_bytes_as_mcap_writer(tmp_path, monkeypatch, scenario, pattern, steps, chunk_size):
     """A simulated run's log with chunks ending inside nearly every step boundary (and /cmd_vel
     group) is the log those messages make one by one through ``Writer.add_message``."""
     monkeypatch.setattr(_Recording, "chunk_size", chunk_size)
@@ -413,147 +376,3 @@ def test_reference_logs_regenerate_bit_for_bit(tmp_path, scenario, pattern, step
     ref = ROOT / "datasets" / "logs" / f"{scenario}-{pattern}-s1.mcap"
     summary = run(scenario, pattern, steps, 1, tmp_path / "x.mcap")
     assert summary.sha256 == hashlib.sha256(ref.read_bytes()).hexdigest()
-
-
-class _CountingPacker:
-    """The C packer, counting its calls."""
-
-    def __init__(self) -> None:
-        self.calls: dict[str, int] = {}
-
-    def __getattr__(self, name: str):
-        packed = getattr(C_RECORDS, name)
-
-        def counted(*args):
-            self.calls[name] = self.calls.get(name, 0) + 1
-            return packed(*args)
-
-        return counted
-
-
-@pytest.mark.parametrize(("scenario", "pattern"), [("khepera-triangle-v1", "pairs"), ("scitos-room-v1", "random"),
-                                                   ("coverage-room-v1", "random")])
-def test_run_packs_its_records_in_c_with_the_bytes_of_struct(monkeypatch, scenario, pattern):
-    """run()'s steps go through the C packer (all but the first few of each record layout,
-    which struct packs and which become the templates), and the log is the struct writer's."""
-    _require_c_packer()
-    counting = _CountingPacker()
-    monkeypatch.setattr(mcap_log, "_c_records", counting)
-    steps = 120
-    fast = io.BytesIO()
-    run(scenario, pattern, steps, 2, fast)
-    monkeypatch.setattr(mcap_log, "_c_records", None)
-    slow = io.BytesIO()
-    run(scenario, pattern, steps, 2, slow)
-    assert fast.getvalue() == slow.getvalue()
-    assert counting.calls["boundary"] >= steps - 2 and counting.calls["action"] >= steps - 12
-    assert counting.calls["twists"] >= steps // 2
-
-
-def _apply(log: RunLogWriter, calls: list[tuple]) -> list[str]:
-    """Make the writer calls; the name of each call's exception ("" for none)."""
-    raised = []
-    for kind, args in calls:
-        try:
-            getattr(log, kind)(*args)
-        except Exception as err:  # the same type from either packer: struct's
-            raised.append(type(err).__name__)
-        else:
-            raised.append("")
-    return raised
-
-
-wide_float = st.one_of(anyfloat, st.sampled_from([1e39, -1e39, 3.5e38, np.float64(0.25), np.float32(-0.5), 7]))
-wide_int = st.one_of(st.integers(-(2**40), 2**40), st.sampled_from([0, 1, 2**31 - 1, 2**31, -(2**31) - 1, 2**32, np.int64(5)]))
-times = st.one_of(st.integers(0, 2**40), st.sampled_from([0, 2**62, -5, 2**31 * 10**9]))
-pose = st.tuples(wide_float, wide_float, wide_float)
-ranges = st.one_of(
-    st.lists(st.floats(width=32), min_size=3, max_size=3).map(lambda v: np.array(v, np.float64)),
-    st.lists(anyfloat, min_size=3, max_size=3).map(lambda v: np.array(v, np.float64)),
-    st.lists(st.floats(width=32), min_size=3, max_size=3).map(lambda v: np.array(v, np.float32)),
-    st.just(np.arange(6.0)[::2]),  # not contiguous
-    st.just(np.array([1.0, 2.0, 3.0], ">f8")),  # big endian
-)
-writer_call = st.one_of(
-    st.tuples(st.just("boundary"), st.tuples(times, ranges, wide_float, wide_float, wide_float, wide_float, pose, pose,
-                                             st.one_of(st.none(), st.tuples(wide_float, wide_float)))),
-    st.tuples(st.just("action"), st.tuples(times, times, wide_int, wide_int, st.sampled_from(["F", "B", "turn"]), wide_int,
-                                           st.tuples(wide_float, wide_float), st.tuples(wide_float, wide_float),
-                                           st.tuples(wide_float, wide_float), st.booleans(), st.sampled_from([0, 1, 2, None]),
-                                           wide_float, wide_float)),
-    st.tuples(st.just("cmd_vels"), st.tuples(st.lists(st.tuples(times, wide_float, wide_float), max_size=4))),
-)
-
-
-@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")  # numpy's, on ranges beyond float32
-@settings(max_examples=60, deadline=None)
-@given(st.lists(writer_call, min_size=1, max_size=40))
-def test_c_packer_gives_struct_bytes_and_errors_for_any_values(calls):
-    """Any values, extreme and wrong ones included (NaN, inf, beyond float32, integers out of
-    range, negative or huge times, numpy scalars, ranges of any layout): the C packer writes
-    the bytes struct writes, and a call struct refuses raises struct's own error."""
-    _require_c_packer()
-    calls = [("boundary", (0, np.ones(3), 0.0, 0.1, 0.0, 5.0, (0, 0, 0), (0, 0, 0), None))] * 3 + [
-        ("action", (0, 1, 0, 0, "F", 0, (0, 0), (0, 0), (0, 0), False, False, 0.0, 0.0))] * 2 + [
-        ("cmd_vels", ([(0, 0.0, 0.0), (1, 0.0, 0.0)],))] * 2 + calls  # fmt: skip  (templates first)
-
-    def write() -> tuple[list[str], bytes]:
-        buf = io.BytesIO()
-        with RunLogWriter(buf, {}, chunk_size=900) as log:
-            raised = _apply(log, calls)
-        return raised, buf.getvalue()
-
-    out = _both_packers(write)
-    assert out["C"][0] == out["struct"][0]
-    assert out["C"][1] == out["struct"][1]
-
-
-def test_field_offsets_follow_struct():
-    assert mcap_log.field_offsets("BQH4s3x2d5sI") == [0, 1, 9, 11, 18, 26, 34, 39]
-    fmt, frames = cdr.odometry_layout("odom", "base_link")
-    values = [5, 2, 3, 4, 6, 7, cdr.ENCAPSULATION, 8, 9, frames, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5]
-    data = struct.pack("<" + mcap_log.RECORD + fmt, *values)
-    offsets = mcap_log.field_offsets(mcap_log.RECORD + fmt)
-    assert len(offsets) == len(values)
-    assert [struct.unpack_from("<d", data, at)[0] for at in offsets[10:]] == values[10:]
-    assert data[offsets[9]: offsets[9] + len(frames)] == frames
-
-
-class _Meddler:
-    """A value whose ``__float__`` changes the writer while a record is packed."""
-
-    def __init__(self, log: RunLogWriter, commands: list) -> None:
-        self.log, self.commands = log, commands
-
-    def __float__(self) -> float:
-        with contextlib.suppress(BufferError):  # the C packer holds the chunk buffer: it cannot be resized
-            self.log._chunk.data.extend(bytes(64))
-        self.commands.clear()
-        for state in self.log._topics.values():
-            state[1] = state[1] + 1000
-        return 0.25
-
-
-def test_c_packer_survives_values_that_change_the_writer_meanwhile():
-    """Values that run Python code while they are read (growing the chunk buffer, emptying
-    the command list being written, moving the sequence numbers): no crash, and the log and
-    errors struct gives."""
-    _require_c_packer()
-
-    def write() -> tuple[list[str], bytes]:
-        buf = io.BytesIO()
-        raised = []
-        with RunLogWriter(buf, {}, chunk_size=2000) as log:
-            for i in range(30):
-                commands = [(10 * i, 0.1, 0.0), (10 * i + 1, 0.0, 0.0)]
-                m = _Meddler(log, commands)
-                calls = [("cmd_vels", (commands if i % 3 else [(10 * i, m, 0.0), (10 * i + 1, 0.0, 0.0)],)),
-                         ("action", (10 * i, 10 * i + 5, 0, i, "F", 0, (m if i % 4 == 1 else 0.1, 0.0), (0.1, 0.0),
-                                     (0.1, 0.0), False, False, 1.0, 1.0)),
-                         ("boundary", (10 * i + 5, np.ones(4), -1.0, 0.5, 0.0, 2.0, (0.1, m if i % 5 == 2 else 0.2, 0.3),
-                                       (0.1, 0.2, 0.3), None))]  # fmt: skip
-                raised += _apply(log, calls)
-        return raised, buf.getvalue()
-
-    out = _both_packers(write)
-    assert out["C"] == out["struct"]

@@ -48,16 +48,14 @@ def test_wheel_has_packages_and_data(wheel: Path):
     assert "revtool = revtool.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
 
 
-def test_wheel_has_the_c_packer_built_and_not_its_source(wheel: Path):
-    """setup.py's extension (sim_logger/_records.c) is in the wheel as a built module where
-    a C compiler is (the tests' machines have one); its C source is not."""
-    import sysconfig
-
+def test_wheel_is_pure_python(wheel: Path):
+    """No compiled part: one py3-none-any wheel installs on every platform."""
+    assert wheel.name.endswith("-py3-none-any.whl"), wheel.name
     names = zipfile.ZipFile(wheel).namelist()
-    assert not any(n.endswith(".c") for n in names)
-    if shutil.which(str(sysconfig.get_config_var("CC") or "cc").split()[0]) is None:
-        pytest.skip("no C compiler here: the wheel is built without _sim_logger_records")
-    assert any(n.startswith("_sim_logger_records.") and n.endswith(".so") for n in names)
+    assert not any(n.endswith((".so", ".pyd", ".c")) for n in names)
+    with zipfile.ZipFile(wheel) as zf:
+        wheel_meta = zf.read(next(n for n in zf.namelist() if n.endswith(".dist-info/WHEEL"))).decode()
+    assert "Root-Is-Purelib: true" in wheel_meta
 
 
 def _metadata(wheel: Path) -> email.message.Message:
