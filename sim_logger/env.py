@@ -45,7 +45,7 @@ class SimEnv:
         s = self.scenario.sensors
         r = self.last_scan = self.world.scan()  # metres, REP 117 (kept for rendering)
         r = np.where(np.isposinf(r), s.range_max, np.where(np.isneginf(r), s.range_min, r))
-        return (r * s.scale).astype(np.float64)
+        return np.asarray(r * s.scale, np.float64)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Restart at the start pose (``options``: ``pose``, ``object_position``); reseed if ``seed``."""

@@ -106,7 +106,7 @@ class _Cursor:
     @property
     def pos(self) -> np.ndarray:
         """(M,) absolute offsets of the cursor in the joined buffer."""
-        return self.start + self.off if self.off is not None else self._pos
+        return np.asarray(self.start + self.off) if self.off is not None else self._pos
 
     @pos.setter
     def pos(self, value: np.ndarray) -> None:

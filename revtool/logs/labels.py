@@ -105,7 +105,7 @@ def from_bumper(event_t: np.ndarray, start: np.ndarray, end: np.ndarray, period_
         return np.zeros(len(start), bool)
     first = np.searchsorted(ev, start, side="left")
     last = np.searchsorted(ev, end + period_ns, side="right")
-    return last > first
+    return np.asarray(last > first)
 
 
 def derive(start: np.ndarray, end: np.ndarray, *, mode: str = "auto", bumper: dict[str, Any] | None = None,

@@ -41,7 +41,7 @@ class OnlineResult:
     @property
     def reward(self) -> np.ndarray:
         """Intrinsic reward r = ε_rev − v_rev (NaN where no prediction)."""
-        return self.eps_rev - self.v_rev
+        return np.asarray(self.eps_rev - self.v_rev)
 
 
 def _prior_memory(prior: ReversibilityModel, names: tuple[str, ...], n_channels: int, scale: float) -> mem.Reversibilities:

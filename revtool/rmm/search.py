@@ -370,7 +370,7 @@ def _hash(code: np.ndarray, ox: np.ndarray, oy: np.ndarray) -> np.ndarray:
         h = code * np.int64(-7046029254386353131)
         h ^= ox.view(np.int64) * np.int64(0x5BD1E995)
         h ^= oy.view(np.int64) * np.int64(-4658895280553007687)
-    return h
+    return np.asarray(h)
 
 
 class _Visited:
