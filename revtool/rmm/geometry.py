@@ -91,10 +91,6 @@ def load_geometry(scenario: str | Path = DEFAULT_SCENARIO) -> Geometry:
     )
 
 
-def is_translation(vec: tuple[float, float]) -> bool:
-    return vec[0] != 0.0
-
-
 def rotation_order(action_set: ActionSet) -> int:
     """n such that every rotation is a multiple of 2π/n (the heading lattice), 1 without rotations."""
     rots = [abs(a.vec[1]) for a in action_set.actions if a.vec[1] != 0.0]
@@ -107,4 +103,4 @@ def rotation_order(action_set: ActionSet) -> int:
     return n
 
 
-__all__ = ["DEFAULT_SCENARIO", "Geometry", "is_translation", "load_geometry", "rotation_order"]
+__all__ = ["DEFAULT_SCENARIO", "Geometry", "load_geometry", "rotation_order"]
