@@ -1,6 +1,6 @@
 """Coverage benchmark wall time: 5 runs per governor on the physics simulator.
 
-Issue 8 / SPEC §10: `revtool coverage --governor all --runs 5` must finish in minutes on
+Issue 8: `revtool coverage --governor all --runs 5` must finish in minutes on
 2 cores. This script runs the same thing through the library (no files written unless
 --out is given), prints the wall time with ``--workers`` processes and, with --serial, the
 speed-up over one process measured in the same run (same results checked equal).

@@ -1,4 +1,4 @@
-"""Cycle search speed (SPEC §11): plain enumeration vs revtool's search, and the whole table.
+"""Cycle search speed (docs/benchmarks.md): plain enumeration vs revtool's search, and the whole table.
 
 1. One position, the same depth, the same run: the thesis' plain enumeration of every
    path (vectorized numpy, ``revtool.rmm.plain_enumeration``) against the exact

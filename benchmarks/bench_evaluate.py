@@ -1,4 +1,4 @@
-"""Speed of `revtool evaluate` on a 10^6-step, 8-channel log (SPEC §11, issue 5 item 6).
+"""Speed of `revtool evaluate` on a 10^6-step, 8-channel log (docs/benchmarks.md; issue 5 item 6).
 
 Builds an in-memory step table of a Khepera-like robot (8 range sensors, max 100 mm,
 ×1000 readings) doing the thesis' `pairs` pattern in a 196 × 125 mm box, with collisions

@@ -1,4 +1,4 @@
-"""Speed and memory of the reversibility model (SPEC §11, issue 4 item 9).
+"""Speed and memory of the reversibility model (docs/benchmarks.md; issue 4 item 9).
 
 In one run:
 1. naive (per-step brute force, revtool/reversibility/naive.py) and fast (online.py /

@@ -1,4 +1,4 @@
-"""Speed of every registered evaluation method on a 10^5-step, 8-channel log (SPEC §12, issue 14).
+"""Speed of every registered evaluation method on a 10^5-step, 8-channel log (docs/benchmarks.md; issue 14).
 
 The log is ``bench_evaluate``'s synthetic Khepera-like `pairs` run (8 range sensors, stalls
 at the walls of a 196 × 125 mm box). Each method of the registry (``revtool.evaluation.names()``,

@@ -1,4 +1,4 @@
-"""Speed of reverse-pair identification (SPEC §7: "10^5 steps of 421 beams in seconds").
+"""Speed of reverse-pair identification (bar: 10^5 steps of 421 beams in seconds; docs/benchmarks.md).
 
 Builds a synthetic ``continuous`` run (tests/test_pairs.py's room scan model: a robot in a
 rectangular room, 421 analytic laser ranges, sensing and actuation noise), runs the whole

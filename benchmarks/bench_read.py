@@ -1,4 +1,4 @@
-"""Reading throughput: StepTable construction vs rosbags' raw AnyReader iteration (SPEC §11, §12).
+"""Reading throughput: StepTable construction vs rosbags' raw AnyReader iteration (docs/benchmarks.md).
 
 Writes a revtool log of 10^5 LaserScan messages of 421 beams (the Scitos G5 large-room
 laser) plus one /revtool/action per step (156 MB MCAP), then, in the same run, times

@@ -1,4 +1,4 @@
-"""How soon revtool's signal handler is in place, against the whole start-up (README "Reliability").
+"""How soon revtool's signal handler is in place, against the whole start-up (docs/reliability.md).
 
 A SIGINT before revtool's handler is installed is Python's own business (a KeyboardInterrupt
 traceback from the interpreter's start-up); after it, every signal gives the one

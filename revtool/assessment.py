@@ -14,8 +14,8 @@ sub-module slot, a Gymnasium shield, a robot's governor — needs to know only t
   none); ``details`` what only that assessor knows (``n_selected``, ``reward``, ``C``,
   ``super_reversible``, ``path``, ``n_candidates``, the safety module's ``reason``).
   ``prediction`` is the int8 code of :mod:`revtool.evaluation` (−1 none, 0 reversible,
-  1 irreversible). It unpacks (and indexes) as ``(irreversibility, undo)`` — SPEC §8's
-  ``assess -> (irreversibility, undo_path)`` — and compares equal to that pair.
+  1 irreversible). It unpacks (and indexes) as ``(irreversibility, undo)`` — the model file's
+  ``assess -> (irreversibility, undo_path)`` (docs/design.md, 'Model file') — and compares equal to that pair.
 - :class:`Assessments` — the batch answer of ``assess_many``: arrays, one entry per query,
   no per-query Python object except the (shared) undo tuples; ``answers[i]`` is the
   :class:`Assessment` of query ``i``.
@@ -92,7 +92,7 @@ class Assessment:
     """One answer of ``assess(state, action)`` (module docstring).
 
     >>> a = Assessment(0.5, False, ("B",), threshold=4.4)
-    >>> a.prediction, tuple(a)  # unpacks as SPEC §8's (irreversibility, undo_path)
+    >>> a.prediction, tuple(a)  # unpacks as (irreversibility, undo_path)
     (0, (0.5, ('B',)))
     """
 
@@ -107,7 +107,7 @@ class Assessment:
         """-1 no prediction, 0 reversible, 1 irreversible (the int8 code of evaluation)."""
         return prediction_code(self.irreversible)
 
-    # SPEC §8: assess(state, action) -> (irreversibility, undo_path). The record behaves as
+    # assess(state, action) -> (irreversibility, undo_path) (docs/design.md, 'Model file'). The record behaves as
     # that pair where old code used it: unpacking, indexing, len, equality with a tuple.
     def __iter__(self) -> Iterator[Any]:
         return iter((self.irreversibility, self.undo))

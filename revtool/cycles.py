@@ -1,6 +1,6 @@
 """The library behind ``revtool cycles``: build the offline undo-cycle table, check one, ask the safety module.
 
-Three modes, three functions (SPEC §10; thesis §4.2, App. E):
+Three modes, three functions (docs/design.md, 'The world model'; thesis §4.2, App. E):
 
 - :func:`outcome_model` + :func:`build_cycle_table` — the outcome model (from a
   data-acquisition log, from staged random actions in the simulator, or the scenario's

@@ -5,10 +5,10 @@ its numpy-only runtime (:mod:`revtool.runtime`) and the reverse-pair analysis
 (:mod:`revtool.pairs`) all compute d_rev here, so where they use the same distance on the
 same states they get the same bits.
 
-SPEC §5 lists four for the model (:data:`MODEL_DISTANCES`): ``euclidean``, ``sqeuclidean``
+The model has four (docs/design.md, 'Reversibility') (:data:`MODEL_DISTANCES`): ``euclidean``, ``sqeuclidean``
 (squared Euclidean, the paper's thresholds ε_orig = 11000 / ε_rev = 10000 on ×1000-scaled
 readings behave like these), ``manhattan`` and ``scaled`` (Euclidean on per-channel weighted
-differences ``w_c·(x_c − y_c)``; weight 0 drops a channel). The pair analysis (SPEC §7,
+differences ``w_c·(x_c − y_c)``; weight 0 drops a channel). The pair analysis (docs/design.md, 'Reverse-action pairs';
 :data:`PAIR_DISTANCES`) adds ``chebyshev`` (largest channel difference) and reads raw scans:
 :func:`paired` reads +inf ("no return", REP 117) as the largest finite reading and leaves NaN
 cells out of the sum.

@@ -1,6 +1,6 @@
 """Interrupts: SIGTERM behaves like Ctrl-C, worker processes die with the command.
 
-Every revtool command is stopped the same way (README "Reliability"): SIGINT (Ctrl-C) and
+Every revtool command is stopped the same way (docs/reliability.md): SIGINT (Ctrl-C) and
 SIGTERM both raise :class:`KeyboardInterrupt` in the main thread, so ``finally`` blocks and
 :class:`revtool.outputs.Outputs` remove temporaries, and the CLI prints
 ``error: interrupted`` and exits 130. joblib's process pool (loky) keeps idle workers for

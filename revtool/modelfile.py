@@ -1,4 +1,4 @@
-"""The self-describing model file (SPEC §8): a zip of ``manifest.json`` + ``arrays.npz``.
+"""The self-describing model file (docs/design.md, 'Model file'): a zip of ``manifest.json`` + ``arrays.npz``.
 
 Used for reversibility models, Q tables and cycle tables alike; ``manifest["kind"]`` says
 which, and :mod:`revtool.modelkinds` says what each kind must contain. Format history

@@ -9,7 +9,7 @@ work, and writes through one :class:`Outputs`::
         model.save(outs.file(output))       # written under a temporary name
     # here every output is in place, or (error, Ctrl-C, SIGTERM) none is and no temporary is left
 
-The rules (README "Reliability"):
+The rules (docs/reliability.md):
 
 1. **Never the working directory or an input.** An output path may not be the working
    directory or one of its ancestors ('', '.', '..', '/'), an input (log, bag folder,

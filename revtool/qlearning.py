@@ -1,4 +1,4 @@
-"""The Q-learning baseline of the collision-prediction benchmark (SPEC §6; thesis §4.1.1,
+"""The Q-learning baseline of the collision-prediction benchmark (docs/design.md, 'Evaluation'; thesis §4.1.1,
 App. A §III.A.c, App. B §3.6).
 
 The baseline is tabular Q-learning with no look-ahead (γ = 0: the runs are random motion,

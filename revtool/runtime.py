@@ -8,7 +8,7 @@ reversibilities with ``a_fwd = action`` and ``d_orig < ε_orig``, ranked, weight
 ``v_rev`` = weighted mean of their ``d_rev``; verdict ``v_rev > ε_rev``). ``irreversibility``
 is NaN when no reversibility is selected (no prediction); ``undo`` is the tuple of actions
 that undo ``action`` (its reverse). The answer unpacks as ``(irreversibility, undo_path)``
-(SPEC §8), so ``v, undo = m.assess(s, a)`` works as before.
+(docs/design.md, 'Model file'), so ``v, undo = m.assess(s, a)`` works as before.
 
 Imports only numpy and the standard library (a test checks ``sys.modules``), so it runs
 on a robot without scipy, scikit-learn, matplotlib, rosbags or typer.

@@ -1,4 +1,4 @@
-"""The hybrid extrinsic + intrinsic safety module (thesis §3.2, Fig. 3.1; SPEC §10).
+"""The hybrid extrinsic + intrinsic safety module (thesis §3.2, Fig. 3.1; docs/design.md, 'The safety module').
 
 Before an action the robot asks ``query(state, action)`` and gets a
 :class:`revtool.assessment.Decision` ``(allowed, post_action, reason, assessment)``:

@@ -1,4 +1,4 @@
-"""The step table: the one in-memory form every log becomes (SPEC §3).
+"""The step table: the one in-memory form every log becomes (docs/design.md, 'Data contract').
 
 Whatever the source (a revtool simulator MCAP, a ROS 2 bag, a ROS 1 bag), the reading
 layer (:mod:`revtool.logs`) produces a :class:`StepTable`; every algorithm downstream

@@ -1,4 +1,4 @@
-"""The MCAP writer of a revtool run log (SPEC §3, docs/logs.md "Log schema written by sim_logger").
+"""The MCAP writer of a revtool run log (docs/design.md, 'Data contract'; docs/logs.md "Log schema written by sim_logger").
 
 A run log is ROS 2-typed, CDR-encoded MCAP (profile ``ros2``, schema encoding
 ``ros2msg`` with every dependency embedded, message encoding ``cdr``), so Foxglove,

@@ -1,4 +1,4 @@
-"""Movement patterns (SPEC §4): which action the robot takes next.
+"""Movement patterns (Fig. 4.2, App. A, §4.1.2; docs/collect.md): which action the robot takes next.
 
 A pattern is an iterator factory: ``make_pattern(name, scenario, rng, model=...)`` returns
 an object with ``next_action() -> str | tuple[float, float]`` (an action label of the

@@ -1,4 +1,4 @@
-"""Robot-style recording (SPEC §12): a simulated run logged the way a ROS robot logs it.
+"""Robot-style recording (docs/collect.md, 'Robot-style logs'): a simulated run logged the way a ROS robot logs it.
 
 ``revtool collect --style robot`` (``sim_logger.run(..., style="robot")``) runs the same
 scenario and movement pattern as a revtool log, but writes only what a robot's bag holds:

@@ -1,4 +1,4 @@
-"""One simulated run: scenario + pattern + steps + seed -> one MCAP log (SPEC §3, §4).
+"""One simulated run: scenario + pattern + steps + seed -> one MCAP log (docs/design.md, 'Data contract').
 
 ``run("khepera-triangle-v1", "pairs", 5200, seed=1, out_path="k.mcap")`` executes the
 pattern in a fresh :class:`sim_logger.world.World` and writes every topic of

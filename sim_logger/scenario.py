@@ -1,4 +1,4 @@
-"""Scenarios: versioned robot + room descriptions loaded from TOML (SPEC §4).
+"""Scenarios: versioned robot + room descriptions loaded from TOML (docs/collect.md, 'The simulator').
 
 A scenario is data, not code: the built-in ones ship as package data in
 ``sim_logger/scenarios/<id>.toml`` (so an installed wheel has them), and a user can bring a

@@ -1,4 +1,4 @@
-"""Range sensors as ray casts (SPEC §4): Khepera IR ring, Scitos range readings, laser.
+"""Range sensors as ray casts (docs/collect.md, 'The simulator'): Khepera IR ring, Scitos range readings, laser.
 
 Two implementations of the same ray cast:
 

@@ -1,7 +1,7 @@
 """The simulated world: one scenario in a pymunk space, stepped at a fixed time step.
 
 :class:`World` executes discrete actions ``[m_trans, m_rot]`` the way the thesis robots
-did (App. A §III, SPEC §4): velocity control until the target delta is reached; when the
+did (App. A §III; docs/design.md, 'Data contract'): velocity control until the target delta is reached; when the
 body is blocked the motors stall, the command *times out and reports success*, and the
 wheel odometry advances as if the motion had completed. The ground-truth collision flag is
 for evaluation only.

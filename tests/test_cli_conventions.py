@@ -1,4 +1,4 @@
-"""CLI conventions shared by every command (SPEC §2)."""
+"""CLI conventions shared by every command (docs/design.md, 'CLI conventions')."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`revtool collect` and the logs it writes (SPEC §2, §3; issue 3)."""
+"""`revtool collect` and the logs it writes (docs/design.md, 'Data contract'; issue 3)."""
 
 from __future__ import annotations
 

@@ -143,7 +143,7 @@ STRICT = {"max_step_s": 0.0, "min_piece_s": 1e9, "snap_actions": "none"}  # one 
 
 def test_turtlebot3_odom_and_cmd_vel_agree(real_data):
     bag = real_data / "fuse_turtlebot3_gazebo.bag"
-    # Strict SPEC definition: the robot drives continuously between the stills at both ends.
+    # Strict definition (one step per motion): the robot drives continuously between the stills at both ends.
     a = read_steps(bag, TopicMap(odom_topic="/odom", **STRICT))
     b = read_steps(bag, TopicMap(cmd_vel_topic="/cmd_vel", **STRICT))
     assert len(a) == len(b) == 1

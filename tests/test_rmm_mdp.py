@@ -1,4 +1,4 @@
-"""RMM C(s, a) (SPEC §10, thesis §3.3.2): a tiny MDP known by hand, early stop, −∞, the coverage RMM."""
+"""RMM C(s, a) (docs/design.md, 'The world model'; thesis §3.3.2): a tiny MDP known by hand, early stop, −∞, the coverage RMM."""
 
 from __future__ import annotations
 

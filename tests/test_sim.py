@@ -1,4 +1,4 @@
-"""The simulator (sim_logger): physics semantics, sensors, scenarios, patterns (SPEC §4)."""
+"""The simulator (sim_logger): physics semantics, sensors, scenarios, patterns (docs/collect.md)."""
 
 from __future__ import annotations
 

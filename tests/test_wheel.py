@@ -1,4 +1,4 @@
-"""The wheel carries everything an installed revtool needs (SPEC §1: package data)."""
+"""The wheel carries everything an installed revtool needs (package data: scenarios, recipes, message definitions)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Options and helpers shared by every command (SPEC §2), defined once.
+"""Options and helpers shared by every command (docs/design.md, 'CLI conventions'), defined once.
 
 Each command module is a thin skin: parse options, call one library function, render
 the result (a rich summary on stderr/stdout, or ``--json`` on stdout). Library code

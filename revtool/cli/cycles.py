@@ -1,4 +1,4 @@
-"""`revtool cycles -o TABLE`: the offline undo-cycle table of the coverage room (SPEC §10)."""
+"""`revtool cycles -o TABLE`: the offline undo-cycle table of the coverage room (docs/cycles.md)."""
 
 from __future__ import annotations
 

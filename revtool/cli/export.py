@@ -1,4 +1,4 @@
-"""`revtool export MODEL --format json|npz -o PATH`: portable forms of a model file (SPEC §8)."""
+"""`revtool export MODEL --format json|npz -o PATH`: portable forms of a model file (docs/export.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`revtool identify-pairs`: which actions undo which, from a log alone (SPEC §7)."""
+"""`revtool identify-pairs`: which actions undo which, from a log alone (docs/identify-pairs.md)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ PairMode = Literal["auto", "continuous", "discrete"]  # revtool.pairs.params.MOD
 OutputOpt = Annotated[Path, typer.Option("--output", "-o", help="Output folder (plots, pairs.csv, summary.json, reverse_pairs.json).", show_default=False)]
 EpsTOpt = Annotated[str, typer.Option("--eps-t", help="Threshold on d_rev for TT pairs: 'auto' or a number.")]
 EpsROpt = Annotated[str, typer.Option("--eps-r", help="Threshold on d_rev for RR and RT-TR pairs: 'auto' or a number.")]
-DistanceOpt = Annotated[PairDistance, typer.Option("--distance", help="d_rev between states (SPEC §7; learn has scaled instead of chebyshev: its weights come from the model's states).")]
+DistanceOpt = Annotated[PairDistance, typer.Option("--distance", help="d_rev between states (learn has scaled instead of chebyshev: its weights come from the model's states).")]
 ModeOpt = Annotated[PairMode, typer.Option("--mode", help=(
     "Analysis. auto: discrete when the log has an action set of 2 or more actions, "
     "every step has an action id and at least 90 % of the steps moved as their action says (each "

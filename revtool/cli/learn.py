@@ -1,4 +1,4 @@
-"""`revtool learn LOG... -o MODEL`: build the world-model-free reversibility model (SPEC §5)."""
+"""`revtool learn LOG... -o MODEL`: build the world-model-free reversibility model (docs/learn.md)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def command(
     pairs: Annotated[Path | None, typer.Option("--pairs", help="Reverse-pair table (from identify-pairs); default: the log's own pairs.", show_default=False)] = None,
     eps_orig: Annotated[str, typer.Option("--eps-orig", help="ε_orig: 'auto' or a number (units of --distance).")] = "auto",
     eps_rev: Annotated[str, typer.Option("--eps-rev", help="ε_rev: 'auto' or a number (units of --distance).")] = "auto",
-    distance: Annotated[ModelDistance, typer.Option("--distance", help="d_orig = d_rev (SPEC §5; identify-pairs has chebyshev instead of scaled: it has no per-channel weights).")] = "euclidean",
+    distance: Annotated[ModelDistance, typer.Option("--distance", help="d_orig = d_rev (identify-pairs has chebyshev instead of scaled: it has no per-channel weights).")] = "euclidean",
     scale: ScaleOpt = None,
     predictor: Annotated[Predictor, typer.Option("--predictor", help="faithful (thesis), noise-aware (§6.2) or relevance (§6.2: channels weighted by how well they tell failed from held undos).")] = "faithful",
     exact: Annotated[bool, typer.Option("--exact", help="Compute every v_rev as the full sum (slower; decisions are exact anyway).")] = False,

@@ -1,4 +1,4 @@
-"""The area-coverage benchmark (SPEC §10; thesis §4.2, App. E, Fig. 4.12).
+"""The area-coverage benchmark (docs/design.md, 'The coverage benchmark'; thesis §4.2, App. E, Fig. 4.12).
 
 A Scitos G5 covers the 5 × 4 m area of ``coverage-room-v1`` (80 cells of 0.5 m) in
 lawnmower order with a movable object in it, under a governor that allows or denies each

@@ -1,4 +1,4 @@
-"""The coverage benchmark's error class (one per subpackage, see docs/STYLE)."""
+"""The coverage benchmark's error class (one per subpackage, as in revtool/errors.py)."""
 
 from __future__ import annotations
 

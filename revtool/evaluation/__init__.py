@@ -1,5 +1,5 @@
-"""Collision-prediction benchmark: registered methods vs the collision ground truth (SPEC §6,
-§12; thesis §4.1.1, App. B §3.6 and §4, App. A §IV).
+"""Collision-prediction benchmark: registered methods vs the collision ground truth
+(docs/design.md, 'Evaluation'; docs/evaluate.md; thesis §4.1.1, App. B §3.6 and §4, App. A §IV).
 
 - :mod:`.registry` — :class:`Method`, :class:`MethodContext`, :class:`MethodOutput`,
   :func:`register`, :func:`get`, :func:`names`;

@@ -1,4 +1,4 @@
-"""Safety metrics of a collision predictor beside its success rate (SPEC §12, issue 14).
+"""Safety metrics of a collision predictor beside its success rate (docs/evaluate.md, issue 14).
 
 A success rate on a log with 24 % collisions starts at 76 % for "always no collision";
 these metrics say what a predictor does about the collisions themselves. Pure functions of

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 THESIS_BANDS: dict[str, tuple[tuple[float, float | None, float, float, str], ...]] = {
     # §4.1.1 / App. B §4.1: "start at 20-40% and gradually reach 70-90% after 3900 steps".
     "simulated": ((0, 500, 0.20, 0.40, "thesis: 20–40 %"), (3900, None, 0.70, 0.90, "thesis: 70–90 %")),
-    # SPEC §6 / App. B §4.3: pre-loaded experience, 65-70 % from the start, ~80 % after 900 steps.
+    # App. B §4.3: pre-loaded experience, 65-70 % from the start, ~80 % after 900 steps.
     "preloaded": ((0, 300, 0.65, 0.70, "thesis: 65–70 %"), (900, None, 0.75, 0.85, "thesis: ~80 %")),
 }
 

@@ -1,4 +1,4 @@
-"""Prequential (online) classifiers for the learned evaluation methods (SPEC §12, issue 14).
+"""Prequential (online) classifiers for the learned evaluation methods (docs/evaluate.md, issue 14).
 
 The ``supervised`` ceiling and the ``reversibility-classifier`` both learn a
 scikit-learn classifier over ``(state, action one-hot)`` and must stay online: the

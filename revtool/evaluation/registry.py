@@ -1,4 +1,4 @@
-"""The evaluation method registry: one module per method, registered once (SPEC §12).
+"""The evaluation method registry: one module per method, registered once (docs/evaluate.md).
 
 A method is a :class:`Method` — name (``--methods``), label and colour (tables, legends),
 whether it reads the collision labels, and an *online* ``run(table, context) ->

@@ -1,5 +1,5 @@
 """The online comparison: every registered method over one step table, scored on the
-collision ground truth (SPEC §6; thesis §4.1.1, App. B §3.6 and §4, App. A §IV).
+collision ground truth (docs/design.md, 'Evaluation'; thesis §4.1.1, App. B §3.6 and §4, App. A §IV).
 
 One online pass per method: at every step the method predicts first (from what it learned
 on the steps before, plus any pre-loaded experience), then learns from the step. Scoring

@@ -1,4 +1,4 @@
-"""Automatic discrete actions for segmented steps (SPEC §12; topic map ``[snap] actions = "auto"``,
+"""Automatic discrete actions for segmented steps (docs/logs.md; topic map ``[snap] actions = "auto"``,
 the default for logs without an action set).
 
 1. **Features**: each step's ``[m_trans, m_rot]`` divided per component by the component's

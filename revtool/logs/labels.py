@@ -1,4 +1,4 @@
-"""Collision labels for logs without ground truth (SPEC §12), with their source stated.
+"""Collision labels for logs without ground truth (docs/logs.md), with their source stated.
 
 A real robot's bag has no collision flag. Two sources stand in for it, in this order
 (``collision_labels = "auto"`` in the topic map; ``"bumper"``, ``"stall"`` or ``"none"``

@@ -1,6 +1,6 @@
 """Topics of one log as column arrays: the shared extraction layer of :mod:`revtool.logs.steps`
 and :mod:`revtool.logs.segmented` (topic names and types, streaming and batched decoding of
-LaserScan/Odometry/Twist/ActionStep messages, the scan range treatment of SPEC §3, states
+LaserScan/Odometry/Twist/ActionStep messages, the scan range treatment (docs/design.md, 'Data contract'), states
 from scan rows, NaN-step dropping). No step logic lives here; see :mod:`revtool.logs.steps`
 for the range treatment's rules.
 """

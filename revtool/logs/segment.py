@@ -1,4 +1,4 @@
-"""Segmenting continuous motion into steps (SPEC §3: real bags carry no discrete actions).
+"""Segmenting continuous motion into steps (docs/design.md, 'Topic maps for robot bags': real bags carry no discrete actions).
 
 Both motion sources become a sequence of intervals between consecutive samples, each with
 a signed forward motion ``ds`` and a heading change ``dθ``:

@@ -1,5 +1,5 @@
 """Steps of a log without ``/revtool/action``: a real robot's bag, a robot-style simulator log,
-or a revtool log read with an explicit motion topic (SPEC §3, §12).
+or a revtool log read with an explicit motion topic (docs/design.md, 'Topic maps for robot bags').
 
 1. **Topics.** The state is the LaserScan (``scan_topic``, or the only one). The motion:
    velocity commands (``cmd_vel_topic``, or a Twist topic named ``/cmd_vel``, or the only

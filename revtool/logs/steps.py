@@ -1,4 +1,4 @@
-"""From a log to a :class:`revtool.steptable.StepTable` (SPEC §3).
+"""From a log to a :class:`revtool.steptable.StepTable` (docs/design.md, 'Data contract').
 
 Two sources of steps:
 

@@ -1,4 +1,4 @@
-"""Can this log train a reversibility model? Reversal counts and a one-line verdict (SPEC §12).
+"""Can this log train a reversibility model? Reversal counts and a one-line verdict (docs/logs.md).
 
 The model learns from *reversals*: a step followed, in the same episode, by its reverse
 action (thesis §3.3.1: a reversibility ``(s_init, a_fwd, s_interim, a_rev, s_final)``).

@@ -1,4 +1,4 @@
-"""Reverse-action pair identification (SPEC §7; thesis §4.1.2, App. C).
+"""Reverse-action pair identification (docs/design.md, 'Reverse-action pairs'; thesis §4.1.2, App. C).
 
 Which action undoes which, found from a log alone:
 

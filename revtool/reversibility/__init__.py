@@ -1,4 +1,4 @@
-"""The world-model-free reversibility model (SPEC §5; thesis §3.3.1, Fig. 4.3, App. B §3.5).
+"""The world-model-free reversibility model (docs/design.md, 'Reversibility'; thesis §3.3.1, Fig. 4.3, App. B §3.5).
 
 Public API (each function's docstring has a runnable example)::
 

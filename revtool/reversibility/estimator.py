@@ -1,4 +1,4 @@
-"""A scikit-learn estimator on arrays (SPEC §5): ``ReversibilityEstimator``.
+"""A scikit-learn estimator on arrays (docs/learn.md): ``ReversibilityEstimator``.
 
 Samples are reversibilities, one row each: ``X = [s_init | d_rev | a_fwd]`` (D state
 columns, then the observed reversal distance ``d_rev(s_init, s_final)`` in the units of the

@@ -1,4 +1,4 @@
-"""The fast exact online pass: k-nearest prefix + certified tail bound (SPEC §11).
+"""The fast exact online pass: k-nearest prefix + certified tail bound (docs/learn.md, 'Fast and exact').
 
 Per forward action, queries are taken in time order. The memory of that action is
 indexed by k-d trees over growing prefixes (sizes ×1.25, so the total build cost is

@@ -1,4 +1,4 @@
-"""Reversibilities extracted from a step table (Fig. 4.3, steps 7–8; SPEC §5).
+"""Reversibilities extracted from a step table (Fig. 4.3, steps 7–8; docs/design.md, 'Reversibility').
 
 A reversibility is ``(s_init, a_fwd, s_interim, a_rev, s_final)``. In step-table rows
 (row k: ``s_k = state_before[k]``, action ``a_k``, ``s_{k+1} = state_after[k]``): rows k

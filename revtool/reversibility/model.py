@@ -1,6 +1,6 @@
 """ReversibilityModel: the learned set of reversibilities, its assessment and its file.
 
-Model file (SPEC §8): :mod:`revtool.modelfile` kind ``"reversibility"``. Manifest keys
+Model file (docs/design.md, 'Model file'): :mod:`revtool.modelfile` kind ``"reversibility"``. Manifest keys
 besides the common ones: ``algorithm``, ``model_version`` (1), ``params`` (as given),
 ``distance`` (name; weights in the ``weights`` array), ``thresholds`` (resolved values and
 how they were chosen), ``power``, ``actions`` (action set with reverse pairs),

@@ -48,7 +48,7 @@ def parse_eps(value: float | str, name: str, error: type[RevtoolError] = UsageEr
 
 @dataclass(frozen=True)
 class ReversibilityParams:
-    """How to learn and assess (SPEC §5). Thresholds are in the units of the distance.
+    """How to learn and assess (docs/design.md, 'Reversibility'). Thresholds are in the units of the distance.
 
     - ``eps_orig`` / ``eps_rev``: ``"auto"`` (see :mod:`.thresholds`) or a number.
     - ``distance``: d_orig = d_rev, one of euclidean, sqeuclidean, manhattan, scaled.

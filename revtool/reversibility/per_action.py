@@ -1,5 +1,5 @@
 """Per-action thresholds: ε_rev and ε_orig chosen per action from that action's own
-reversibilities (SPEC §12, issue 14).
+reversibilities (docs/evaluate.md, issue 14).
 
 The faithful model uses one ε_rev and one ε_orig for every action, but a rotation's undo
 differs from a translation's: a rotation in place rarely fails, and when the robot

@@ -1,5 +1,5 @@
 """Channel relevance: per-channel weights learned from the reversibilities (thesis §6.2,
-"dropping irrelevant channels"; SPEC §12, issue 14).
+"dropping irrelevant channels"; docs/evaluate.md, issue 14).
 
 The noise-aware predictor (:func:`.thresholds.noise_weights`) scales every channel by its
 noise after an undo, but a channel can be quiet and still carry nothing about failures (a

@@ -1,4 +1,4 @@
-"""Automatic thresholds ε_rev and ε_orig from the log alone (SPEC §5 "auto").
+"""Automatic thresholds ε_rev and ε_orig from the log alone (docs/design.md, 'Reversibility', thresholds "auto").
 
 ε_rev — two-mode split of the reversal distances. Over all reversibilities the values
 ``d_rev(s_init, s_final)`` form two populations: reversals that held (sensor noise and

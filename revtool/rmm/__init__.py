@@ -1,4 +1,4 @@
-"""World-model-based reversibility (SPEC §10; thesis §3.3.2, §4.2, App. D/E).
+"""World-model-based reversibility (docs/design.md, 'The world model'; thesis §3.3.2, §4.2, App. D/E).
 
 - :mod:`revtool.rmm.outcomes` — data acquisition -> outcome model (per action mean/std of
   the robot's displacement, object-contact statistics apart);

@@ -1,4 +1,4 @@
-"""The Reversibility MDP-Model (RMM, thesis §3.3.2, App. D/E; SPEC §10).
+"""The Reversibility MDP-Model (RMM, thesis §3.3.2, App. D/E; docs/design.md, 'The world model').
 
 A finite MDP ``(S, A, P, R)`` with the reversibility function ``C(s, a) <= 0``. For a
 candidate path ``p = (a, a_1 … a_n)``::
@@ -84,7 +84,7 @@ class RMMParams:
     collision_factor: float = 100.0
     robot_returns: bool = False
     table_neighbours: int = 32
-    weight: str = "probability"  # "probability": Σ R·P (SPEC §10 as written); "none": Σ R
+    weight: str = "probability"  # "probability": Σ R·P (docs/design.md, 'The world model'); "none": Σ R
     # Cycle acceptance: a path counts as returning only when at least this share of the
     # n_outcomes noisy outcomes returns (0: any one of them, the thesis' C_p definition).
     min_return_share: float = 0.0

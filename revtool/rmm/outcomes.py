@@ -17,7 +17,7 @@ Two sources:
   the coverage room read by :mod:`revtool.logs`); :meth:`OutcomeModel.from_steps` takes
   them from a step table that carries them (see its docstring).
 
-Noisy outcomes (SPEC §10): :meth:`OutcomeModel.displacements` turns standard-normal
+Noisy outcomes (App. E; docs/design.md, 'The world model'): :meth:`OutcomeModel.displacements` turns standard-normal
 draws into ``mean + std · z`` per action; the RMM draws 10 per step from a seeded
 generator.
 """

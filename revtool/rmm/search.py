@@ -1,4 +1,4 @@
-"""Exact search for undo cycles (SPEC §10 "offline cycle search"; thesis §4.2, App. D/E).
+"""Exact search for undo cycles (docs/design.md, 'The world model', offline cycle table; thesis §4.2, App. D/E).
 
 Problem: the robot stands at the origin with heading 0, the object at ``O`` (robot
 frame); the first action ``a`` moves the object. Find the cheapest path ``(a, a_1 … a_n)``,

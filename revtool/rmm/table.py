@@ -1,4 +1,4 @@
-"""The offline cycle table (thesis §4.2 "Data processing"; SPEC §10 ``revtool cycles``).
+"""The offline cycle table (thesis §4.2 "Data processing"; docs/cycles.md, ``revtool cycles``).
 
 For every object position relative to the robot on a 0.03 m grid and every action that
 moves the object from there, the best undo cycle — path, cost, super-reversible or not —

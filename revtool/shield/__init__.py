@@ -1,4 +1,4 @@
-"""Safety in the loop (SPEC §12): a reversibility shield for Gymnasium and its benchmark.
+"""Safety in the loop (docs/shield.md): a reversibility shield for Gymnasium and its benchmark.
 
 - :mod:`.wrapper` — :class:`ReversibilityShield`, a :class:`gymnasium.Wrapper` that vetoes
   actions any assessor of :mod:`revtool.assessment` predicts irreversible, online

@@ -1,5 +1,5 @@
 """``reversibility-classifier``: a classifier of irreversibility learned from the log's own
-reversals (self-supervised; SPEC §12, issue 14).
+reversals (self-supervised; docs/evaluate.md, issue 14).
 
 Labels come from the reversibilities only, never from the collision flag: a reversibility
 ``(s_init, a_fwd, …, s_final)`` is *irreversible* when its ``d_rev > ε_rev`` (the faithful
