@@ -13,26 +13,35 @@ workers can give on this machine, whatever the pool does. ``--beams-421`` also r
 synthetic 421-beam logs (the Scitos room laser), where sending the bigger tables back from
 the workers costs more.
 
+``--parse-cache`` (issue 18) times instead, in this process, opening every one of the 8 logs
+and reading every log into a step table, once with ``revtool.logs.parse_cache``'s memoized
+parsers (rosbags' message-definition and QoS parsers, which ``AnyReader`` runs for every
+channel of every file it opens) and once with rosbags' own put back
+(``parse_cache.rosbags_own()``), interleaved, CPU seconds, best of ``--repeat``, and prints
+each and the ratio.
+
 Bar (issue 18): >= 1.7x with 2 workers over 1, on 2 cores that nothing else uses: the load
 average (1 min) before and after is printed, the bar only means something near 0.
 
     .venv/bin/python benchmarks/bench_read_many.py [--steps 20000] [--repeat 3] [--beams-421 4000]
-    .venv/bin/python benchmarks/bench_read_many.py --timeline   # each file's read, in the workers and alone
+    .venv/bin/python benchmarks/bench_read_many.py --timeline      # each file's read, in the workers and alone
+    .venv/bin/python benchmarks/bench_read_many.py --parse-cache   # opening / reading with and without the parse cache
+    .venv/bin/python benchmarks/bench_read_many.py --quick         # 500 actions per log, best of 1
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
-import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
+import common
 import numpy as np
 
-from revtool.logs import read_steps
+from revtool.logs import TopicMap, open_log, parse_cache, read_steps
 from sim_logger import run
 from sim_logger.mcap_log import RunLogWriter
 
@@ -42,8 +51,9 @@ BAR = 1.7
 def simulate(tmp: Path, steps: int) -> list[Path]:
     from joblib import Parallel, delayed
 
-    paths = [tmp / f"k{seed}.mcap" for seed in range(1, 9)]
-    Parallel(n_jobs=2)(delayed(run)("khepera-triangle-v1", "pairs", steps, seed, p) for seed, p in enumerate(paths, 1))
+    paths = [tmp / f"khepera-{steps}-s{seed}.mcap" for seed in range(1, 9)]  # kept in --out, and used again
+    todo = [(seed, p) for seed, p in enumerate(paths, 1) if not p.exists()]
+    Parallel(n_jobs=2)(delayed(run)("khepera-triangle-v1", "pairs", steps, seed, p) for seed, p in todo)
     return paths
 
 
@@ -64,19 +74,11 @@ def synthetic(tmp: Path, n: int, beams: int = 421) -> list[Path]:
     return paths
 
 
-def timed(paths: list[Path], workers: int) -> tuple[float, object]:
-    t = time.perf_counter()
-    table = read_steps(paths, workers=workers)
-    return time.perf_counter() - t, table
-
-
 def compare(label: str, paths: list[Path], repeat: int, no_pool: bool = False) -> float:
-    cold, t2 = timed(paths, 2)
-    one, two = math.inf, math.inf
-    for _ in range(repeat):
-        w1, t1 = timed(paths, 1)
-        w2, t2 = timed(paths, 2)
-        one, two = min(one, w1), min(two, w2)
+    _, cold, _ = common.timed(lambda: read_steps(paths, workers=2))
+    t = common.interleaved({"1": lambda: read_steps(paths, workers=1), "2": lambda: read_steps(paths, workers=2)}, repeat)
+    one, two = t["1"].best_wall, t["2"].best_wall
+    t1, t2 = t["1"].result, t["2"].result
     same = all(np.array_equal(getattr(t1, f), getattr(t2, f)) for f in ("state_before", "state_after", "action_id", "t", "episode"))
     same &= [s.sha256 for s in t1.sources] == [s.sha256 for s in t2.sources]  # type: ignore[attr-defined]
     size = sum(p.stat().st_size for p in paths) / 1e6
@@ -88,16 +90,13 @@ def compare(label: str, paths: list[Path], repeat: int, no_pool: bool = False) -
     return one / two
 
 
-def _read_half(paths: list[Path], start: object, done: object) -> None:
+def read_half(paths: list[Path], start: object, done: object) -> None:
     """In a forked child: read ``paths`` one after the other once ``start`` is set."""
-    from revtool.logs import TopicMap
-    from revtool.logs.steps import _read_one
-
     tm = TopicMap()
-    _read_one(paths[0], tm, None)  # this process's imports and parse caches, as in a warm pool
+    read_steps(paths[0], tm)  # this process's imports and parse caches, as in a warm pool
     start.wait()  # type: ignore[attr-defined]
     for p in paths:
-        _read_one(p, tm, None)
+        read_steps(p, tm)
     done.put(time.perf_counter())  # type: ignore[attr-defined]
 
 
@@ -111,7 +110,7 @@ def ceiling(paths: list[Path], repeat: int, one: float) -> float:
     best = math.inf
     for _ in range(repeat):
         start, done = ctx.Event(), ctx.Queue()
-        procs = [ctx.Process(target=_read_half, args=(paths[k::2], start, done)) for k in range(2)]
+        procs = [ctx.Process(target=read_half, args=(paths[k::2], start, done)) for k in range(2)]
         for proc in procs:
             proc.start()
         time.sleep(1.0)  # both children past their warm-up read
@@ -125,12 +124,11 @@ def ceiling(paths: list[Path], repeat: int, one: float) -> float:
     return one / best
 
 
-def _timed_read(path: Path, tm: object, progress: object) -> tuple[float, float, int, object]:
-    """``read_steps``'s per-file reader, with its wall-clock start and end and its process id."""
-    from revtool.logs.steps import _read_one
-
+def timed_read(path: Path, tm: TopicMap) -> tuple[float, float, int, object]:
+    """One file's read (``read_steps`` of that file: what each of its workers does), with its
+    wall-clock start and end and its process id."""
     start = time.time()
-    table = _read_one(path, tm, progress)  # type: ignore[arg-type]
+    table = read_steps(path, tm)
     return start, time.time(), os.getpid(), table
 
 
@@ -138,14 +136,13 @@ def timeline(paths: list[Path], repeat: int) -> None:
     """``--timeline``: each file's read in the 2 worker processes (start and end, seconds from
     the call, per worker), the gaps between a worker's reads, and the same files read one
     after the other in this process: what the speed-up is made of."""
-    from revtool.logs import TopicMap
     from revtool.parallel import parallel_map
 
     tm = TopicMap()
-    parallel_map(_timed_read, paths, tm, None, workers=2)  # start the pool
+    parallel_map(timed_read, paths, tm, workers=2)  # start the pool
     for _ in range(repeat):
         t0 = time.time()
-        got = parallel_map(_timed_read, paths, tm, None, workers=2)
+        got = parallel_map(timed_read, paths, tm, workers=2)
         wall = time.time() - t0
         by_pid: dict[int, list[tuple[float, float]]] = {}
         for start, end, pid, _ in got:
@@ -164,29 +161,56 @@ def timeline(paths: list[Path], repeat: int) -> None:
               f"{min(one):.2f}-{max(one):.2f} s")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def parse_cache_gain(bench: common.Bench, paths: list[Path], repeat: int, steps: int) -> None:
+    """``--parse-cache``: opening and reading every log with the memoized parsers and with
+    rosbags' own, interleaved, CPU seconds of this process, best of ``repeat``."""
+    tm = TopicMap()
+
+    def open_all() -> None:
+        for p in paths:
+            with open_log(p):
+                pass
+
+    def read_all() -> None:
+        for p in paths:
+            read_steps(p, tm)
+
+    read_all()  # imports, and the cache filled
+    t = common.interleaved({"open cached": open_all, "read cached": read_all, "open rosbags": open_all,
+                            "read rosbags": read_all}, repeat,
+                           contexts={"open rosbags": parse_cache.rosbags_own, "read rosbags": parse_cache.rosbags_own})  # fmt: skip
+    print(f"{len(paths)} Khepera logs of {steps} actions, CPU s, best of {repeat}:")
+    for what in ("open", "read"):
+        own, cached = t[f"{what} rosbags"].best_cpu, t[f"{what} cached"].best_cpu
+        print(f"  {what} every log: rosbags' parsers {own:.3f} s, memoized {cached:.3f} s -> "
+              f"{bench.ratio(f'{what}: rosbags / memoized', own, cached):.2f}x")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=3, repeat_help="best of N interleaved timings (default 3)")
     ap.add_argument("--steps", type=int, default=20_000, help="actions per simulated Khepera log")
-    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--beams-421", type=int, default=0, metavar="N", help="also 8 synthetic logs of N 421-beam scans")
     ap.add_argument("--timeline", action="store_true", help="only each file's read time in the workers and in one process (no bar)")
-    args = ap.parse_args(argv)
-    print(f"cores: {os.cpu_count()}, load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        t = time.perf_counter()
-        paths = simulate(tmp, args.steps)
-        print(f"simulated 8 x {args.steps} Khepera actions in {time.perf_counter() - t:.1f} s")
+    ap.add_argument("--parse-cache", action="store_true",
+                    help="only opening / reading the logs with the memoized parsers vs rosbags' own (no bar)")
+    bench = common.start(__file__, ap, argv, quick={"steps": 500, "repeat": 1})
+    args = bench.args
+    with bench.folder() as tmp:
+        paths, t_sim, _ = common.timed(lambda: simulate(tmp, args.steps))
+        print(f"simulated 8 x {args.steps} Khepera actions in {t_sim:.1f} s")
         if args.timeline:
             timeline(paths, args.repeat)
-            return 0
-        speedup = compare("khepera-triangle-v1", paths, args.repeat, no_pool=True)
+            return bench.finish()
+        if args.parse_cache:
+            parse_cache_gain(bench, paths, args.repeat, args.steps)
+            return bench.finish()
+        speedup = bench.record("speedup 2 workers / 1 (warm)", compare("khepera-triangle-v1", paths, args.repeat, no_pool=True))
         if args.beams_421:
-            compare(f"421 beams x {args.beams_421} scans (synthetic)", synthetic(tmp, args.beams_421), args.repeat)
-    ok = speedup >= BAR
+            bench.record("421 beams: speedup 2 workers / 1 (warm)",
+                         compare(f"421 beams x {args.beams_421} scans (synthetic)", synthetic(tmp, args.beams_421), args.repeat))
+    ok = bench.bar("2 workers / 1 (warm)", speedup, speedup >= BAR, f">= {BAR}x")
     print(f"bar: 2 workers >= {BAR}x over 1 (warm): {speedup:.2f}x -> {'PASS' if ok else 'FAIL'}")
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    return 0 if ok else 1
+    return bench.finish(ok)
 
 
 if __name__ == "__main__":
