@@ -1,7 +1,8 @@
 """Speed of reverse-pair identification (bar: 10^5 steps of 421 beams in seconds; docs/benchmarks.md).
 
-Builds a synthetic ``continuous`` run (tests/test_pairs.py's room scan model: a robot in a
-rectangular room, 421 analytic laser ranges, sensing and actuation noise), runs the whole
+Builds a synthetic ``continuous`` run (a robot in a rectangular room, 421 analytic laser
+ranges: ray / wall intersections, the scan model of tests/test_pairs.py; sensing and
+actuation noise), runs the whole
 vectorized analysis (``revtool.pairs.identify_pairs``: single actions, TT/RR/RT-TR pairs,
 thresholds, Spearman, fits) and times it; then runs a naive per-pair Python loop (one
 numpy call per step and per pair, the way the thesis iterated through its log file) on a
@@ -9,24 +10,33 @@ prefix, checks it gives the same d_rev values there, and prints the speed-up of 
 vectorized pipeline over the naive loop extrapolated to all steps.
 
     .venv/bin/python benchmarks/bench_pairs.py [--steps 100000] [--beams 421] [--prefix 5000]
+    .venv/bin/python benchmarks/bench_pairs.py --quick     # 5000 steps, prefix 1000
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
-import time
-from pathlib import Path
+from collections.abc import Sequence
 
+import common
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from test_pairs import room_scans
 
 from revtool.pairs import identify_pairs
 from revtool.steptable import StepTable
+
+
+def room_scans(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, *, width: float = 12.0, height: float = 10.0,
+               beams: int = 421, fov_deg: float = 210.0) -> np.ndarray:
+    """(M, beams) laser ranges over ±fov/2 from poses inside the room [0, width] x [0, height]."""
+    ang = np.deg2rad(np.linspace(-fov_deg / 2, fov_deg / 2, beams))
+    th = np.asarray(yaw, dtype=np.float64)[:, None] + ang[None, :]
+    dx, dy = np.cos(th), np.sin(th)
+    xs = np.asarray(x, dtype=np.float64)[:, None]
+    ys = np.asarray(y, dtype=np.float64)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(dx > 1e-12, (width - xs) / dx, np.where(dx < -1e-12, -xs / dx, np.inf))
+        ty = np.where(dy > 1e-12, (height - ys) / dy, np.where(dy < -1e-12, -ys / dy, np.inf))
+    return np.minimum(tx, ty)
 
 
 def continuous_run(n: int, beams: int, seed: int = 0) -> StepTable:
@@ -83,29 +93,28 @@ def pure_python_distances(tab: StepTable, prefix: int) -> list[float]:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat_help="runs of the vectorized analysis (best of N; default 1)")
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--beams", type=int, default=421)
     ap.add_argument("--prefix", type=int, default=5000)
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"steps": 5000, "prefix": 1000})
+    args = bench.args
 
-    t0 = time.perf_counter()
-    tab = continuous_run(args.steps, args.beams)
-    print(f"synthetic run: {args.steps} steps x {args.beams} beams built in {time.perf_counter() - t0:.1f} s")
+    tab, t_gen, _ = common.timed(lambda: continuous_run(args.steps, args.beams))
+    print(f"synthetic run: {args.steps} steps x {args.beams} beams built in {t_gen:.1f} s")
 
-    t0 = time.perf_counter()
-    res = identify_pairs(tab)
-    t_vec = time.perf_counter() - t0
-    print(f"vectorized identify_pairs: {t_vec:.2f} s for {len(res.pairs.step)} pairs + {len(res.single.step)} single actions")
+    vec = common.repeat(lambda: identify_pairs(tab), args.repeat)
+    res, t_vec = vec.result, vec.best_wall
+    bench.record("identify_pairs_s", t_vec)
+    print(f"vectorized identify_pairs: {t_vec:.2f} s for {len(res.pairs.step)} pairs + {len(res.single.step)} single actions"
+          + (f" (best of {args.repeat})" if args.repeat > 1 else ""))
     for name, r in res.sets.items():
         fit = "-" if r.fit is None else f"slope {r.fit.slope:.3f}, R² {r.fit.r2:.3f}"
         print(f"  {name:5s} eps {r.threshold.value:9.3f}  rho {r.dependence.rho:.3f}  identified {r.n_identified:5d}  {fit}  -> {r.words}")
 
     prefix = min(args.prefix, args.steps)
-    t0 = time.perf_counter()
-    single, pairs = naive_distances(tab, prefix)
-    t_naive = time.perf_counter() - t0
+    (single, pairs), t_naive, _ = common.timed(lambda: naive_distances(tab, prefix))
     pm = res.pairs.step < prefix
     sm = res.single.step < prefix
     np.testing.assert_allclose(res.pairs.d_rev[pm], pairs, rtol=1e-12)
@@ -113,15 +122,16 @@ def main() -> None:
     t_naive_all = t_naive * args.steps / prefix
     print(f"naive per-pair loop: {t_naive:.2f} s on a {prefix}-step prefix (same d_rev: yes), "
           f"~{t_naive_all:.1f} s extrapolated to {args.steps} steps (distances only)")  # fmt: skip
-    print(f"speed-up of the whole vectorized analysis over the naive per-pair numpy loop: {t_naive_all / t_vec:.1f}x")
+    print(f"speed-up of the whole vectorized analysis over the naive per-pair numpy loop: "
+          f"{bench.ratio('vectorized_vs_naive_loop', t_naive_all, t_vec):.1f}x")
     small = min(500, prefix)
-    t0 = time.perf_counter()
-    ref = pure_python_distances(tab, small)
-    t_py = (time.perf_counter() - t0) * args.steps / small
+    ref, t_py, _ = common.timed(lambda: pure_python_distances(tab, small))
+    t_py *= args.steps / small
     np.testing.assert_allclose(res.pairs.d_rev[res.pairs.step < small - 1], [ref[i] for i in res.pairs.step[res.pairs.step < small - 1]], rtol=1e-9)
     print(f"pure-Python loop over pairs and beams: ~{t_py:.1f} s extrapolated from {small} steps (same d_rev: yes); "
-          f"speed-up {t_py / t_vec:.0f}x")  # fmt: skip
+          f"speed-up {bench.ratio('vectorized_vs_pure_python', t_py, t_vec):.0f}x")  # fmt: skip
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
