@@ -9,17 +9,18 @@ the speed-up over that reference (measured on the prefix, extrapolated per step)
 
     .venv/bin/python benchmarks/bench_evaluate.py            # 10^6 steps
     .venv/bin/python benchmarks/bench_evaluate.py --steps 200000 --prefix 5000
+    .venv/bin/python benchmarks/bench_evaluate.py --quick    # 20 000 steps, prefix 2000
 
 Prints ratios and steps per second; no absolute claims are tested anywhere.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import os
-import time
+from collections.abc import Sequence
+from dataclasses import replace
 
+import common
 import numpy as np
 
 from revtool import evaluation as ev
@@ -87,16 +88,15 @@ def synthetic_khepera(n: int, seed: int = 0, noise_mm: float = 1.0) -> StepTable
     )
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None)
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--prefix", type=int, default=20_000, help="steps checked against the naive references")
     ap.add_argument("--tile", type=float, default=168.0)
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"steps": 20_000, "prefix": 2000})
+    args = bench.args
 
-    t0 = time.perf_counter()
-    table = synthetic_khepera(args.steps, seed=1)
-    t_gen = time.perf_counter() - t0
+    table, t_gen, _ = common.timed(lambda: synthetic_khepera(args.steps, seed=1))
     print(f"synthetic Khepera pairs log: {len(table)} steps, {table.n_channels} channels, "
           f"{table.collision.mean() * 100:.1f} % collisions (built in {t_gen:.1f} s)")
 
@@ -107,26 +107,19 @@ def main() -> None:
 
     # Exactness on a prefix, and the naive reference's speed.
     prefix = table.select(np.arange(min(args.prefix, len(table))))
-    t0 = time.perf_counter()
-    ref = ql.reference_qlearning(prefix, qp)
-    t_ref = (time.perf_counter() - t0) / len(prefix)
+    ref, t_ref, _ = common.timed(lambda: ql.reference_qlearning(prefix, qp))
+    t_ref /= len(prefix)
     fast = ql.online_qlearning(prefix, qp)
     assert np.array_equal(fast.q_before, ref), "fast Q-learning differs from the naive reference"
     print(f"Q-learning fast == naive reference on the first {len(prefix)} steps: OK")
 
-    t0 = time.perf_counter()
-    res_q = ql.online_qlearning(table, qp)
-    t_q = time.perf_counter() - t0
-    print(f"Q-learning alone: {len(table) / t_q:,.0f} steps/s, {t_ref * len(table) / t_q:.0f}x the naive per-step reference "
-          f"({len(res_q.table)} cells)")
+    res_q, t_q, _ = common.timed(lambda: ql.online_qlearning(table, qp))
+    print(f"Q-learning alone: {len(table) / t_q:,.0f} steps/s, {bench.ratio('qlearning_vs_naive', t_ref * len(table), t_q):.0f}x "
+          f"the naive per-step reference ({len(res_q.table)} cells)")
 
     # The reversibility engine on the same prefix: fast == naive brute force (decisions).
-    from dataclasses import replace
-
     naive_params = replace(rev_params, method="naive")
-    t0 = time.perf_counter()
-    ref_rev = ev.evaluate(prefix, methods=["reversibility"], rev_params=naive_params)
-    t_rev_ref = time.perf_counter() - t0
+    ref_rev, t_rev_ref, _ = common.timed(lambda: ev.evaluate(prefix, methods=["reversibility"], rev_params=naive_params))
     fast_rev = ev.evaluate(prefix, methods=["reversibility"], rev_params=rev_params)
     assert np.array_equal(ref_rev.runs["reversibility"].prediction, fast_rev.runs["reversibility"].prediction), \
         "fast reversibility predictions differ from the naive reference"
@@ -136,31 +129,25 @@ def main() -> None:
     total = 0.0
     cpu_total = 0.0
     for name in ev.names(default_only=True):
-        t0, c0 = time.perf_counter(), time.process_time()
-        r = ev.evaluate(table, methods=[name], rev_params=rev_params, q_params=qp)
-        per_method[name] = time.perf_counter() - t0
-        cpu = time.process_time() - c0  # CPU time: what the wall time would be on an idle core
+        # CPU time: what the wall time would be on an idle core
+        r, per_method[name], cpu = common.timed(lambda n=name: ev.evaluate(table, methods=[n], rev_params=rev_params, q_params=qp))
         cpu_total += cpu
         total += per_method[name]
         m = r.summary()["methods"][name]
+        bench.record(f"method {name}", {"wall_s": per_method[name], "cpu_s": cpu})
         print(f"  {name:24s} {per_method[name]:6.1f} s wall, {cpu:6.1f} s CPU ({len(table) / per_method[name]:>9,.0f} steps/s)  final window "
               f"{m['final_window_rate'] * 100:5.1f} %  mean {m['mean_rate'] * 100:5.1f} %  no prediction {m['no_prediction']}")
-    t0 = time.perf_counter()
-    ev.evaluate(table, rev_params=rev_params, q_params=qp, workers=2)
-    t_par = time.perf_counter() - t0
+    _, t_par, _ = common.timed(lambda: ev.evaluate(table, rev_params=rev_params, q_params=qp, workers=2))
     print(f"full evaluation with --workers 2 (methods in threads): {t_par:.1f} s = {len(table) / t_par:,.0f} steps/s; "
-          f"ratio to the ≈60 s budget {t_par / 60:.2f}; {total / t_par:.2f}x the sequential run")
+          f"ratio to the ≈60 s budget {t_par / 60:.2f}; {bench.ratio('workers2_vs_sequential', total, t_par):.2f}x the sequential run")
     # The brute force is O(N * M) with M ~ N/3 reversibilities: its cost grows ~ quadratically.
     naive_full = t_rev_ref * (len(table) / len(prefix)) ** 2
     print(f"full evaluation, methods one after another: {total:.1f} s wall ({cpu_total:.1f} s CPU) for {len(table)} steps "
           f"= {len(table) / total:,.0f} steps/s")
-    print(f"reversibility speed-up over the naive brute force: {naive_full / per_method['reversibility']:,.0f}x "
+    print(f"reversibility speed-up over the naive brute force: {bench.ratio('reversibility_vs_naive', naive_full, per_method['reversibility']):,.0f}x "
           f"(naive measured on {len(prefix)} steps: {t_rev_ref:.1f} s, extrapolated quadratically to {len(table)} steps)")
-    try:
-        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    except OSError:
-        pass
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -20,17 +20,16 @@ the step table.
     .venv/bin/python benchmarks/bench_learn.py                   # the bars
     .venv/bin/python benchmarks/bench_learn.py --steps 200000 --prefix 20000 --beam-steps 20000
     taskset -c 0,1 .venv/bin/python benchmarks/bench_learn.py   # pin to 2 cores
+    .venv/bin/python benchmarks/bench_learn.py --quick           # 20 000 steps, prefix 5000, 2000 x 421
 """
 
 from __future__ import annotations
 
-import argparse
-import os
 import resource
-import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
+import common
 import numpy as np
 
 from revtool.reversibility import ReversibilityModel, ReversibilityParams, online_assess
@@ -46,7 +45,7 @@ def table_bytes(t: StepTable) -> int:
     return sum(a.nbytes for a in (t.state_before, t.state_after, t.action_id, t.action_vec, t.collision, t.t, t.episode))
 
 
-def _hwm() -> int:
+def peak_rss() -> int:
     """Peak resident memory of this process in bytes (Linux VmHWM; else ru_maxrss)."""
     try:
         for line in open("/proc/self/status"):
@@ -57,7 +56,7 @@ def _hwm() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def _reset_hwm() -> bool:
+def reset_peak_rss() -> bool:
     try:  # Linux >= 4.0: writing 5 resets the peak RSS to the current RSS
         with open("/proc/self/clear_refs", "w") as fh:
             fh.write("5")
@@ -67,12 +66,10 @@ def _reset_hwm() -> bool:
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, int]:
-    """(result, seconds, peak RSS during the call in bytes). No tracemalloc: it slows numpy."""
-    _reset_hwm()
-    t0 = time.perf_counter()
-    out = fn()
-    dt = time.perf_counter() - t0
-    return out, dt, _hwm()
+    """(result, wall seconds, peak RSS during the call in bytes). No tracemalloc: it slows numpy."""
+    reset_peak_rss()
+    out, dt, _ = common.timed(fn)
+    return out, dt, peak_rss()
 
 
 def learn_and_assess(tab: StepTable, params: ReversibilityParams) -> tuple[ReversibilityModel, Any]:
@@ -80,22 +77,19 @@ def learn_and_assess(tab: StepTable, params: ReversibilityParams) -> tuple[Rever
     return model, online_assess(tab, params, resolved=model.resolved)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=3, repeat_help="best of N for the fast prefix timing (default 3)")
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--prefix", type=int, default=100_000)
     ap.add_argument("--beam-steps", type=int, default=100_000)
     ap.add_argument("--paper-prefix", type=int, default=0,
                     help="also compare naive/fast with the paper's thresholds on this many steps")
-    ap.add_argument("--repeat", type=int, default=3, help="best of N for the fast prefix timing")
     ap.add_argument("--no-evaluate", action="store_true")
-    args = ap.parse_args()
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    print(f"cores available: {cores}")
+    bench = common.start(__file__, ap, argv, quick={"steps": 20_000, "prefix": 5000, "beam_steps": 2000, "repeat": 1})
+    args = bench.args
 
-    t0 = time.perf_counter()
-    big = khepera_like(args.steps, seed=1)
-    print(f"generated {args.steps} Khepera-like steps in {time.perf_counter() - t0:.1f} s "
+    big, t_gen, _ = common.timed(lambda: khepera_like(args.steps, seed=1))
+    print(f"generated {args.steps} Khepera-like steps in {t_gen:.1f} s "
           f"(collisions {big.collision.mean():.1%}; step table {mb(table_bytes(big))})")
 
     # 1. naive vs fast on the prefix
@@ -115,22 +109,24 @@ def main() -> None:
         diff = np.abs(naive.v_rev[has] - fast.v_rev[has])
         err = float(diff.max()) if has.any() else 0.0
         mean_err = float(diff.mean()) if has.any() else 0.0
+        speedup = bench.ratio(f"naive / fast, {name} thresholds", t_naive, t_fast)
         print(f"[prefix {len(prefix)} steps, {name} thresholds eps_orig={fast.eps_orig:.4g} eps_rev={fast.eps_rev:.4g}] "
-              f"naive {t_naive:.2f} s, fast {t_fast:.2f} s, speed-up {t_naive / t_fast:.1f}x; decisions identical: {same}; "
+              f"naive {t_naive:.2f} s, fast {t_fast:.2f} s, speed-up {speedup:.1f}x; decisions identical: {same}; "
               f"|v_fast - v_naive| mean {mean_err:.3g}, max {err:.3g} <= certified bound {fast.stats['max_bound']:.3g}")
 
     # 2. 10^6 steps, 8 channels
     (model, res), dt, peak = timed(lambda: learn_and_assess(big, ReversibilityParams()))
+    bench.record("learn + assess, 8 channels", {"steps": len(big), "wall_s": dt, "peak_rss": peak})
     print(f"[{len(big)} steps x 8 channels] learn + assess every step: {dt:.1f} s "
           f"({len(big) / dt:,.0f} steps/s); {len(model)} reversibilities; predictions {int((res.prediction >= 0).sum())}; "
           f"trees {res.stats['trees']}, escalated {res.stats['escalated']}; peak RSS {mb(peak)} "
           f"(step table {mb(table_bytes(big))})")
 
     # 3. 421 beams
-    t0 = time.perf_counter()
-    beams = scan_room(args.beam_steps, seed=2)
-    print(f"generated {args.beam_steps} steps x 421 beams in {time.perf_counter() - t0:.1f} s (step table {mb(table_bytes(beams))})")
+    beams, t_gen, _ = common.timed(lambda: scan_room(args.beam_steps, seed=2))
+    print(f"generated {args.beam_steps} steps x 421 beams in {t_gen:.1f} s (step table {mb(table_bytes(beams))})")
     (model_b, res_b), dt, peak = timed(lambda b=beams: learn_and_assess(b, ReversibilityParams()))
+    bench.record("learn + assess, 421 beams", {"steps": len(beams), "wall_s": dt, "peak_rss": peak})
     print(f"[{len(beams)} steps x 421 beams] learn + assess every step: {dt:.1f} s; {len(model_b)} reversibilities; "
           f"escalated {res_b.stats['escalated']}; peak RSS {mb(peak)} (step table {mb(table_bytes(beams))})")
     del beams, model_b, res_b
@@ -145,7 +141,8 @@ def main() -> None:
             out, dt, peak = timed(lambda: evaluation.evaluate(big))
             print(f"[{len(big)} steps] evaluation.evaluate of {', '.join(out.runs)}: {dt:.1f} s; peak RSS {mb(peak)}")
     print(f"max RSS of the process: {mb(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)}")
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

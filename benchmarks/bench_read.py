@@ -20,25 +20,25 @@ Bar (issue 18): MCAP table >= 1.5x raw iteration, single-threaded (the CPU ratio
 of three consecutive runs.
 
     .venv/bin/python benchmarks/bench_read.py [--messages 100000] [--beams 421] [--repeat 3] [--runs 3]
-    .venv/bin/python benchmarks/bench_read.py --stages      # CPU of each stage of one read
+    .venv/bin/python benchmarks/bench_read.py --stages      # where one read's CPU goes (cProfile)
     .venv/bin/python benchmarks/bench_read.py --alloc       # the state array: np.empty vs StateArray
+    .venv/bin/python benchmarks/bench_read.py --quick       # 2000 scans, 500 in the copies, 1 run
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import math
 import os
+import shutil
 import sys
-import tempfile
-import time
+from collections.abc import Sequence
 from pathlib import Path
 
+import common
 import numpy as np
 from rosbags.convert.converter import convert
 from rosbags.highlevel import AnyReader
-from timing import timed_parts
 
 from revtool.logs import read_steps
 from revtool.logs.messages import StateArray, alloc_states
@@ -63,13 +63,6 @@ def write(path: Path, n: int, beams: int, seed: int = 0) -> np.ndarray:
                 k = i % 2
                 log.action((i - 1) * step, i * step, step=i - 1, action="FB"[k], action_id=k, action_vec=actions[k]["vec"])
     return scans
-
-
-def timed(fn: object) -> tuple[float, float]:
-    """(wall, CPU of this process) seconds of one call."""
-    t, c = time.perf_counter(), time.process_time()
-    fn()  # type: ignore[operator]
-    return time.perf_counter() - t, time.process_time() - c
 
 
 def raw_iteration(path: Path) -> None:
@@ -153,16 +146,11 @@ def check(path: Path, scans: np.ndarray) -> None:
 
 def compare(path: Path, repeat: int, scans: np.ndarray) -> dict[str, float]:
     """Interleaved raw / table / SHA-256 / chunk / state-array timings, best of ``repeat`` each."""
-    best = {"raw_wall": math.inf, "raw_cpu": math.inf, "table_wall": math.inf, "table_cpu": math.inf, "sha_cpu": math.inf,
-            "chunks_cpu": math.inf, "states_cpu": math.inf}  # fmt: skip
-    for _ in range(repeat):
-        for name, fn in (("raw", lambda: raw_iteration(path)), ("table", lambda: read_steps(path)), ("sha", lambda: sha256(path)),
-                         ("chunks", lambda: chunks(path)), ("states", lambda: states(scans))):  # fmt: skip
-            wall, cpu = timed(fn)
-            if name in ("raw", "table"):
-                best[f"{name}_wall"] = min(best[f"{name}_wall"], wall)
-            best[f"{name}_cpu"] = min(best[f"{name}_cpu"], cpu)
-    return best
+    t = common.interleaved({"raw": lambda: raw_iteration(path), "table": lambda: read_steps(path), "sha": lambda: sha256(path),
+                            "chunks": lambda: chunks(path), "states": lambda: states(scans)}, repeat)  # fmt: skip
+    return {"raw_wall": t["raw"].best_wall, "raw_cpu": t["raw"].best_cpu, "table_wall": t["table"].best_wall,
+            "table_cpu": t["table"].best_cpu, "sha_cpu": t["sha"].best_cpu, "chunks_cpu": t["chunks"].best_cpu,
+            "states_cpu": t["states"].best_cpu}  # fmt: skip
 
 
 def report(label: str, n_msgs: int, b: dict[str, float]) -> tuple[float, float]:
@@ -180,72 +168,86 @@ def report(label: str, n_msgs: int, b: dict[str, float]) -> tuple[float, float]:
     return wall, cpu
 
 
-def stages(path: Path, repeat: int) -> None:
-    """CPU seconds of each stage of ``read_steps(path)`` (``--stages``): the fast path's
-    functions wrapped with timers, one read after another (first alone, then each right after
-    a raw iteration, as in the interleaved runs), with the read's user and kernel time."""
-    from revtool.logs import mcap_fast, messages
+def stages(path: Path, repeat: int, top: int = 8) -> None:
+    """Where the CPU of ``read_steps(path)`` goes (``--stages``), one read after another (first
+    alone, then each right after a raw iteration, as in the interleaved runs): the read's user
+    and kernel time, then, from a second read of the same moment under cProfile (which slows
+    Python code more than the C it calls), the revtool functions with the most time of their
+    own, and that time's share of the profiled read's total, by module."""
+    import cProfile
+    import pstats
 
-    wrapped = [(mcap_fast, "_decompress", "zstd decompression"), (mcap_fast, "_check_tiling", "tiling check"),
-               (mcap_fast, "_plan", "message-index plan"), (mcap_fast, "_records", "chunk records (decompression, CRC, tiling)"),
-               (messages._Stream, "feed", "decoding + state array (every batch)"), (messages.ScanPrep, "_fill", "state array fill"),
-               (mcap_fast, "read_summary", "summary")]  # fmt: skip
-    with timed_parts(wrapped) as acc:
-        for i in range(repeat + 1):
-            when = "alone"
-            if i:
-                _, raw_cpu = timed(lambda: raw_iteration(path))
-                when = f"right after a raw iteration of {raw_cpu:.2f} s CPU"
-            acc.clear()
-            a = os.times()
-            read_steps(path)
-            b = os.times()
-            print(f"stages of one read ({when}): user {b.user - a.user:.2f} s, kernel {b.system - a.system:.2f} s; "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in acc.items()))
+    for i in range(repeat + 1):
+        when = "alone"
+        if i:
+            _, _, raw_cpu = common.timed(lambda: raw_iteration(path))
+            when = f"right after a raw iteration of {raw_cpu:.2f} s CPU"
+        a = os.times()
+        read_steps(path)
+        b = os.times()
+        prof = cProfile.Profile()
+        prof.enable()
+        read_steps(path)
+        prof.disable()
+        stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+        total = sum(tt for _, _, tt, _, _ in stats.values())
+        own = sorted(((tt, f"{Path(file).stem}.{name}") for (file, _, name), (_, _, tt, _, _) in stats.items()
+                      if f"{os.sep}revtool{os.sep}" in file), reverse=True)  # fmt: skip
+        modules: dict[str, float] = {}
+        for (file, _, _), (_, _, tt, _, _) in stats.items():
+            key = Path(file).stem if f"{os.sep}revtool{os.sep}" in file else "outside revtool (numpy, zstd, rosbags, ...)"
+            modules[key] = modules.get(key, 0.0) + tt
+        print(f"one read ({when}): user {b.user - a.user:.2f} s, kernel {b.system - a.system:.2f} s; profiled {total:.2f} s, "
+              "own time: " + ", ".join(f"{name} {tt:.2f}" for tt, name in own[:top]))
+        shares = sorted(modules.items(), key=lambda kv: -kv[1])[:top]
+        print("  by module: " + ", ".join(f"{k} {100 * v / total:.0f} %" for k, v in shares))
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=3, repeat_help="best of this many interleaved timings per run (default 3)")
     ap.add_argument("--messages", type=int, default=100_000)
     ap.add_argument("--beams", type=int, default=421)
-    ap.add_argument("--repeat", type=int, default=3, help="best of this many interleaved timings per run")
     ap.add_argument("--runs", type=int, default=3, help="consecutive runs, each must pass")
     ap.add_argument("--other-messages", type=int, default=20_000, help="scans in the ROS 1 / .db3 copies (0: skip them)")
-    ap.add_argument("--stages", action="store_true", help="only the CPU seconds of each stage of the table read (no bar)")
+    ap.add_argument("--stages", action="store_true", help="only where the CPU of one table read goes (no bar)")
     ap.add_argument("--alloc", action="store_true", help="only the state array's fill: np.empty vs StateArray (no bar)")
-    args = ap.parse_args(argv)
-    print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    bench = common.start(__file__, ap, argv, quick={"messages": 2000, "other_messages": 500, "runs": 1, "repeat": 1})
+    args = bench.args
     ok = True
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.mcap"
-        t0 = time.perf_counter()
-        scans = write(path, args.messages, args.beams)
+    with bench.folder() as tmp:
+        path = tmp / "bench.mcap"
+        scans, t_write, _ = common.timed(lambda: write(path, args.messages, args.beams))
         print(f"wrote {args.messages} LaserScan x {args.beams} beams + {args.messages - 1} ActionStep: "
-              f"{path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+              f"{path.stat().st_size / 1e6:.0f} MB in {t_write:.1f} s")  # fmt: skip
         check(path, scans)
         if args.stages:
             stages(path, args.repeat)
-            return 0
+            return bench.finish()
         if args.alloc:
             allocations(path, args.repeat, scans)
-            return 0
+            return bench.finish()
         n_msgs = 2 * args.messages
         for run in range(args.runs):
             _, cpu = report(f"run {run + 1} MCAP (fast path)", n_msgs, compare(path, args.repeat, scans))
-            passed = cpu >= BAR
+            passed = bench.bar(f"run {run + 1}: CPU ratio raw / table", cpu, cpu >= BAR, f">= {BAR}")
             ok &= passed
             print(f"  bar: CPU ratio >= {BAR}: {'PASS' if passed else 'FAIL'}")
         if args.other_messages:
-            small = Path(tmp) / "small.mcap"
+            small = tmp / "small.mcap"
             scans = write(small, args.other_messages, args.beams)
-            for name, dst, storage in (("ROS 1 .bag", Path(tmp) / "small.bag", "mcap"), (".db3", Path(tmp) / "small_db3", "sqlite3")):
+            for name, dst, storage in (("ROS 1 .bag", tmp / "small.bag", "mcap"), (".db3", tmp / "small_db3", "sqlite3")):
+                if dst.is_dir():  # from an earlier run into the same --out folder: convert writes new files only
+                    shutil.rmtree(dst)
+                dst.unlink(missing_ok=True)
                 convert([small], dst, storage, 9, None, "file", None, None, [], [], [], [])
                 check(dst, scans)
-                report(f"{name} ({args.other_messages} scans, rosbags path)", 2 * args.other_messages, compare(dst, args.repeat, scans))
-            report(f"MCAP ({args.other_messages} scans, the same log, fast path)", 2 * args.other_messages,
-                   compare(small, args.repeat, scans))  # fmt: skip
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    return 0 if ok else 1
+                _, cpu = report(f"{name} ({args.other_messages} scans, rosbags path)", 2 * args.other_messages,
+                                compare(dst, args.repeat, scans))
+                bench.record(f"{name}: CPU ratio raw / table", cpu)
+            _, cpu = report(f"MCAP ({args.other_messages} scans, the same log, fast path)", 2 * args.other_messages,
+                            compare(small, args.repeat, scans))  # fmt: skip
+            bench.record("MCAP small: CPU ratio raw / table", cpu)
+    return bench.finish(ok)
 
 
 if __name__ == "__main__":
