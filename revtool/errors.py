@@ -58,6 +58,11 @@ class RulesError(RevtoolError):
     """An invalid safety-rules file (unknown action, channel or predicate)."""
 
 
+class UnsignedModelWarning(UserWarning):
+    """A model file or export of a format without a checksum, read because the caller
+    asked (``allow_unsigned=True``, ``--allow-unsigned``): edits to it cannot be detected."""
+
+
 class OutputExistsError(UsageError):
     """An output path exists and ``--force`` was not given."""
 
@@ -76,5 +81,6 @@ __all__ = [
     "RulesError",
     "StepTableError",
     "TopicError",
+    "UnsignedModelWarning",
     "UsageError",
 ]

@@ -3,7 +3,9 @@
 For every revtool.modelfile kind ("reversibility", "qtable", "cycle-table"): the file is
 verified and validated exactly as the kind's loader does (so ``export`` refuses what
 ``evaluate --model`` refuses), the manifest is copied as is and every array is written,
-with ``content_sha256`` of both (export version 2). Schema in docs/export.md.
+with ``content_sha256`` of both (export version 2). Schema in docs/export.md. A model file
+without a manifest checksum (format 1.0.0) is refused unless ``allow_unsigned`` (then with
+an :class:`~revtool.errors.UnsignedModelWarning`: the export checksums what was read).
 """
 
 from __future__ import annotations
@@ -54,9 +56,9 @@ def _validate(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: s
         CycleTable.from_manifest(manifest, arrays, source)
 
 
-def export_document(model_path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def export_document(model_path: Path | str, *, allow_unsigned: bool = False) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(head, arrays)`` of an export: the model file verified and validated as its kind."""
-    manifest, arrays = modelfile.load(model_path)
+    manifest, arrays = modelfile.load(model_path, allow_unsigned=allow_unsigned)
     _validate(manifest, arrays, str(model_path))
     head = {"format": EXPORT_FORMAT, "version": EXPORT_VERSION, "kind": manifest.get("kind"),
             "source": {"path": Path(model_path).name, "sha256": modelfile.sha256_file(model_path)},
@@ -64,11 +66,12 @@ def export_document(model_path: Path | str) -> tuple[dict[str, Any], dict[str, n
     return head, arrays
 
 
-def export_model(model_path: Path | str, fmt: str, output: Path | str, *, force: bool = False) -> dict[str, Any]:
+def export_model(model_path: Path | str, fmt: str, output: Path | str, *, force: bool = False,
+                 allow_unsigned: bool = False) -> dict[str, Any]:
     """Write ``model_path`` as ``fmt`` to ``output``; return a summary."""
     if fmt not in FORMATS:
         raise UsageError(f"--format: unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
-    head, arrays = export_document(model_path)
+    head, arrays = export_document(model_path, allow_unsigned=allow_unsigned)
     if fmt == "json":
         doc = {**head, "arrays": {n: _encode(a) for n, a in arrays.items()}}
         data = (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8")

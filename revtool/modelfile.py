@@ -10,8 +10,10 @@ which, and :mod:`revtool.modelkinds` says what each kind must contain. Format hi
   ``manifest["arrays"]`` = {name: {"dtype", "shape"}}.
 - 1.1.0 — a third member ``manifest.sha256`` holds the SHA-256 (hex) of the
   ``manifest.json`` bytes, so the manifest is covered by a checksum too. Readers of 1.0
-  ignore the extra member (hence a minor bump); this reader requires it from 1.1 on and
-  still reads 1.0.0 files (whose manifest no checksum covers).
+  ignore the extra member (hence a minor bump); this reader requires it from 1.1 on.
+  A 1.0.0 file (whose manifest no checksum covers: an edited threshold would pass) is
+  refused unless the caller asks for it (``allow_unsigned=True``, ``--allow-unsigned``),
+  and then read with an :class:`~revtool.errors.UnsignedModelWarning` (:func:`unsigned`).
 
 A reader accepts any file whose major version it knows and rejects a newer major version.
 Arrays are loaded with ``allow_pickle=False``: files come from other people. Nothing is
@@ -30,6 +32,7 @@ import json
 import math
 import os
 import re
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Mapping
@@ -39,7 +42,7 @@ from typing import IO, Any
 import numpy as np
 
 from revtool import __version__
-from revtool.errors import ModelFileError, RevtoolError
+from revtool.errors import ModelFileError, RevtoolError, UnsignedModelWarning
 
 FORMAT_NAME = "revtool-model"
 FORMAT_VERSION = "1.1.0"
@@ -84,6 +87,17 @@ def sha256_file(path: Path | str, chunk: int = 1 << 20) -> str:
             while block := fh.read(chunk):
                 h.update(block)
     return h.hexdigest()
+
+
+def unsigned(source: str, what: str, allow_unsigned: bool) -> None:
+    """The one rule for a file whose format has no checksum (``what`` says which, e.g.
+    "model format 1.0.0 has no manifest checksum"): a ModelFileError, or, when the caller
+    asked for it, an :class:`~revtool.errors.UnsignedModelWarning` and the file is read."""
+    if not allow_unsigned:
+        raise ModelFileError(f"{source}: {what}, so a modified file cannot be detected; refused "
+                             "(to read it anyway: --allow-unsigned, or allow_unsigned=True in Python)")
+    warnings.warn(f"{source}: {what}: read anyway (--allow-unsigned); a modified file cannot be detected",
+                  UnsignedModelWarning, stacklevel=3)
 
 
 # -- JSON ---------------------------------------------------------------------------------
@@ -337,15 +351,17 @@ def check_header(manifest: Any, source: str, kind: str | None = None) -> tuple[i
     return version
 
 
-def load(path: Path | str, kind: str | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def load(path: Path | str, kind: str | None = None, *,
+         allow_unsigned: bool = False) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read and verify a model file; return ``(manifest, arrays)``.
 
     Raises :class:`ModelFileError` naming the file for: a missing or unreadable file, a
     damaged or crafted zip (encrypted members, sizes that cannot be, over the caps), a
     manifest that is not strict JSON, a missing manifest or array, a newer major version,
-    a different kind, a manifest or arrays checksum that does not match, or arrays that
-    differ from what the manifest declares. What each kind must contain is checked by
-    its loader (:mod:`revtool.modelkinds`).
+    a different kind, a manifest or arrays checksum that does not match, arrays that
+    differ from what the manifest declares, or a 1.0.0 file (no manifest checksum) unless
+    ``allow_unsigned`` (then an :class:`~revtool.errors.UnsignedModelWarning`). What each
+    kind must contain is checked by its loader (:mod:`revtool.modelkinds`).
     """
     path = Path(path)
     source = str(path)
@@ -356,7 +372,7 @@ def load(path: Path | str, kind: str | None = None) -> tuple[dict[str, Any], dic
     try:
         size = path.stat().st_size
         with zipfile.ZipFile(path) as zf:
-            return _load_zip(zf, size, source, kind)
+            return _load_zip(zf, size, source, kind, allow_unsigned)
     except ModelFileError:
         raise
     except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, UnicodeDecodeError,
@@ -364,7 +380,8 @@ def load(path: Path | str, kind: str | None = None) -> tuple[dict[str, Any], dic
         raise ModelFileError(f"{source}: damaged or not a revtool model file ({type(err).__name__}: {err})") from err
 
 
-def _load_zip(zf: zipfile.ZipFile, size: int, source: str, kind: str | None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _load_zip(zf: zipfile.ZipFile, size: int, source: str, kind: str | None,
+              allow_unsigned: bool) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     members = _members(zf, source)
     if MANIFEST not in members:
         raise ModelFileError(f"{source}: not a revtool model file (no {MANIFEST})")
@@ -393,8 +410,11 @@ def _load_zip(zf: zipfile.ZipFile, size: int, source: str, kind: str | None) -> 
         raise ModelFileError(f"{source}: damaged model file (the manifest checksum {MANIFEST_SHA} is missing; "
                              f"format {manifest['format_version']} has one)")
     arrays = read_npz(_read_member(zf, info), source, declared)
+    if MANIFEST_SHA not in members:  # format 1.0.0: nothing covers the manifest
+        unsigned(source, f"model format {manifest['format_version']} has no manifest checksum", allow_unsigned)
     return manifest, arrays
 
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "MAX_JSON_DEPTH", "MAX_MANIFEST_BYTES", "check_header", "declared_arrays", "load",
-           "max_array_bytes", "npz_bytes", "parse_json", "parse_version", "read_npz", "save", "sha256_file", "versioned"]
+           "max_array_bytes", "npz_bytes", "parse_json", "parse_version", "read_npz", "save", "sha256_file", "unsigned",
+           "versioned"]

@@ -8,6 +8,14 @@ and refuse exactly the same files, each refusal one :class:`ModelFileError` nami
 file and the field (``k.rmodel: manifest field 'thresholds.eps_rev.value': expected a
 finite number >= 0, got nan``).
 
+A reversibility model is read through one function, :func:`reversibility_content`: the
+runtime and ``ReversibilityModel`` both build themselves from the record it returns, so
+they cannot give two answers for one file. Besides types and ranges (``params.*`` against
+the one declared schema :data:`REVERSIBILITY_PARAMS`) it checks what is derived against
+what it derives from: ``d_rev`` against ``d(s_init, s_final)`` under the stored distance,
+and ``predictor``, ``distance``, ``power`` and numeric thresholds against ``params``; and
+it refuses state values so large that the model's distances would overflow.
+
 Imports only numpy and the standard library (the runtime uses it).
 """
 
@@ -15,18 +23,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from revtool.distances import MODEL_DISTANCES
-from revtool.errors import ModelFileError
+from revtool.distances import MODEL_DISTANCES, Distance
+from revtool.errors import ModelError, ModelFileError
 
 REVERSIBILITY = "reversibility"
 QTABLE = "qtable"
 CYCLE_TABLE = "cycle-table"
 REVERSIBILITY_MODEL_VERSION = 1
-PREDICTORS = ("faithful", "noise-aware", "relevance")
+PREDICTORS = ("faithful", "noise-aware", "relevance")  # revtool.reversibility.params.PREDICTORS (a test checks)
+ENGINES = ("fast", "naive")  # revtool.reversibility.params.ENGINES (a test checks)
+MIN_SCALE, MAX_SCALE = 1e-6, 1e6  # revtool.logs.topicmap's state-scale range (a test checks)
+MAX_DISTANCE = 1e300
+"""The largest distance a model's states may reach: states beyond it (1e308, ...) are refused
+on load, so no distance computed from them, or from queries of the same size, overflows."""
+D_REV_RTOL = 1e-9
+"""Stored ``d_rev`` vs ``d(s_init, s_final)`` recomputed: relative tolerance for float rounding
+(another numpy's summation order changes a few ulps, an edit changes far more)."""
 Q_VARIANTS = ("appA", "appB")
 Q_REWARDS = ("appA", "appB", "logged")
 _MISSING: Any = object()
@@ -164,25 +181,144 @@ def array(arrays: Mapping[str, np.ndarray], name: str, source: str, *, kinds: st
 _KIND_NAMES = {"b": "bool", "i": "int", "u": "uint", "f": "float"}
 
 
+@dataclass(frozen=True)
+class Param:
+    """One ``params.*`` field of a reversibility model: its type, range and default
+    (the default is ``ReversibilityParams``'; a test checks)."""
+
+    type: str  # "eps" ("auto" or a number > 0), "choice", "bool", "number" (finite > 0), "integer" (>= 1), "weights"
+    default: Any
+    choices: tuple[str, ...] = ()
+
+
+REVERSIBILITY_PARAMS: dict[str, Param] = {
+    "eps_orig": Param("eps", "auto"),
+    "eps_rev": Param("eps", "auto"),
+    "distance": Param("choice", "euclidean", MODEL_DISTANCES),
+    "predictor": Param("choice", "faithful", PREDICTORS),
+    "exact": Param("bool", False),
+    "method": Param("choice", "fast", ENGINES),
+    "power": Param("number", 3.0),
+    "k": Param("integer", 6),
+    "weights": Param("weights", None),  # null or one finite weight >= 0 per channel
+    "scale": Param("scale", None),  # first-milestone files: the model's scale, repeated (ignored)
+}
+"""The declared schema of a reversibility model's ``params`` (``ReversibilityParams.to_dict``):
+every field optional (missing: the default), each checked by type and range; other keys
+(a newer minor version's) are ignored, as ``ReversibilityParams.from_dict`` ignores them."""
+
+
+def check_params(f: Fields, n_channels: int) -> dict[str, Any]:
+    """``params`` checked against :data:`REVERSIBILITY_PARAMS`; the values, defaults filled in."""
+    out: dict[str, Any] = {}
+    for key, spec in REVERSIBILITY_PARAMS.items():
+        if key not in f.doc:
+            out[key] = spec.default
+            continue
+        v = f.doc[key]
+        if spec.type == "eps":
+            if v != "auto":
+                try:
+                    v = f.number(key, positive=True)
+                except ModelFileError:
+                    raise f.error(key, f"expected 'auto' or a finite number > 0, got {_show(v)}") from None
+        elif spec.type == "choice":
+            v = f.string(key, choices=spec.choices)
+        elif spec.type == "bool":
+            if not isinstance(v, bool):
+                raise f.error(key, f"expected true or false, got {_show(v)}")
+        elif spec.type == "number":
+            v = f.number(key, positive=True)
+        elif spec.type == "integer":
+            v = f.integer(key, minimum=1)
+        elif spec.type == "scale":
+            if v is not None:
+                v = f.number(key, positive=True)
+                if not MIN_SCALE <= v <= MAX_SCALE:
+                    raise f.error(key, f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(f.doc[key])}")
+        elif spec.type == "weights" and v is not None:
+            ok = isinstance(v, list) and len(v) == n_channels and all(
+                isinstance(w, int | float) and not isinstance(w, bool) and math.isfinite(w) and w >= 0 for w in v)
+            if not ok:
+                raise f.error(key, f"expected null or {n_channels} finite number(s) >= 0 (one per channel), got {_show(v)}")
+            v = [float(w) for w in v]
+        out[key] = v
+    return out
+
+
+def _state_limit(distance: str, n_channels: int, weight: float) -> float:
+    """The largest |state value| for which every distance between two such states (and every
+    intermediate sum) stays within MAX_DISTANCE; ``weight``: the largest channel weight."""
+    n = max(n_channels, 1)
+    # manhattan: sum |w*diff| <= n*reach; the others sum (w*diff)^2 <= n*reach^2 before any sqrt
+    reach = MAX_DISTANCE / n if distance == "manhattan" else math.sqrt(MAX_DISTANCE / n)
+    return min(reach / weight if weight > 0 else math.inf, MAX_DISTANCE) / 2.0  # diff = a - b: up to twice a state
+
+
+@dataclass(frozen=True, eq=False)
+class ReversibilityContent:
+    """A reversibility model file's content, validated: what the runtime and
+    ``ReversibilityModel`` are both built from (:func:`reversibility_content`)."""
+
+    source: str
+    manifest: dict[str, Any]
+    params: dict[str, Any]  # checked against REVERSIBILITY_PARAMS, defaults filled in
+    names: tuple[str, ...]
+    reverse_ids: np.ndarray  # (n_actions,) int64, -1 = none
+    channels: tuple[str, ...]
+    dist: Distance
+    eps_orig: float
+    eps_rev: float
+    power: float
+    scale: float
+    s_init: np.ndarray  # (M, D) float64
+    s_interim: np.ndarray
+    s_final: np.ndarray
+    a_fwd: np.ndarray  # (M,) int64
+    a_rev: np.ndarray
+    step: np.ndarray
+    d_rev: np.ndarray  # (M,) float64: d(s_final, s_init) recomputed; the stored one agrees with it
+    weights: np.ndarray  # (D,) float64
+
+    @property
+    def distance(self) -> str:
+        return self.dist.name
+
+
 def check_reversibility(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> None:
     """The reversibility model (revtool/reversibility/model.py documents the fields)."""
+    reversibility_content(manifest, arrays, source)
+
+
+def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> ReversibilityContent:
+    """The one validated reading of a reversibility model's ``(manifest, arrays)``.
+
+    Every field by type and range (``params`` by :data:`REVERSIBILITY_PARAMS`), every array
+    by dtype, shape, finiteness and bounds; then the derived values against what they
+    derive from: ``d_rev`` against ``d(s_init, s_final)`` (within :data:`D_REV_RTOL`), and
+    the stored ``predictor``, ``distance``, ``power`` and given thresholds against ``params``.
+    State values whose distances could overflow are refused. One ModelFileError otherwise.
+    """
     f = Fields(dict(manifest), source)
     version = f.integer("model_version", minimum=1, default=1)
     if version > REVERSIBILITY_MODEL_VERSION:
         raise ModelFileError(f"{source}: reversibility model version {version} is newer than this revtool reads "
                              f"({REVERSIBILITY_MODEL_VERSION}); upgrade revtool")
-    f.sub("params")
-    f.string("predictor", choices=PREDICTORS, default="faithful")
-    f.string("distance", choices=MODEL_DISTANCES)
+    pf = f.sub("params")
+    predictor = f.string("predictor", choices=PREDICTORS, default="faithful")
+    distance = f.string("distance", choices=MODEL_DISTANCES)
     th = f.sub("thresholds")
-    for key in ("eps_orig", "eps_rev"):
-        th.sub(key).number("value", minimum=0.0)
-    f.number("power", positive=True)
+    eps = {key: th.sub(key).number("value", minimum=0.0) for key in ("eps_orig", "eps_rev")}
+    power = f.number("power", positive=True)
     names = f.action_set("actions")
     n = len(names)
-    f.integers("reverse_ids", length=n, minimum=-1, maximum=n - 1)
-    d = len(f.strings("channels", min_len=1))
-    f.number("scale", positive=True)
+    reverse_ids = f.integers("reverse_ids", length=n, minimum=-1, maximum=n - 1)
+    channels = f.strings("channels", min_len=1)
+    d = len(channels)
+    scale = f.number("scale", positive=True)
+    if not MIN_SCALE <= scale <= MAX_SCALE:
+        raise f.error("scale", f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(manifest['scale'])}")
+    params = check_params(pf, d)
     if f.has("metrics"):
         f.sub("metrics").integer("steps", minimum=0, default=0)
     if f.has("provenance"):
@@ -193,16 +329,61 @@ def check_reversibility(manifest: Mapping[str, Any], arrays: Mapping[str, np.nda
             sf = Fields(s, source, f"provenance.sources[{i}]")
             for key in ("path", "sha256", "format"):
                 sf.string(key)
+    # what the manifest derives from params (ReversibilityParams -> resolve): the same values.
+    # Only for the params a file holds (first-milestone files lack some).
+    given = pf.doc
+    derived: dict[str, tuple[Any, Any]] = {}
+    if "predictor" in f.doc and "predictor" in given:
+        derived["predictor"] = (predictor, params["predictor"])
+    if "distance" in given:
+        derived["distance"] = (distance, params["distance"] if predictor == "faithful" else "scaled")
+    if "power" in given:
+        derived["power"] = (power, float(params["power"]))
+    for key in ("eps_orig", "eps_rev"):
+        if params[key] != "auto":
+            derived[f"thresholds.{key}.value"] = (eps[key], float(params[key]))
+    for key, (stored, want) in derived.items():
+        if stored != want:
+            raise f.error(key, f"{stored!r} contradicts params ({want!r}), from which it is derived")
     s = array(arrays, "s_init", source, kinds="f", shape=(None, d), finite=True)
     assert s is not None
     m = s.shape[0]
-    for name in ("s_interim", "s_final"):
-        array(arrays, name, source, kinds="f", shape=(m, d), finite=True)
-    for name in ("a_fwd", "a_rev"):
-        array(arrays, name, source, kinds="iu", shape=(m,), lo=0, hi=n - 1)
-    array(arrays, "step", source, kinds="iu", shape=(m,), lo=0)
-    array(arrays, "d_rev", source, kinds="f", shape=(m,), finite=True, lo=0.0)
-    array(arrays, "weights", source, kinds="f", shape=(d,), finite=True, lo=0.0)
+    states = [s] + [array(arrays, name, source, kinds="f", shape=(m, d), finite=True) for name in ("s_interim", "s_final")]
+    a_fwd, a_rev = (array(arrays, name, source, kinds="iu", shape=(m,), lo=0, hi=n - 1) for name in ("a_fwd", "a_rev"))
+    step = array(arrays, "step", source, kinds="iu", shape=(m,), lo=0)
+    stored_d_rev = array(arrays, "d_rev", source, kinds="f", shape=(m,), finite=True, lo=0.0)
+    weights = array(arrays, "weights", source, kinds="f", shape=(d,), finite=True, lo=0.0)
+    assert a_fwd is not None and a_rev is not None and step is not None and stored_d_rev is not None and weights is not None
+    s_init, s_interim, s_final = (np.asarray(x, dtype=np.float64) for x in states)
+    w = np.asarray(weights, dtype=np.float64)
+    w_max = float(w.max()) if distance == "scaled" and d else 1.0
+    limit = _state_limit(distance, d, w_max)
+    for name, x in (("s_init", s_init), ("s_interim", s_interim), ("s_final", s_final)):
+        if x.size and float(np.max(np.abs(x))) > limit:
+            first = x.reshape(-1)[int(np.argmax(np.abs(x)))]
+            raise ModelFileError(f"{source}: array {name!r} holds {first:g}, beyond +-{limit:.3g}: larger states overflow "
+                                 f"the model's {distance} distance over {d} channel(s)")
+    try:
+        dist = Distance(distance, w if distance == "scaled" else None)
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            d_rev = dist.rowwise(s_final, s_init) if m else np.zeros(0)
+    except (ModelError, FloatingPointError) as err:
+        raise ModelFileError(f"{source}: {err}") from err
+    stored = np.asarray(stored_d_rev, dtype=np.float64)
+    tol = D_REV_RTOL * (float(d_rev.max()) if m else 0.0) + 1e-300  # rounding: a few ulps of the largest
+    bad = np.flatnonzero(np.abs(stored - d_rev) > tol)
+    if len(bad):
+        i = int(bad[0])
+        raise ModelFileError(f"{source}: array 'd_rev' does not match d(s_init, s_final) under the model's {distance} "
+                             f"distance in {len(bad)} of {m} rows (row {i}: stored {stored[i]:.6g}, computed {d_rev[i]:.6g}); "
+                             "the arrays were edited or damaged")
+    return ReversibilityContent(
+        source=source, manifest=dict(manifest), params=params, names=names,
+        reverse_ids=np.asarray(reverse_ids, dtype=np.int64), channels=tuple(channels), dist=dist,
+        eps_orig=eps["eps_orig"], eps_rev=eps["eps_rev"], power=power, scale=scale,
+        s_init=s_init, s_interim=s_interim, s_final=s_final, a_fwd=np.asarray(a_fwd, dtype=np.int64),
+        a_rev=np.asarray(a_rev, dtype=np.int64), step=np.asarray(step, dtype=np.int64), d_rev=d_rev, weights=w,
+    )
 
 
 def check_qtable(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> None:
@@ -278,5 +459,6 @@ def validate(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], sour
     return str(got)
 
 
-__all__ = ["CYCLE_TABLE", "QTABLE", "REVERSIBILITY", "VALIDATORS", "Fields", "array", "check_cycle_table",
-           "check_qtable", "check_reversibility", "validate"]
+__all__ = ["CYCLE_TABLE", "QTABLE", "REVERSIBILITY", "REVERSIBILITY_PARAMS", "VALIDATORS", "Fields", "Param",
+           "ReversibilityContent", "array", "check_cycle_table", "check_params", "check_qtable", "check_reversibility",
+           "reversibility_content", "validate"]

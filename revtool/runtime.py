@@ -10,6 +10,12 @@ is NaN when no reversibility is selected (no prediction); ``undo`` is the tuple 
 that undo ``action`` (its reverse). The answer unpacks as ``(irreversibility, undo_path)``
 (docs/design.md, 'Model file'), so ``v, undo = m.assess(s, a)`` works as before.
 
+:func:`read_reversibility` is the one reader of reversibility models: ``load`` here and
+``ReversibilityModel.load`` both build from the record it returns
+(:func:`revtool.modelkinds.reversibility_content`), so the two cannot answer differently.
+Formats without a checksum (model format 1.0.0, export version 1) are refused unless the
+caller passes ``allow_unsigned=True`` (then an :class:`~revtool.errors.UnsignedModelWarning`).
+
 Imports only numpy and the standard library (a test checks ``sys.modules``), so it runs
 on a robot without scipy, scikit-learn, matplotlib, rosbags or typer.
 """
@@ -27,7 +33,6 @@ import numpy as np
 
 from revtool import modelfile, modelkinds
 from revtool.assessment import Assessments, ModelFreeAssessment
-from revtool.distances import Distance
 from revtool.errors import ModelError, ModelFileError
 
 EXPORT_FORMAT = "revtool-export"
@@ -96,13 +101,20 @@ def _export_head(head: Any, source: str) -> tuple[dict[str, Any], dict[str, tupl
     return manifest, modelfile.declared_arrays(manifest, source)
 
 
-def _check_content(head: dict[str, Any], manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> None:
-    if head["version"] >= 2 and head.get("sha256") != content_sha256(manifest, arrays):
-        raise ModelFileError(f"{source}: checksum mismatch: the export was modified or damaged")
+def _check_content(head: dict[str, Any], manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str,
+                   allow_unsigned: bool) -> None:
+    if head["version"] >= 2 or "sha256" in head:
+        if head.get("sha256") != content_sha256(manifest, arrays):
+            raise ModelFileError(f"{source}: checksum mismatch: the export was modified or damaged")
+    else:  # version 1: no checksum at all
+        modelfile.unsigned(source, f"export version {head['version']} has no checksum", allow_unsigned)
 
 
-def read_any(path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def read_any(path: Path | str, *, allow_unsigned: bool = False) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(manifest, arrays)`` of a model file, an exported .json or an exported .npz, verified.
+
+    ``allow_unsigned``: also read a model file of format 1.0.0 or an export of version 1
+    (no checksum covers them), with an :class:`~revtool.errors.UnsignedModelWarning`.
 
     >>> import tempfile
     >>> from pathlib import Path
@@ -120,7 +132,7 @@ def read_any(path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     with path.open("rb") as fh:
         magic = fh.read(4)
     if magic[:2] == b"PK" and not _is_export_npz(path):
-        return modelfile.load(path)
+        return modelfile.load(path, allow_unsigned=allow_unsigned)
     size = path.stat().st_size
     cap = 4 * modelfile.max_array_bytes() + modelfile.MAX_MANIFEST_BYTES
     if size > cap:
@@ -139,7 +151,7 @@ def read_any(path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         if extra or missing:
             raise ModelFileError(f"{src}: export arrays differ from the manifest's (unexpected {extra}, missing {missing})")
         arrays = {n: _decode_array(n, specs[n], declared[n], src) for n in declared}
-        _check_content(head, manifest, arrays, src)
+        _check_content(head, manifest, arrays, src, allow_unsigned)
         return manifest, arrays
     arrays = modelfile.read_npz(raw, src)
     if MANIFEST_ARRAY not in arrays:
@@ -157,7 +169,7 @@ def read_any(path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
                                  f"the manifest says {dtype} {shape}")
     if set(arrays) - set(declared):
         raise ModelFileError(f"{src}: unexpected array(s) {sorted(set(arrays) - set(declared))} in the export")
-    _check_content(head, manifest, arrays, src)
+    _check_content(head, manifest, arrays, src, allow_unsigned)
     return manifest, arrays
 
 
@@ -172,29 +184,80 @@ def _is_export_npz(path: Path) -> bool:
         return False
 
 
+def reversibility_content(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> modelkinds.ReversibilityContent:
+    """The validated content of a reversibility model's ``(manifest, arrays)`` (another kind refused).
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from revtool.reversibility import ReversibilityModel
+    >>> from revtool.reversibility.synthetic import khepera_like
+    >>> path = ReversibilityModel.fit(khepera_like(300, seed=1)).save(Path(tempfile.mkdtemp()) / "k.rmodel")
+    >>> manifest, arrays = read_any(path)
+    >>> arrays["d_rev"] = arrays["d_rev"] * 0  # an edited d_rev no longer matches d(s_init, s_final)
+    >>> reversibility_content(manifest, arrays, "k.rmodel")
+    Traceback (most recent call last):
+    ...
+    revtool.errors.ModelFileError: k.rmodel: array 'd_rev' does not match d(s_init, s_final) under the model's euclidean distance in 144 of 144 rows (row 0: stored 0, computed 1.5648); the arrays were edited or damaged
+    """
+    if manifest.get("kind") != modelkinds.REVERSIBILITY:
+        raise ModelFileError(f"{source}: holds a {manifest.get('kind')!r}, expected a 'reversibility' model "
+                             "(the runtime assesses 'reversibility' models)")
+    return modelkinds.reversibility_content(manifest, arrays, source)
+
+
+def read_reversibility(path: Path | str, *, allow_unsigned: bool = False) -> modelkinds.ReversibilityContent:
+    """The one reader of reversibility models (:func:`load`, ``ReversibilityModel.load``): a
+    model file or its export, verified (:func:`read_any`) and validated
+    (:func:`revtool.modelkinds.reversibility_content`).
+
+    Raises only :class:`ModelFileError` (naming the file) for a missing, damaged, crafted
+    or incompatible input: the file's own checks come first, and anything a damaged file
+    still provokes below them is reported the same way.
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from revtool.reversibility import ReversibilityModel
+    >>> from revtool.reversibility.synthetic import khepera_like
+    >>> path = ReversibilityModel.fit(khepera_like(300, seed=1)).save(Path(tempfile.mkdtemp()) / "k.rmodel")
+    >>> c = read_reversibility(path)
+    >>> c.names, c.distance, c.s_init.shape, round(c.eps_rev, 3), c.params["exact"]
+    (('F', 'B', 'L', 'R'), 'euclidean', (144, 8), 4.416, False)
+    """
+    try:
+        manifest, arrays = read_any(path, allow_unsigned=allow_unsigned)
+        return reversibility_content(manifest, arrays, str(path))
+    except ModelFileError:
+        raise
+    except Exception as err:  # a damaged file must never surface as another exception
+        raise ModelFileError(f"{path}: damaged or not a revtool model ({type(err).__name__}: {err})") from err
+
+
 class RuntimeModel:
     """A loaded reversibility model answering ``assess(state, action)``."""
 
     def __init__(self, manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str = "model") -> None:
-        if manifest.get("kind") != modelkinds.REVERSIBILITY:
-            raise ModelFileError(f"{source}: holds a {manifest.get('kind')!r}, the runtime assesses 'reversibility' models")
-        modelkinds.check_reversibility(manifest, arrays, source)
-        self.names = tuple(str(a["name"]) for a in manifest["actions"]["actions"])
-        self.reverse_ids = np.asarray(manifest["reverse_ids"], dtype=np.int64)
-        th = manifest["thresholds"]
-        self.eps_orig = float(th["eps_orig"]["value"])
-        self.eps_rev = float(th["eps_rev"]["value"])
-        self.power = float(manifest["power"])
-        self.distance = str(manifest["distance"])
-        self.channels = tuple(manifest["channels"])
-        self.s_init = np.asarray(arrays["s_init"], dtype=np.float64)
-        self.a_fwd = np.asarray(arrays["a_fwd"], dtype=np.int64)
-        self.d_rev = np.asarray(arrays["d_rev"], dtype=np.float64)
-        self.weights = np.asarray(arrays["weights"], dtype=np.float64) if self.distance == "scaled" else None
-        try:
-            self.dist = Distance(self.distance, self.weights)
-        except ModelError as err:
-            raise ModelFileError(f"{source}: {err}") from err
+        self._from(reversibility_content(manifest, arrays, source))
+
+    @classmethod
+    def from_content(cls, content: modelkinds.ReversibilityContent) -> RuntimeModel:
+        """The runtime model of a validated content record (:func:`read_reversibility`)."""
+        model = cls.__new__(cls)
+        model._from(content)
+        return model
+
+    def _from(self, c: modelkinds.ReversibilityContent) -> None:
+        self.names = c.names
+        self.reverse_ids = c.reverse_ids
+        self.eps_orig = c.eps_orig
+        self.eps_rev = c.eps_rev
+        self.power = c.power
+        self.distance = c.distance
+        self.channels = c.channels
+        self.s_init = c.s_init
+        self.a_fwd = c.a_fwd
+        self.d_rev = c.d_rev
+        self.weights = c.dist.weights
+        self.dist = c.dist
 
     def _distances(self, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
         return self.dist.to_point(self.s_init[idx], q)
@@ -266,12 +329,12 @@ class RuntimeModel:
         return self.assess(state, action).irreversible
 
 
-def load(path: Path | str) -> RuntimeModel:
+def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel:
     """Load a reversibility model file or its ``revtool export`` (.json / .npz).
 
     Raises only :class:`ModelFileError` (naming the file) for a missing, damaged, crafted
-    or incompatible input: the file's own checks come first, and anything a damaged file
-    still provokes below them is reported the same way.
+    or incompatible input (:func:`read_reversibility`); ``allow_unsigned``: also read a
+    format without a checksum, with an :class:`~revtool.errors.UnsignedModelWarning`.
 
     >>> import tempfile
     >>> from pathlib import Path
@@ -284,13 +347,8 @@ def load(path: Path | str) -> RuntimeModel:
     >>> round(v, 3), undo
     (2.729, ('B',))
     """
-    try:
-        manifest, arrays = read_any(path)
-        return RuntimeModel(manifest, arrays, str(path))
-    except ModelFileError:
-        raise
-    except Exception as err:  # a damaged file must never surface as another exception
-        raise ModelFileError(f"{path}: damaged or not a revtool model ({type(err).__name__}: {err})") from err
+    return RuntimeModel.from_content(read_reversibility(path, allow_unsigned=allow_unsigned))
 
 
-__all__ = ["EXPORT_FORMAT", "EXPORT_VERSION", "RuntimeModel", "content_sha256", "load", "read_any"]
+__all__ = ["EXPORT_FORMAT", "EXPORT_VERSION", "RuntimeModel", "content_sha256", "load", "read_any", "read_reversibility",
+           "reversibility_content"]

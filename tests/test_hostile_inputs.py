@@ -365,20 +365,25 @@ def test_runtime_export_edits_fail_the_content_checksum(model_dir, tmp_path):
 
 
 def test_first_milestone_files_still_load(model_dir, tmp_path):
-    """A 1.0.0 model file (no manifest checksum) and a version-1 export are still read."""
+    """A 1.0.0 model file (no manifest checksum) and a version-1 export are still read when
+    asked for (allow_unsigned, with a warning; refused otherwise: issue 26 item 9)."""
+    from revtool.errors import UnsignedModelWarning
+
     parts = members(model_dir / "k.rmodel")
     del parts["manifest.sha256"]
     man = json.loads(parts["manifest.json"])
     man["format_version"] = "1.0.0"
     parts["manifest.json"] = json.dumps(man).encode()
     old = rezip(tmp_path / "old.rmodel", parts)
-    assert len(ReversibilityModel.load(old)) == len(ReversibilityModel.load(model_dir / "k.rmodel"))
+    with pytest.warns(UnsignedModelWarning, match="no manifest checksum"):
+        assert len(ReversibilityModel.load(old, allow_unsigned=True)) == len(ReversibilityModel.load(model_dir / "k.rmodel"))
     doc = json.loads((model_dir / "k.json").read_text())
     doc["version"] = 1
     del doc["sha256"]
     (tmp_path / "v1.json").write_text(json.dumps(doc))
     ref = runtime.load(model_dir / "k.json")
-    assert runtime.load(tmp_path / "v1.json").assess(ref.s_init[0], "F") == ref.assess(ref.s_init[0], "F")
+    with pytest.warns(UnsignedModelWarning, match="export version 1 has no checksum"):
+        assert runtime.load(tmp_path / "v1.json", allow_unsigned=True).assess(ref.s_init[0], "F") == ref.assess(ref.s_init[0], "F")
 
 
 def test_qtable_and_reverse_pairs_fields(tmp_path):

@@ -7,6 +7,10 @@ how they were chosen), ``power``, ``actions`` (action set with reverse pairs),
 ``reverse_ids``, ``channels``, ``scale``, ``metrics``, ``provenance`` (source logs with
 SHA-256). Arrays: ``s_init``, ``s_interim``, ``s_final`` (M, D) float64, ``a_fwd``, ``a_rev``,
 ``step`` (M,) int64, ``d_rev`` (M,) float64, ``weights`` (D,) float64.
+
+Read back (:meth:`ReversibilityModel.load`) through :func:`revtool.runtime.read_reversibility`,
+the numpy-only runtime's own reader: one validated record
+(:class:`revtool.modelkinds.ReversibilityContent`) builds both, so they give one answer.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool import modelfile, modelkinds
+from revtool import modelfile, modelkinds, runtime
 from revtool.assessment import Assessments, ModelFreeAssessment, verdict
 from revtool.distances import Distance
 from revtool.errors import ModelError, ModelFileError, RevtoolError
@@ -49,7 +53,7 @@ class ReversibilityModel:
 
     def __init__(self, *, params: ReversibilityParams, action_set: ActionSet, reverse_ids: np.ndarray,
                  channels: tuple[str, ...], scale: float, rev: Reversibilities, resolved: Resolved,
-                 sources: tuple[SourceFile, ...] = (), n_steps: int = 0) -> None:
+                 sources: tuple[SourceFile, ...] = (), n_steps: int = 0, d_rev: np.ndarray | None = None) -> None:
         self.params = params
         self.action_set = action_set
         self.reverse_ids = np.asarray(reverse_ids, dtype=np.int64)
@@ -61,7 +65,8 @@ class ReversibilityModel:
         for src in self.sources:  # the model keeps their SHA-256: taken now, while the logs are where they were read
             _ = src.sha256
         self.n_steps = int(n_steps)
-        self.d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+        # d_rev given: a loaded file's, already checked to be this (revtool.modelkinds.reversibility_content)
+        self.d_rev = d_rev if d_rev is not None else (resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0))
 
     # -- learning --------------------------------------------------------------------------
     @classmethod
@@ -237,39 +242,37 @@ class ReversibilityModel:
         return obj
 
     @classmethod
-    def load(cls, path: Path | str) -> ReversibilityModel:
-        """Read a model file (verified by :mod:`revtool.modelfile`, validated by :mod:`revtool.modelkinds`)."""
-        manifest, arrays = modelfile.load(path, KIND)
-        return cls.from_manifest(manifest, arrays, str(path))
+    def load(cls, path: Path | str, *, allow_unsigned: bool = False) -> ReversibilityModel:
+        """Read a model file or its export: verified and validated by the runtime's one reader,
+        :func:`revtool.runtime.read_reversibility` (only ModelFileError for a file it cannot use).
+
+        ``allow_unsigned``: also read a format without a checksum (model format 1.0.0, export
+        version 1), with an :class:`~revtool.errors.UnsignedModelWarning`.
+        """
+        return cls.from_content(runtime.read_reversibility(path, allow_unsigned=allow_unsigned))
 
     @classmethod
     def from_manifest(cls, manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> ReversibilityModel:
         """The model held by a verified file's ``(manifest, arrays)``; ModelFileError naming the field otherwise."""
-        modelkinds.check_reversibility(manifest, arrays, source)
+        return cls.from_content(runtime.reversibility_content(manifest, arrays, source))
+
+    @classmethod
+    def from_content(cls, c: modelkinds.ReversibilityContent) -> ReversibilityModel:
+        """The model of a validated content record (:func:`revtool.modelkinds.reversibility_content`)."""
+        manifest = c.manifest
         try:
-            params = ReversibilityParams.from_dict(dict(manifest["params"]))
+            params = ReversibilityParams.from_dict(dict(c.params))
             aset = ActionSet.from_dict(manifest["actions"])
-            th = dict(manifest["thresholds"])
-            channels = tuple(manifest["channels"])
-            m = len(arrays["a_fwd"])
-            w = np.asarray(arrays["weights"], dtype=np.float64)
-            name = str(manifest["distance"])
-            dist = Distance(name, w if name == "scaled" else None)
-            resolved = Resolved(dist, float(th["eps_orig"]["value"]), float(th["eps_rev"]["value"]),
-                                float(manifest["power"]), th)
-            rev = Reversibilities(
-                np.asarray(arrays["s_init"], np.float64), np.asarray(arrays["s_interim"], np.float64),
-                np.asarray(arrays["s_final"], np.float64), np.asarray(arrays["a_fwd"], np.int64),
-                np.asarray(arrays["a_rev"], np.int64), np.asarray(arrays["step"], np.int64),
-                np.zeros(m, dtype=np.int64),
-            )
+            resolved = Resolved(c.dist, c.eps_orig, c.eps_rev, c.power, dict(manifest["thresholds"]))
+            rev = Reversibilities(c.s_init, c.s_interim, c.s_final, c.a_fwd, c.a_rev, c.step,
+                                  np.zeros(len(c.a_fwd), dtype=np.int64))
             sources = tuple(SourceFile(str(s["path"]), str(s["sha256"]), str(s["format"]))
                             for s in (manifest.get("provenance") or {}).get("sources", []))
-            model = cls(params=params, action_set=aset, reverse_ids=np.asarray(manifest["reverse_ids"], np.int64),
-                        channels=channels, scale=float(manifest["scale"]), rev=rev, resolved=resolved,
-                        sources=sources, n_steps=int((manifest.get("metrics") or {}).get("steps", 0)))
+            model = cls(params=params, action_set=aset, reverse_ids=c.reverse_ids, channels=c.channels, scale=c.scale,
+                        rev=rev, resolved=resolved, sources=sources,
+                        n_steps=int((manifest.get("metrics") or {}).get("steps", 0)), d_rev=c.d_rev)
         except (KeyError, TypeError, ValueError, AttributeError, RevtoolError) as err:
-            raise ModelFileError(f"{source}: malformed reversibility model ({type(err).__name__}: {err})") from err
+            raise ModelFileError(f"{c.source}: malformed reversibility model ({type(err).__name__}: {err})") from err
         return model
 
 
