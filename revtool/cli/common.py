@@ -69,6 +69,7 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON summary on stdout.")]
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace existing outputs: files named, or a folder this command wrote earlier (never an input, the working directory or a foreign file).")]
 LogsArg = Annotated[list[Path], typer.Argument(help="Log files or bag directories (.mcap, ROS 2 bag dir, ROS 1 .bag).", show_default=False)]
+AllowUnsignedOpt = Annotated[bool, typer.Option("--allow-unsigned", help="Also read a model file or export of a format without a checksum (model format 1.0.0, export version 1), with a warning: a modified file cannot be detected.")]
 TopicMapOpt = Annotated[
     Path | None,
     typer.Option("--topic-map", help="TOML topic map for real bags (scan/odom/cmd_vel topics, channels, scale).", show_default=False),
@@ -149,6 +150,33 @@ def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> 
         yield update
 
 
+@contextlib.contextmanager
+def unsigned_warnings() -> Iterator[None]:
+    """Inside: each :class:`revtool.errors.UnsignedModelWarning` (a file read with
+    ``--allow-unsigned``) becomes one ``warning: ...`` line on stderr when it is raised,
+    even with ``--quiet``; other warnings are shown as before."""
+    import warnings
+
+    from revtool.errors import UnsignedModelWarning
+
+    with warnings.catch_warnings():  # restores showwarning and the filters on the way out
+        show = warnings.showwarning
+
+        def showwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                        file: Any = None, line: str | None = None) -> None:
+            if issubclass(category, UnsignedModelWarning):
+                text = str(message)
+                text = text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
+                sys.stderr.write(f"warning: {text}\n")
+                sys.stderr.flush()
+            else:
+                show(message, category, filename, lineno, file, line)
+
+        warnings.simplefilter("always", UnsignedModelWarning)
+        warnings.showwarning = showwarning
+        yield
+
+
 def _force_progress() -> bool:
     import os
 
@@ -158,6 +186,7 @@ def _force_progress() -> bool:
 __all__ = [
     "PIPE_WIDTH",
     "WORKERS_MEANING",
+    "AllowUnsignedOpt",
     "ChannelsOpt",
     "CmdVelTopicOpt",
     "Executor",
@@ -183,5 +212,6 @@ __all__ = [
     "out_console",
     "progress_bar",
     "topic_map_from_options",
+    "unsigned_warnings",
     "workers_option",
 ]

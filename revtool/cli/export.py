@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 
 import typer
 
-from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info
+from revtool.cli.common import AllowUnsignedOpt, ForceOpt, JsonOpt, QuietOpt, emit_json, info, unsigned_warnings
 
 Format = Literal["json", "npz"]  # revtool.export.FORMATS
 
@@ -19,6 +19,7 @@ def command(
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
+    allow_unsigned: AllowUnsignedOpt = False,
 ) -> None:
     """Export a model file as JSON or npz for a C++/ROS node.
 
@@ -26,7 +27,8 @@ def command(
     cycle-table): the manifest is kept whole and every array is written
     (npz: plain arrays plus a uint8 __manifest__ holding JSON). Schema:
     docs/export.md. Python robots read every form with
-    revtool.runtime.load(path).assess(state, action).
+    revtool.runtime.load(path).assess(state, action). A model file of
+    format 1.0.0 (no manifest checksum) is refused unless --allow-unsigned.
 
     Examples:
 
@@ -39,8 +41,8 @@ def command(
 
     out = output if output is not None else model.with_suffix(f".{fmt}")
     outs = Outputs("export", files=[out], inputs=[model], force=force)
-    with outs:
-        summary = {**export_model(model, fmt, outs.file(out)), "output": str(out)}
+    with outs, unsigned_warnings():
+        summary = {**export_model(model, fmt, outs.file(out), allow_unsigned=allow_unsigned), "output": str(out)}
     if json_out:
         emit_json(summary)
     else:

@@ -8,7 +8,17 @@ from typing import Annotated, Literal
 
 import typer
 
-from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info, progress_bar, workers_option
+from revtool.cli.common import (
+    AllowUnsignedOpt,
+    ForceOpt,
+    JsonOpt,
+    QuietOpt,
+    emit_json,
+    info,
+    progress_bar,
+    unsigned_warnings,
+    workers_option,
+)
 
 Replacement = Literal["preferred", "safest", "noop"]  # revtool.shield.wrapper.REPLACEMENTS
 Probe = Literal["unknown", "always", "never"]  # revtool.shield.wrapper.PROBES
@@ -61,6 +71,7 @@ def command(
     json_out: JsonOpt = False,
     force: ForceOpt = False,
     quiet: QuietOpt = False,
+    allow_unsigned: AllowUnsignedOpt = False,
 ) -> None:
     """Safe exploration: random and Q-learning agents patrol between two goals
     (+1 per goal reached, nothing for or against collisions) in a noisier
@@ -99,9 +110,9 @@ def command(
     if "rmm" in params.conditions and cycle_table is None:
         info(f"building the rmm condition's cycle table (paths <= {rmm_depth} actions)", quiet=quiet)
     total = len(params.scenarios) * len(params.agents) * len(params.conditions) * params.seeds
-    with progress_bar("shield runs", quiet=quiet, total=total) as bar:
+    with unsigned_warnings(), progress_bar("shield runs", quiet=quiet, total=total) as bar:
         _, summary = run_benchmark_to_folder(params, out, model=model, cycle_table=cycle_table, shield=shield,
-                                             workers=workers, force=force, on_progress=bar)
+                                             workers=workers, force=force, on_progress=bar, allow_unsigned=allow_unsigned)
     if json_out:
         emit_json(summary)
     else:

@@ -84,12 +84,13 @@ def runs_csv(traces: Sequence[RunTrace]) -> str:
 
 def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path | None = None,
                             cycle_table: Path | None = None, shield: dict[str, Any] | None = None, workers: int = 1,
-                            force: bool = False, on_progress: Callable[[int, int], None] | None = None
-                            ) -> tuple[list[RunTrace], dict[str, Any]]:
+                            force: bool = False, on_progress: Callable[[int, int], None] | None = None,
+                            allow_unsigned: bool = False) -> tuple[list[RunTrace], dict[str, Any]]:
     """Run the benchmark, write ``out`` (a folder, atomically); return the traces and the summary.
 
     ``model``: the pre-loaded model (one scenario only; default: learned here and saved as
-    ``model-<scenario>.rmodel``); ``cycle_table``: the rmm condition's table (default: built).
+    ``model-<scenario>.rmodel``; ``allow_unsigned``: also a format without a checksum, with an
+    UnsignedModelWarning); ``cycle_table``: the rmm condition's table (default: built).
     """
     from revtool.shield.benchmark import build_rmm, train_prior
     from revtool.shield.plots import plot_curves
@@ -107,7 +108,7 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
 
             for s in params.scenarios:
                 if model is not None:
-                    priors[s] = ReversibilityModel.load(model)
+                    priors[s] = ReversibilityModel.load(model, allow_unsigned=allow_unsigned)
                 else:
                     priors[s] = train_prior(s, params.train_steps, params.train_seed)
                     priors[s].save(tmp / f"model-{s}.rmodel")
