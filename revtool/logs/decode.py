@@ -155,6 +155,9 @@ class _Cursor:
             # No copy on the common path: a (read-only) view into the joined buffer.
             rows = self.rows[:, self.off : self.off + nbytes]
             self.off += nbytes
+        elif nbytes >= 16:  # one window per message: no (M, nbytes) int64 index (8x the data)
+            rows = np.lib.stride_tricks.sliding_window_view(self.buf, nbytes)[self._pos]
+            self._pos = self._pos + nbytes
         else:
             rows = self.buf[self._pos[:, None] + np.arange(nbytes)]
             self._pos = self._pos + nbytes

@@ -328,13 +328,11 @@ class _Gather:
 
     def add(self, buf: np.ndarray, data_off: np.ndarray, lens: np.ndarray, times: np.ndarray) -> None:
         length = int(lens[0])
-        if np.any(lens != length):  # variable lengths (a rare layout): one packed batch
+        if np.any(lens != length):  # variable lengths (a rare layout): one batch where the messages are
+            # (the chunk's buffer is this read's own copy; a gathered copy would cost an int64
+            # index per byte: 9x the chunk for one large message)
             self.flush()
-            total = int(lens.sum())
-            start = np.zeros(len(lens), np.int64)
-            np.cumsum(lens[:-1], out=start[1:])
-            src = np.arange(total, dtype=np.int64) + np.repeat(data_off - start, lens)
-            self.feed(Packed(buf[src], start, lens.astype(np.int64)), times)
+            self.feed(Packed(buf, data_off.astype(np.int64), lens.astype(np.int64)), times)
             return
         step = int(data_off[1] - data_off[0]) if len(data_off) > 1 else length
         even = length > 0 and step >= length and bool(np.all(np.diff(data_off) == step))

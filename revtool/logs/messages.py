@@ -6,6 +6,7 @@ for the range treatment's rules.
 """
 from __future__ import annotations
 
+import contextlib
 import gc
 import mmap
 import sys
@@ -151,11 +152,22 @@ class _Stream:
             n = decode.beam_counts(raws, self.ros1)
         except decode.FastPathError:
             n = np.array([len(self.reader.deserialize(r, self.msgtype).ranges) for r in raws])
+        self._check_declared(raws, first, n)
         ref = self.beams if self.beams is not None else int(n[0])
         bad = int(np.flatnonzero(n != ref)[0])
         raise StepTableError(
             f"{self.path}: {self.topic}: message {first + bad} has {int(n[bad])} beams, the topic's first message {ref}"
         )
+
+    def _check_declared(self, raws: Sequence[bytes], first: int, n: np.ndarray) -> None:
+        """A LaserScan whose declared ``ranges`` length needs more bytes than the message holds
+        is damaged (its length field), whatever beam count it claims: say so."""
+        lens = np.fromiter((len(r) for r in raws), np.int64, len(raws)) if not isinstance(raws, decode.Packed) else raws.lens
+        over = np.flatnonzero(n * 4 > lens)
+        if len(over):
+            k = int(over[0])
+            raise LogError(f"{self.path}: {self.topic}: message {first + k} declares {int(n[k])} ranges ({int(n[k]) * 4} bytes) "
+                           f"but holds only {int(lens[k])} bytes: its ranges length field is damaged")
 
     def _slow(self, raws: Sequence[bytes], first: int) -> dict[str, np.ndarray]:
         msgs = []
@@ -163,6 +175,9 @@ class _Stream:
             try:
                 msgs.append(self.reader.deserialize(raw, self.msgtype))
             except Exception as err:  # rosbags raises assorted errors on damaged bytes
+                if self.kind == "scan":
+                    with contextlib.suppress(decode.FastPathError):
+                        self._check_declared([raw], first + i, decode.beam_counts([raw], self.ros1))
                 raise LogError(f"{self.path}: {self.topic}: message {first + i} cannot be decoded ({type(err).__name__}: {err})") from err
         return decode.from_objects(self.kind, msgs)
 
@@ -272,6 +287,7 @@ _MAX_FINITE_F32 = int(np.array(np.finfo(np.float32).max, np.float32).view(np.uin
 
 
 MAPPED_BYTES = 64 << 20  # state arrays this large live in their own mapping (StateArray)
+PREALLOC_BYTES = 2 << 30  # the most a state array is allocated for before its messages are seen
 # madvise(MADV_POPULATE_WRITE) (Linux 5.14): fault a range's pages in with one call.
 _POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23 if sys.platform.startswith("linux") else None)
 
@@ -373,9 +389,12 @@ class ScanPrep:
             else:
                 self.index = np.arange(self.beams)
                 self.names = tuple(f"beam{i}" for i in self.index)
-            self.store = StateArray(max(expected, m), len(self.index))
+            # ``expected`` is the summary's count (a damaged statistics record can say 10^18):
+            # preallocate at most PREALLOC_BYTES; more messages grow the array below.
+            rows = max(m, min(expected, PREALLOC_BYTES // (8 * len(self.index))))
+            self.store = StateArray(rows, len(self.index))
             self.states = self.store.array
-            self.nan_rows = np.zeros(max(expected, m), bool)
+            self.nan_rows = np.zeros(rows, bool)
         if first_index + m > len(self.states):  # more messages than the index said
             self._wait()  # no batch may still be writing into the old array
             grow = max(first_index + m, 2 * len(self.states))

@@ -19,7 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from revtool.errors import LogError, RevtoolError
-from revtool.logs import parse_cache
+from revtool.logs import parse_cache, precheck
 
 parse_cache.install()  # each message definition and QoS text parsed once per process, not per file
 
@@ -99,6 +99,10 @@ def wrap(path: Path, err: BaseException, during: str = "reading") -> LogError:
     msg = " ".join(str(a) for a in getattr(err, "args", ()) if a is not None).strip()
     if isinstance(err, AssertionError):
         msg = "AssertionError inside rosbags' reader: its index or chunk records are inconsistent"
+    elif isinstance(err, KeyError):  # a bare key name says nothing: say what it is
+        msg = f"a record lacks the field {msg!r} (KeyError inside rosbags' reader)"
+    elif isinstance(err, MemoryError):
+        msg = "MemoryError: a length or size field declares more than this machine can hold (damaged, or far too large)"
     elif not msg:
         msg = type(err).__name__
     msg = " ".join(msg.split())  # one line: rosbags quotes whole message definitions
@@ -128,12 +132,18 @@ def open_log(path: Path | str, ros_distro: str = "humble") -> Iterator[tuple[Any
     fmt = detect_format(path)
     rpath = _reader_path(path, fmt)
     store = typestore_for(ros_distro)
+    # Record lengths, declared chunk sizes and the MCAP summary CRC before rosbags reads what
+    # they declare (a damaged length field would ask for petabytes: revtool.logs.precheck).
+    precheck.check_structure(path, fmt)
     try:
         reader = AnyReader([rpath], default_typestore=store)
         reader.open()
     except RevtoolError:
         raise
     except Exception as err:  # a damaged file can raise anything inside rosbags
+        why = precheck.explain_open_error(path, fmt, err)
+        if why is not None:
+            raise LogError(f"{path}: damaged or unreadable while opening: {why}") from err
         raise wrap(path, err, "opening") from err
     try:
         yield reader, fmt
@@ -143,6 +153,9 @@ def open_log(path: Path | str, ros_distro: str = "humble") -> Iterator[tuple[Any
         raise LogError(f"{path}: out of memory while reading (the log, or what the settings ask of it, "
                        "is too large for this machine)") from err
     except Exception as err:
+        why = precheck.explain_open_error(path, fmt, err)
+        if why is not None:
+            raise LogError(f"{path}: damaged or unreadable: {why}") from err
         raise wrap(path, err) from err
     finally:
         with contextlib.suppress(Exception):

@@ -40,6 +40,7 @@ _FOOTER = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary_start, summary_off
 _MAGIC = 8
 _OP_FOOTER = 0x02
 _OP_MESSAGE_INDEX = 0x07
+_MESSAGE_HEADER = 22  # a message record's channel id, sequence, log and publish times
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,7 @@ def _check_mcap(path: Path, reader: Any) -> LogCheck:
             summary = read_summary(fh, path, reader)  # parsed once for the whole read
             if summary is None:
                 return LogCheck(checked=tuple(checked))
-            per_channel, start, end = _index_counts(fh, summary, size, path)
+            per_channel, start, end, index_warnings = _index_counts(fh, summary, size, path)
     except OSError as err:
         raise LogError(f"{path}: cannot read ({err.strerror or err})") from err
     for cid in sorted(per_channel):
@@ -116,8 +117,8 @@ def _check_mcap(path: Path, reader: Any) -> LogCheck:
     checked.append("channels and schemas against the chunk indexes")
     stats = summary.statistics
     if stats is None or per_channel is None:
-        return LogCheck(checked=tuple(checked))
-    warnings = []
+        return LogCheck(tuple(index_warnings), None, None, None, tuple(checked))
+    warnings = list(index_warnings)
     total = sum(per_channel.values())
     if stats.message_count != total:
         warnings.append(f"the MCAP statistics say {stats.message_count} messages, its message indexes hold {total}")
@@ -138,26 +139,69 @@ def _check_mcap(path: Path, reader: Any) -> LogCheck:
     return LogCheck(tuple(warnings), dict(counts), start if total else None, end if total else None, tuple(checked))
 
 
-def _index_counts(fh: Any, summary: Any, size: int, path: Path) -> tuple[dict[int, int], int, int]:
-    """Messages per channel from the MessageIndex records, and the chunks' time range."""
+def _index_counts(fh: Any, summary: Any, size: int, path: Path) -> tuple[dict[int, int], int, int, list[str]]:
+    """Messages per channel from the MessageIndex records, the chunks' time range, and a
+    warning for each MessageIndex record whose declared entry count its own length, section
+    or chunk contradicts (those chunks' messages are counted from the chunk instead)."""
     per: Counter[int] = Counter()
     start, end = 2**64, 0
+    warnings: list[str] = []
     for ci in summary.chunk_indexes:
         has = False
+        section_end = ci.chunk_start_offset + ci.chunk_length + ci.message_index_length
+        recount: list[tuple[int, str]] = []
         for cid, offset in ci.message_index_offsets.items():
             if not 0 < offset <= size - 15:
                 raise InconsistentLogError(f"{path}: a chunk index points outside the file (message index at byte {offset})")
             fh.seek(offset)
             head = fh.read(15)
-            op, _, channel, n_bytes = struct.unpack("<BQHI", head)
-            if op != _OP_MESSAGE_INDEX or channel != cid or n_bytes % 16:
+            op, length, channel, n_bytes = struct.unpack("<BQHI", head)
+            if op != _OP_MESSAGE_INDEX or channel != cid:
                 raise InconsistentLogError(f"{path}: the chunk index at byte {ci.chunk_start_offset} points at no message index of "
                                f"channel {cid}: the index is damaged")
+            # Each entry is 16 bytes (log time, offset) of a message record (at least 31 bytes) of the chunk.
+            if (n_bytes % 16 or length != 6 + n_bytes or offset + 9 + length > section_end
+                    or n_bytes // 16 > ci.uncompressed_size // (9 + _MESSAGE_HEADER)):  # fmt: skip
+                recount.append((cid, f"declares {n_bytes // 16} entries ({n_bytes} bytes) in a record of {length} bytes"))
+                continue
             per[cid] += n_bytes // 16
             has = has or n_bytes > 0
+        if recount:
+            held = _count_chunk(fh, ci, path)
+            for cid, why in recount:
+                topic = summary.channels[cid].topic if cid in summary.channels else f"channel {cid}"
+                warnings.append(f"{topic}: the message index of the chunk at byte {ci.chunk_start_offset} is damaged ({why}): "
+                                f"its {held.get(cid, 0)} message(s) there were counted from the chunk")
+                per[cid] += held.get(cid, 0)
+                has = has or cid in held
         if has:
             start, end = min(start, ci.message_start_time), max(end, ci.message_end_time)
-    return dict(per), (start if end else 0), end
+    return dict(per), (start if end else 0), end, warnings
+
+
+def _count_chunk(fh: Any, ci: Any, path: Path) -> dict[int, int]:
+    """Messages per channel in one chunk, from its records (decompressed; its size was checked
+    against the record limit before the log was opened)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+
+    from revtool.logs.mcap_fast import _decompress
+
+    fh.seek(ci.chunk_start_offset + 9)
+    try:
+        chunk = Chunk.read(ReadDataStream(fh))
+        raw = memoryview(_decompress(chunk, chunk.uncompressed_size))
+    except Exception as err:
+        raise LogError(f"{path}: the chunk at byte {ci.chunk_start_offset} cannot be read to recount its damaged message "
+                       f"index ({type(err).__name__}: {err})") from err  # fmt: skip
+    counts: Counter[int] = Counter()
+    pos = 0
+    while pos + 9 <= len(raw):
+        op, length = raw[pos], int.from_bytes(raw[pos + 1 : pos + 9], "little")
+        if op == 0x05 and pos + 11 <= len(raw):
+            counts[int.from_bytes(raw[pos + 9 : pos + 11], "little")] += 1
+        pos += 9 + length
+    return dict(counts)
 
 
 # -- ROS 1 ----------------------------------------------------------------------------------
