@@ -11,17 +11,19 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.estimator import (
     ReversibilityEstimator,
+    expected_failed_checks,
     reversibility_arrays,
     success_rate_scorer,
 )
 from revtool.reversibility.synthetic import khepera_like
 
 
-# Every applicable check passes; check_array_api_input is skipped by scikit-learn itself
-# unless SCIPY_ARRAY_API is set (the estimator is numpy-only).
-# scikit-learn's checks fit random floats, so they run without the action column.
+# Without the action column every applicable check passes too (the defaults: test_estimator_contract.py);
+# check_fit_non_negative is expected to fail there (expected_failed_checks says why);
+# check_array_api_input is skipped by scikit-learn itself unless SCIPY_ARRAY_API is set (numpy-only).
 @parametrize_with_checks([ReversibilityEstimator(action_column=False),
-                          ReversibilityEstimator(eps_orig=1.0, eps_rev=0.5, distance="manhattan", action_column=False)])
+                          ReversibilityEstimator(eps_orig=1.0, eps_rev=0.5, distance="manhattan", action_column=False)],
+                         expected_failed_checks=expected_failed_checks)
 def test_sklearn_checks(estimator, check):
     check(estimator)
 
@@ -41,7 +43,8 @@ def test_fit_predict_score_match_the_model(arrays):
     q = np.hstack([tab.state_before, np.zeros((len(tab), 1)), tab.action_id[:, None].astype(float)])
     many = model.assess_many(tab.state_before, tab.action_id)
     v_model, p_model = many.irreversibility, many.prediction
-    assert np.array_equal(est.predict(q), p_model)
+    assert np.array_equal(est.predict(q), np.where(p_model == 1, 1, 0))  # no prediction -> 0 ...
+    assert np.array_equal(est.predict_abstains(q), p_model == -1)  # ... and said so here
     assert np.allclose(est.predict_irreversibility(q), v_model, equal_nan=True, atol=1e-6)
     ok = (p_model >= 0) & ((p_model == 1) == tab.collision)
     assert est.score(q, tab.collision) == pytest.approx(ok.mean())
@@ -80,7 +83,8 @@ def test_default_arrays_and_estimator_agree(arrays):
     assert est.action_column and X.shape[1] == tab.n_channels + 2
     assert est.eps_orig_ == model.eps_orig and est.eps_rev_ == model.eps_rev
     q = np.hstack([tab.state_before, np.zeros((len(tab), 1)), tab.action_id[:, None].astype(float)])
-    assert np.array_equal(est.predict(q), model.assess_many(tab.state_before, tab.action_id).prediction)
+    pred = model.assess_many(tab.state_before, tab.action_id).prediction
+    assert np.array_equal(est.predict(q), np.where(pred == 1, 1, 0)) and np.array_equal(est.predict_abstains(q), pred < 0)
     assert est.score(X, y) > 0.8
     X_no_action, _ = reversibility_arrays(tab, action_column=False)
     with pytest.raises(ValueError, match="action id"):
