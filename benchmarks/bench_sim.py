@@ -1,6 +1,6 @@
 """Simulator throughput: actions per second per core, logging's share, and 2 workers over 1.
 
-    .venv/bin/python benchmarks/bench_sim.py [--quick]
+    .venv/bin/python benchmarks/bench_sim.py [--quick] [--repeat 5]
     .venv/bin/python benchmarks/bench_sim.py --split    # where a logged run's time goes
 
 For each scenario: the simulator alone (``World.execute`` + ``World.scan`` per action, one
@@ -30,21 +30,19 @@ workers. The machine's load changes all of these; ``os.getloadavg()`` is printed
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import functools
 import importlib
 import math
-import os
 import sys
-import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import common
 import numpy as np
-from timing import timed_parts
+from common import timed_parts
 
 from sim_logger import World, make_pattern, run
 
@@ -123,13 +121,11 @@ def logging_share(n: int, repeat: int, tmp: Path) -> dict[str, float]:
     sid, pattern = "khepera-triangle-v1", "pairs"
     run(sid, pattern, 50, 1, tmp / "warm.mcap", force=True)  # one-time costs (type store, definitions)
     uncompressed = functools.partial(RUN_MODULE.RunLogWriter, compression="none")
-    rates: dict[str, list[float]] = {"sim": [], "null": [], "log": [], "none": []}
-    for _ in range(repeat):
-        rates["sim"].append(sim_rate(sid, pattern, n)[1])
-        rates["null"].append(rate_with(NullWriter, sid, pattern, n, tmp / "null.mcap"))
-        rates["log"].append(logged_rate(sid, pattern, n, tmp / "share.mcap")[1])
-        rates["none"].append(rate_with(uncompressed, sid, pattern, n, tmp / "none.mcap"))
-    return {k: max(v) for k, v in rates.items()}
+    rates = common.interleaved({"sim": lambda: sim_rate(sid, pattern, n)[1],
+                                "null": lambda: rate_with(NullWriter, sid, pattern, n, tmp / "null.mcap"),
+                                "log": lambda: logged_rate(sid, pattern, n, tmp / "share.mcap")[1],
+                                "none": lambda: rate_with(uncompressed, sid, pattern, n, tmp / "none.mcap")}, repeat)
+    return {k: max(v.results) for k, v in rates.items()}  # each call measures its own rate
 
 
 def timed_runs(n: int, repeat: int, path: Path, parts: list[tuple[Any, str, str]], clock: Any = time.process_time
@@ -176,8 +172,8 @@ def clock_read_us(clock: Any = time.process_time, k: int = 20_000) -> float:
 
 def in_run_split(n: int, repeat: int, tmp: Path) -> None:
     """``--split``: where a logged Khepera run's time goes, each part timed where ``run()``
-    calls it (the simulation, the writer's calls, the pattern, the scan statistics; "the
-    rest": the loop itself, file handling and the timers around the parts). Wall time
+    calls it (the simulation, the writer's calls, the pattern; "the rest": the loop itself,
+    the scan statistics, file handling and the timers around the parts). Wall time
     (``time.perf_counter``, a tenth of a microsecond a read): on this VM a read of the CPU
     clock costs about 2 us, which the 16 reads per action would add to the parts they time;
     on an idle machine wall time is the CPU time of this process."""
@@ -186,8 +182,7 @@ def in_run_split(n: int, repeat: int, tmp: Path) -> None:
 
     parts = [*SIMULATION, (log_mod.RunLogWriter, "boundary", "writer: boundary"),
              (log_mod.RunLogWriter, "cmd_vels", "writer: cmd_vels"), (log_mod.RunLogWriter, "action", "writer: action"),
-             (log_mod.RunLogWriter, "close", "writer: close"), (pattern_mod.Pairs, "next_action", "pattern"),
-             (RUN_MODULE._ScanStats, "add", "scan statistics")]  # fmt: skip
+             (log_mod.RunLogWriter, "close", "writer: close"), (pattern_mod.Pairs, "next_action", "pattern")]  # fmt: skip
     for total, spent in timed_runs(n, repeat, tmp / "split.mcap", parts, clock=time.perf_counter):
         rest = total - sum(spent.values())
         print(f"  {1e6 * total / n:.0f} us per action: "
@@ -217,44 +212,44 @@ def scaling(sid: str, pattern: str, n: int, tmp: Path) -> tuple[float, float, fl
     return t1, t2, sum(cpu1) / 2, sum(cpu2) / 2
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer actions (a smoke run)")
-    ap.add_argument("--repeat", type=int, default=5, help="interleaved repetitions of the logging-share measurement")
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=5, repeat_help="interleaved repetitions of the logging-share measurement (default 5)")
     ap.add_argument("--split", action="store_true", help="only where a logged Khepera run's CPU goes, part by part (no bar)")
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv)  # --quick: a tenth of the actions (below)
+    args = bench.args
     scale = 0.1 if args.quick else 1.0
     if args.split:
-        with tempfile.TemporaryDirectory() as d:
-            run("khepera-triangle-v1", "pairs", 50, 1, Path(d) / "warm.mcap", force=True)
-            print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
-                  "khepera-triangle-v1, 5000 actions:")
-            in_run_split(5000, args.repeat, Path(d))
-        return 0
-    print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        with bench.folder() as tmp:
+            run("khepera-triangle-v1", "pairs", 50, 1, tmp / "warm.mcap", force=True)
+            n = max(500, int(5000 * scale))
+            print(f"khepera-triangle-v1, {n} actions:")
+            in_run_split(n, args.repeat, tmp)
+        return bench.finish()
     print("sim = World.execute + scan; per wall second and per CPU second of the process (= per core,")
     print("robust to other processes sharing the cores); logged = run() writing the MCAP log (wall).")
     print(f"{'scenario':22s} {'pattern':11s} {'actions':>8s} {'sim act/s':>10s} {'sim act/s/cpu':>14s} "
           f"{'logged act/s':>13s} {'logged act/s/cpu':>17s}")
     ok = True
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
+    with bench.folder() as tmp:
         rates = {}
         for sid, pattern, n in SCENARIOS:
             n = max(200, int(n * scale))
             r, rc = sim_rate(sid, pattern, n)
             lr, lrc = logged_rate(sid, pattern, max(200, n // 4), tmp / f"{sid}.mcap")
             rates[sid] = (r, rc)
+            bench.record(f"{sid} actions per CPU s", {"simulated": rc, "logged": lrc})
             print(f"{sid:22s} {pattern:11s} {n:8d} {r:10.0f} {rc:14.0f} {lr:13.0f} {lrc:17.0f}")
         r, rc = rates["khepera-triangle-v1"]
-        bar = rc >= 1e4
+        bar = bench.bar("khepera-triangle-v1 actions per CPU s", rc, rc >= 1e4, ">= 10^4")
         ok &= bar
         print(f"bar: khepera-triangle-v1 >= 10^4 actions/s/core: {rc:.0f} per CPU second ({r:.0f} per wall second) "
               f"-> {'PASS' if bar else 'FAIL'}")
         n = max(500, int(5_000 * scale))
         share_rates = logging_share(n, args.repeat, tmp)
         sim_c, null_c, log_c = share_rates["sim"], share_rates["null"], share_rates["log"]
-        share = log_c / sim_c
+        share = bench.ratio("separate loops: logged / simulated", log_c, sim_c)
+        bench.ratio("logged / unlogged", log_c, null_c)
+        bench.ratio("unlogged / simulated", null_c, sim_c)
         print(f"khepera-triangle-v1, {n} actions, best of {args.repeat} interleaved: simulated {sim_c:.0f}/CPU s, "
               f"unlogged run() {null_c:.0f}/CPU s, logged {log_c:.0f}/CPU s")
         print(f"  per action: simulation {1e6 / sim_c:.0f} us, the rest of run() {1e6 / null_c - 1e6 / sim_c:.0f} us, "
@@ -265,7 +260,7 @@ def main() -> int:
         print(f"  separate loops: logged / simulated {100 * share:.0f} % (not the bar: these loops drift with this machine's "
               "speed, and the simulated one records no cmd_vel and draws its actions ahead)")
         inrun = in_run_share(n, args.repeat, tmp)
-        median = sorted(x[1] for x in inrun)[len(inrun) // 2]
+        median = bench.record("in-run simulated share, median", sorted(x[1] for x in inrun)[len(inrun) // 2])
         print(f"logged share of simulated actions per CPU second, the simulation timed inside each logged run "
               f"({args.repeat} runs of {n} actions: the same actions at the same moment): run "
               f"{', '.join(f'{1e6 * x[0]:.0f}' for x in inrun)} us per action, simulated share "
@@ -276,16 +271,15 @@ def main() -> int:
               f"costs {clock_read_us():.2f} us here (4 reads per action, about half of them inside the simulation's time)")
         n = max(500, int(8_000 * scale))
         t1, t2, c1, c2 = scaling("khepera-triangle-v1", "pairs", n, tmp)
-        speedup = t1 / t2
-        bar = speedup >= 1.8
+        speedup = bench.ratio("2 workers / 1", t1, t2)
+        bar = bench.bar("speed-up of 2 workers over 1", speedup, speedup >= 1.8, ">= 1.8x")
         ok &= bar
         print(f"2 runs x {n} logged khepera actions: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s (wall)")
         print(f"CPU seconds per run: 1 worker {c1:.2f}, 2 workers {c2:.2f} -> work efficiency {c1 / c2:.2f} "
               f"(speed-up on 2 free cores <= {2 * c1 / c2:.2f}x)")
         print(f"bar: speed-up of 2 workers over 1 >= 1.8x: {speedup:.2f}x -> {'PASS' if bar else 'FAIL'}"
               + ("" if bar else " (needs 2 free cores: see the load average)"))
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    return 0 if ok else 1
+    return bench.finish(ok)
 
 
 if __name__ == "__main__":
