@@ -15,15 +15,19 @@ nominal model (``motion``: pushed along the robot's motion), the line of centres
 *actual* motion, so actuation noise is not counted against the contact model.
 
     .venv/bin/python benchmarks/bench_rmm_contact.py [--encounters 600] [--seed 0] [--log PATH]
+    .venv/bin/python benchmarks/bench_rmm_contact.py --quick     # 60 encounters
+
+The acquisition log is ``--log`` (reused when it exists), else ``OUT/acquisition-pushes.mcap``
+with ``--out`` (likewise), else a temporary file.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import tempfile
-import time
+from collections.abc import Sequence
 from pathlib import Path
+
+import common
 
 from revtool.coverage.acquisition import acquire_pushes, learn_contact
 from revtool.coverage.setup import coverage_setup
@@ -32,26 +36,25 @@ SCENARIO = "coverage-room-v1"
 MODELS = ("motion", "centres", "fitted")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None)
     ap.add_argument("--encounters", type=int, default=600)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log", type=Path, default=None, help="reuse (or keep) the acquisition log at this path")
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"encounters": 60})
+    args = bench.args
     setup = coverage_setup(SCENARIO)
-    with tempfile.TemporaryDirectory(prefix="revtool-contact-") as tmp:
-        log = args.log or Path(tmp) / "acquisition-pushes.mcap"
-        t0 = time.perf_counter()
+    with bench.folder(prefix="revtool-contact-") as tmp:
+        log = args.log or tmp / "acquisition-pushes.mcap"
+        t_acq = 0.0
         if not log.exists():
-            acquire_pushes(setup, log, encounters=args.encounters, seed=args.seed)
-        t1 = time.perf_counter()
-        res = learn_contact(setup, log, seed=args.seed)
-        t2 = time.perf_counter()
+            _, t_acq, _ = common.timed(lambda: acquire_pushes(setup, log, encounters=args.encounters, seed=args.seed))
+        res, t_fit, _ = common.timed(lambda: learn_contact(setup, log, seed=args.seed))
     fit = res["fit"]
     c = fit.contact
     names = res["model"].action_set.names
     print(f"{SCENARIO}: {args.encounters} staged encounters (seed {args.seed}), {res['train']} training / "
-          f"{res['test']} held-out translation steps near the object; acquisition {t1 - t0:.1f} s, fit {t2 - t1:.1f} s")
+          f"{res['test']} held-out translation steps near the object; acquisition {t_acq:.1f} s, fit {t_fit:.1f} s")
     print(f"fitted: friction angle {c.friction_deg:.1f} deg, rear pusher disc r {c.rear_radius:.3f} m at "
           f"{c.rear_offset:.3f} m behind the centre, slide "
           + json.dumps({n: round(float(v), 3) for n, v in zip(names, fit.slide, strict=True) if v}))
@@ -69,7 +72,12 @@ def main() -> None:
     best = min(MODELS, key=lambda m: rows[(m, "all")]["end_err_m"])
     print(f"\nlowest held-out end-point error: {best} ({rows[(best, 'all')]['end_err_m']:.3f} m; "
           + ", ".join(f"{m} {rows[(m, 'all')]['end_err_m']:.3f} m" for m in MODELS if m != best) + ")")
+    print("fitted end-point error over each nominal model's (all held-out pushes): "
+          + ", ".join(f"{m} {bench.ratio(f'fitted / {m} end-point error', rows[('fitted', 'all')]['end_err_m'], rows[(m, 'all')]['end_err_m']):.2f}"
+                      for m in MODELS if m != "fitted"))
+    bench.record("held_out", res["held_out"])
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

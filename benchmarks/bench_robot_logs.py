@@ -21,17 +21,19 @@ labels on the steps whose label is known; no prediction counts as "no collision 
 printed x100, so "points" compare like the rates) of both pipelines and their difference.
 
     .venv/bin/python benchmarks/bench_robot_logs.py --steps 2000 --seeds 5 --workers 2
+    .venv/bin/python benchmarks/bench_robot_logs.py --quick     # 300 steps, 2 seeds
+
+``--json`` writes the per-run results too; ``--out DIR`` keeps the recorded logs.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from tempfile import TemporaryDirectory
 from typing import Any
 
+import common
 import numpy as np
 from joblib import Parallel, delayed
 
@@ -47,10 +49,10 @@ TOL_NS = 100_000_000
 
 
 def _record(scenario: str, seed: int, steps: int, folder: str) -> tuple[str, str, float]:
-    robot = Path(folder) / f"{scenario}-s{seed}-robot.mcap"
-    ref = Path(folder) / f"{scenario}-s{seed}-reference.mcap"
+    robot = Path(folder) / f"{scenario}-{steps}-s{seed}-robot.mcap"
+    ref = Path(folder) / f"{scenario}-{steps}-s{seed}-reference.mcap"
     t0 = time.process_time()
-    run(scenario, "pairs", steps, seed, robot, style="robot", reference=ref)
+    run(scenario, "pairs", steps, seed, robot, style="robot", reference=ref, force=True)  # force: a kept --out folder
     return str(robot), str(ref), time.process_time() - t0
 
 
@@ -106,15 +108,16 @@ def _fmt(xs: list[float], pct: bool = True) -> str:
     return f"{a.mean():6.1f} ± {a.std():4.1f}" if pct else f"{a.mean():6.3f} ± {a.std():5.3f}"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--json", type=Path, help="also write the per-run results here")
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"steps": 300, "seeds": 2})
+    args = bench.args
     results: dict[str, list[dict[str, Any]]] = {}
-    with TemporaryDirectory() as tmp:
+    with bench.folder() as folder:
+        tmp = str(folder)
         jobs = [(sc, seed) for sc in SCENARIOS for seed in range(1, args.seeds + 1)]
         t0 = time.perf_counter()
         logs = Parallel(n_jobs=args.workers)(delayed(_record)(sc, seed, args.steps, tmp) for sc, seed in jobs)
@@ -139,9 +142,9 @@ def main() -> None:
                 st_v = [r["automatic_stall"][meth][key] for r in rs]
                 diff = [a - b for a, b in zip(aut_v, ref_v, strict=True)]
                 print(f"  {meth:24s} {key:13s} {_fmt(ref_v, pct):>15s} {_fmt(aut_v, pct):>15s} {_fmt(diff, pct):>14s} {_fmt(st_v, pct):>15s}")
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1, default=float))
+    bench.record("runs", results)
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

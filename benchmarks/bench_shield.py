@@ -1,6 +1,7 @@
 """The online shield's learner: incremental vs rebuilding the model at every step.
 
     .venv/bin/python benchmarks/bench_shield.py [--steps 3000] [--every 50]
+    .venv/bin/python benchmarks/bench_shield.py --quick      # 500 steps
 
 A shield learning online must answer "what would each action do here?" before every step
 from everything seen so far. This script streams a Khepera-like ``pairs`` log (revtool's
@@ -18,10 +19,10 @@ every ``--every``-th step) and their ratio, at three points of the stream.
 
 from __future__ import annotations
 
-import argparse
-import os
 import time
+from collections.abc import Sequence
 
+import common
 import numpy as np
 
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
@@ -36,11 +37,12 @@ def prefix(table: StepTable, n: int) -> StepTable:
     return StepTable(**cut, channels=table.channels, scale=table.scale, action_set=table.action_set)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None)
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--every", type=int, default=50)
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"steps": 500})
+    args = bench.args
     table = khepera_like(args.steps, seed=1)
     params = ReversibilityParams(eps_orig=30.0, eps_rev=7.0)
     learner = OnlineLearner(table.action_set, table.n_channels, params)
@@ -68,7 +70,6 @@ def main() -> None:
             reb[i] = time.process_time() - t0
             checked += 1
             same += int(np.array_equal(ref, pred))
-    print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"stream of {len(table)} steps, {len(learner.memory)} reversibilities at the end; identical verdicts on "
           f"{same}/{checked} sampled steps")
     if same != checked:
@@ -78,8 +79,9 @@ def main() -> None:
     for p in (points[len(points) // 10], points[len(points) // 2], points[-1]):
         lo = max(0, p - args.every)
         inc = float(inc_cpu[lo : p + 1].mean())
-        print(f"{p:>6} {1000 * inc:>24.3f} {1000 * reb[p]:>20.3f} {reb[p] / inc:>8.1f}x")
+        print(f"{p:>6} {1000 * inc:>24.3f} {1000 * reb[p]:>20.3f} {bench.ratio(f'rebuild / incremental at step {p}', reb[p], inc):>8.1f}x")
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
