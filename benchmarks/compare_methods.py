@@ -23,7 +23,7 @@ accuracy), 0-0.6 % at 3000 steps, 1.1-1.6 % at 10 000, 1.1-2.5 % at 30 000; ``co
 (its §4.1.2 pattern) redraws motions that come within 0.1 m of an obstacle (0-0.6 % at
 2000 steps); ``random`` at 600 / 2000 / 5000 steps gives 0-0.5 % / 0.15-5.9 % / 1.9-9.0 %
 (mean 4.7 %), the first length where every seed has a usable base rate
-(``benchmarks/base_rates.py`` prints these). Per scenario and mode a table of every
+(``--base-rates`` prints these). Per scenario and mode a table of every
 method's success rate, balanced accuracy, MCC, recall at 10 % false alarms and AUROC,
 mean ± sd over the seeds; ``supervised`` (trained on the collision labels) is the ceiling,
 ``trivial`` ("always no collision") the reference. It writes into ``--out``:
@@ -35,19 +35,52 @@ mean ± sd over the seeds; ``supervised`` (trained on the collision labels) is t
 
     .venv/bin/python benchmarks/compare_methods.py --out benchmarks/out/compare           # the default run
     .venv/bin/python benchmarks/compare_methods.py --quick --out /tmp/compare-quick       # smoke run (tests)
+
+Three analyses of these runs, each instead of the comparison (they write no tables; the
+logs go to ``--logs``, by default OUT/logs, where the comparison leaves its own and where
+they are used again):
+
+- ``--base-rates`` (default scenario scitos-room-v1): the collision base rate per movement
+  pattern and run length, ``--runs pattern:steps,...``, seeds 1..N (nothing written to disk):
+  how :data:`RUNS` was chosen. The safety metrics need collisions: a run without any leaves
+  recall and balanced accuracy undefined.
+- ``--collision-kinds`` (default khepera-triangle-v1): which collisions the self-supervised
+  methods miss, beside the supervised ceiling. On the comparison's pre-loaded runs (the
+  training run of seed s + 1000, then the test run of seed s, :func:`run_of`'s pattern and
+  length unless ``--steps``) it splits the collision steps into *grazing* contacts (the
+  commanded motion still completed, ``completed >= 0.99``: by the thesis' definition a
+  reversal can restore them) and *stalls*, and prints each method's recall on both, its
+  false-alarm rate and how many collisions got no prediction at all.
+- ``--noise-ablation`` (default l-arena-v1): why the self-supervised methods stay near the
+  trivial reference there. The comparison's pre-loaded setting (``pairs``) on the shipped
+  scenario and on the same scenario with parts of its actuation noise set to 0
+  (``sim_logger.run``'s ``noise`` override, the keys of the scenario's ``[noise]`` table; the
+  range noise stays), each at every ``--lengths`` run length. Per variant: the collision
+  rate, the share of collisions on rotations, each method's balanced accuracy (mean ± sd
+  over the seeds; trivial = 0.5), per action the collisions caught and the false-alarm rate
+  (free steps predicted as collisions), and the first seed's per-action ε_rev of
+  ``per-action-robust`` (its rule, the global ε_rev and, for a one-mode action, the robust
+  cut; ``per-action-thresholds`` uses the global one there).
+
+    .venv/bin/python benchmarks/compare_methods.py --base-rates [--scenarios scitos-room-v1] [--seeds 5] [--runs ...]
+    .venv/bin/python benchmarks/compare_methods.py --collision-kinds [--scenarios khepera-triangle-v1] [--seeds 5]
+        [--steps 600] [--methods reversibility,per-action-robust,...] [--first-seed 1] [--logs benchmarks/out/compare/logs]
+    .venv/bin/python benchmarks/compare_methods.py --noise-ablation [--scenarios l-arena-v1] [--seeds 5] [--lengths 600,2400]
 """
 
 from __future__ import annotations
 
-import argparse
+import io
 import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import common
 import numpy as np
 
 SCENARIOS = ("khepera-triangle-v1", "scitos-box-v1", "scitos-room-v1", "coverage-room-v1", "l-arena-v1",
@@ -59,6 +92,19 @@ METRICS = (("mean_rate", "success"), ("balanced_accuracy", "bal. acc."), ("mcc",
 TRAIN_SEED_OFFSET = 1000  # the training run of seed s has seed s + 1000
 DEFAULT_RUN = ("pairs", 600, 600)  # pattern, test steps, training steps
 RUNS = {"scitos-room-v1": ("random", 5000, 5000)}  # why: the module docstring (measured base rates)
+DEFAULT_OUT = common.BENCHMARKS / "out" / "compare"
+# the analyses: their default scenario, methods and (base rates) runs
+BASE_RATE_RUNS = ("pairs:600,pairs:3000,pairs:10000,pairs:30000,random:600,random:2000,random:5000,"
+                  "continuous:600,continuous:2000")
+KINDS_METHODS = ("reversibility", "per-action-thresholds", "channel-relevance", "supervised")
+ABLATION_METHODS = ("reversibility", "per-action-thresholds", "per-action-robust", "channel-relevance", "supervised")
+ABLATION_VARIANTS: dict[str, dict[str, float] | None] = {
+    "shipped noise": None,
+    "rotation noise 0": {"rot_std": 0.0},
+    "actuation noise 0": {"trans_std": 0.0, "rot_std": 0.0},
+}
+ANALYSES = {"base_rates": ("scitos-room-v1", None), "collision_kinds": ("khepera-triangle-v1", KINDS_METHODS),
+            "noise_ablation": ("l-arena-v1", ABLATION_METHODS)}  # fmt: skip
 
 
 def run_of(scenario: str) -> tuple[str, int, int]:
@@ -66,8 +112,8 @@ def run_of(scenario: str) -> tuple[str, int, int]:
     return RUNS.get(scenario, DEFAULT_RUN)
 
 
-def _simulate(scenario: str, pattern: str, steps: int, seed: int, folder: Path,
-              noise: dict[str, float] | None = None) -> Path:
+def simulate(scenario: str, pattern: str, steps: int, seed: int, folder: Path,
+             noise: dict[str, float] | None = None) -> Path:
     """The log of one run in ``folder`` (simulated once; ``noise`` overrides scenario noise keys)."""
     from sim_logger.run import run
 
@@ -78,7 +124,7 @@ def _simulate(scenario: str, pattern: str, steps: int, seed: int, folder: Path,
     return path
 
 
-def _cost(scenario: str, steps: int) -> int:
+def cost(scenario: str, steps: int) -> int:
     """A job's relative cost for scheduling: steps x state channels (the classifiers' fits grow with both)."""
     from sim_logger.scenario import load_scenario
 
@@ -92,8 +138,8 @@ def one(scenario: str, seed: int, pattern: str, steps: int, train_steps: int, me
     from revtool.logs import read_steps
 
     folder = Path(logs)
-    test = read_steps(_simulate(scenario, pattern, steps, seed, folder))
-    train = read_steps(_simulate(scenario, pattern, train_steps, seed + TRAIN_SEED_OFFSET, folder))
+    test = read_steps(simulate(scenario, pattern, steps, seed, folder))
+    train = read_steps(simulate(scenario, pattern, train_steps, seed + TRAIN_SEED_OFFSET, folder))
     out: dict[str, Any] = {"scenario": scenario, "seed": seed, "pattern": pattern, "steps": steps,
                            "train_steps": train_steps, "collision_rate": float(test.collision.mean()),
                            "modes": {}, "roc": {}, "cpu_s": {}, "errors": {}}
@@ -229,38 +275,177 @@ def plot_roc(runs: list[dict[str, Any]], colors: dict[str, str], styles: dict[st
     fig.savefig(path, dpi=110)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/out/compare"))
+# ----------------------------------------------------------------------------- the analyses
+
+
+def base_rates(bench: common.Bench, scenarios: tuple[str, ...]) -> None:
+    """``--base-rates``: collisions per step of every seed, per ``pattern:steps`` of ``--runs``."""
+    from sim_logger.run import run
+
+    args = bench.args
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    for scenario in scenarios:
+        print(f"{scenario}: collisions per step, seeds {seeds.start}-{seeds.stop - 1}")
+        for item in args.runs.split(","):
+            pattern, steps = item.split(":")
+
+            def rates_of(sc: str = scenario, p: str = pattern, n: int = int(steps)) -> list[float]:
+                return [run(sc, p, n, seed, io.BytesIO()).collision_rate for seed in seeds]
+
+            rates, _, cpu = common.timed(rates_of)
+            bench.record(f"{scenario} {pattern} {steps}", rates)
+            print(f"  {pattern:10s} {int(steps):6d} steps: mean {np.mean(rates):.4f}, min {min(rates):.4f}, max {max(rates):.4f}"
+                  f"  per seed {[round(r, 4) for r in rates]}  ({cpu:.0f} s CPU)", flush=True)
+
+
+def collision_kinds(bench: common.Bench, scenarios: tuple[str, ...], methods: tuple[str, ...], logs: Path) -> None:
+    """``--collision-kinds``: recall on grazing contacts and on stalls, false alarms, collisions without a prediction."""
+    from revtool import evaluation as ev
+    from revtool.logs import read_steps
+
+    args = bench.args
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    for scenario in scenarios:
+        counts = {m: np.zeros(7, dtype=np.int64) for m in methods}  # graze hit, graze, stall hit, stall, fa, free, no-pred
+        grazing_share = []
+        pattern, default_steps, _ = run_of(scenario)
+        steps = args.steps or default_steps
+        train_steps = args.train_steps or steps
+        for seed in seeds:
+            test = read_steps(simulate(scenario, pattern, steps, seed, logs))
+            train = read_steps(simulate(scenario, pattern, train_steps, seed + TRAIN_SEED_OFFSET, logs))
+            result = ev.evaluate(test, methods=list(methods), context=ev.MethodContext(train=train, seed=seed))
+            col = test.collision.astype(bool)
+            graze, stall = col & (test.completed >= 0.99), col & (test.completed < 0.99)
+            grazing_share.append(graze.sum() / max(col.sum(), 1))
+            for m in methods:
+                p = result.runs[m].prediction
+                hit = p == 1
+                counts[m] += [(hit & graze).sum(), graze.sum(), (hit & stall).sum(), stall.sum(), (hit & ~col).sum(),
+                              (~col).sum(), ((p == -1) & col).sum()]
+        bench.record(f"{scenario} collision kinds", {"grazing_share": grazing_share, "counts": counts})
+        print(f"{scenario}, seeds {seeds.start}-{seeds.stop - 1} x {steps} steps ({pattern}), pre-loaded: grazing contacts are "
+              f"{np.mean(grazing_share):.3f} of the collisions (per seed {np.round(grazing_share, 3).tolist()})")
+        print(f"{'method':24s} {'recall grazing':>16s} {'recall stalls':>15s} {'false alarms':>13s} {'collisions w/o prediction':>26s}")
+        for m, (gh, g, sh, st, fa, free, nopred) in counts.items():
+            print(f"{m:24s} {gh:>6d}/{g:<4d} {gh / max(g, 1):.3f} {sh:>5d}/{st:<4d} {sh / max(st, 1):.3f} {fa / max(free, 1):>13.3f} "
+                  f"{nopred:>20d}/{g + st}")
+
+
+def noise_ablation(bench: common.Bench, scenarios: tuple[str, ...], methods: tuple[str, ...], logs: Path) -> None:
+    """``--noise-ablation``: the pre-loaded setting with parts of the actuation noise set to 0."""
+    from revtool import evaluation as ev
+    from revtool.logs import read_steps
+
+    args = bench.args
+    lengths = [int(x) for x in args.lengths.split(",") if x.strip()]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    for scenario in scenarios:
+        for steps in lengths:
+            for variant, noise in ABLATION_VARIANTS.items():
+                ba: dict[str, list[float]] = {m: [] for m in methods}
+                per = {m: np.zeros((0, 4), np.int64) for m in methods}  # per action: hit, collisions, false alarms, free
+                rates, rot_share, eps = [], [], ""
+                names: tuple[str, ...] = ()
+                for seed in seeds:
+                    test = read_steps(simulate(scenario, "pairs", steps, seed, logs, noise))
+                    train = read_steps(simulate(scenario, "pairs", steps, seed + TRAIN_SEED_OFFSET, logs, noise))
+                    result = ev.evaluate(test, methods=list(methods), context=ev.MethodContext(train=train, seed=seed))
+                    summary = result.summary()["methods"]
+                    names = test.action_set.names if test.action_set else ()
+                    col = test.collision.astype(bool)
+                    rotation = np.abs(test.action_vec[:, 1]) > 0
+                    rates.append(col.mean())
+                    rot_share.append((col & rotation).sum() / max(col.sum(), 1))
+                    if seed == seeds.start and "per-action-robust" in summary:
+                        thresholds = summary["per-action-robust"]["info"]["thresholds"]["per_action"]
+                        eps = "; ".join(f"{a} {t['eps_rev']['value']:.1f}" + (f" (global {t['eps_rev']['global']:.1f}, cut "
+                                        f"{t['eps_rev']['cut']:.1f})" if "cut" in t["eps_rev"] else " (own two-mode cut)"
+                                        if "separability" in t["eps_rev"] else " (global)")
+                                        for a, t in thresholds.items())
+                    for m in methods:
+                        ba[m].append(summary[m]["balanced_accuracy"])
+                        hit = result.runs[m].prediction == 1
+                        rows = [[(hit & col & (test.action_id == a)).sum(), (col & (test.action_id == a)).sum(),
+                                 (hit & ~col & (test.action_id == a)).sum(), (~col & (test.action_id == a)).sum()]
+                                for a in range(len(names))]
+                        per[m] = per[m] + np.array(rows) if len(per[m]) else np.array(rows)
+                bench.record(f"{scenario} {variant} {steps}", {"collision_rate": float(np.mean(rates)),
+                                                               "balanced_accuracy": ba})
+                print(f"== {scenario}, {variant} {noise or ''}, {args.seeds} seeds x {steps} steps (pre-loaded): "
+                      f"collision rate {np.mean(rates):.3f}, rotations {np.mean(rot_share):.2f} of the collisions")
+                for m in methods:
+                    acts = "  ".join(f"{names[a]} {h}/{c} FA {fa / max(free, 1):.3f}" for a, (h, c, fa, free) in enumerate(per[m]))
+                    sd = np.std(ba[m], ddof=1) if len(ba[m]) > 1 else 0.0
+                    print(f"  {m:22s} bal. acc. {np.mean(ba[m]):.3f} ± {sd:.3f} ({np.mean(ba[m]) - 0.5:+.3f})"
+                          f"   caught / FA per action: {acts}", flush=True)
+                if eps:
+                    print(f"  seed {seeds.start}, per-action-robust eps_rev: {eps}")
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def _quick(args: Any) -> dict[str, Any]:
+    """--quick: the smallest settings of the comparison or of the analysis asked for."""
+    if args.base_rates:
+        return {"seeds": 2, "runs": "pairs:200,random:200"}
+    if args.collision_kinds:
+        return {"seeds": 1, "steps": 200}
+    if args.noise_ablation:
+        return {"seeds": 2, "lengths": "200"}
+    return {"seeds": 1, "steps": 200, "train_steps": 200, "scenarios": "khepera-triangle-v1,pentagon-pillar-v1"}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None, out_default=DEFAULT_OUT)
     ap.add_argument("--logs", type=Path, default=None, help="where the simulated logs go (default: OUT/logs)")
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed + seeds - 1 (to split a run)")
     ap.add_argument("--steps", type=int, default=None,
                     help="steps of each test run, every scenario (default: 600; scitos-room-v1 5000, see RUNS)")
     ap.add_argument("--train-steps", type=int, default=None,
                     help="steps of each training run (pre-loaded mode), every scenario (default: 600; scitos-room-v1 5000)")
-    ap.add_argument("--scenarios", default=None, help="comma-separated (default: the six above)")
-    ap.add_argument("--methods", default="all", help="registry names, comma-separated (default: every registered one)")
+    ap.add_argument("--scenarios", default=None, help="comma-separated (default: the six above; an analysis: its own)")
+    ap.add_argument("--methods", default=None,
+                    help="registry names, comma-separated (default: every registered one; an analysis: its own)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
-    ap.add_argument("--quick", action="store_true", help="smoke run: 1 seed, 200 + 200 steps, 2 scenarios unless given")
-    args = ap.parse_args(argv)
+    mode = ap.add_argument_group("analyses (instead of the comparison)").add_mutually_exclusive_group()
+    mode.add_argument("--base-rates", action="store_true", help="collision base rates per pattern and run length")
+    mode.add_argument("--collision-kinds", action="store_true", help="recall on grazing contacts and on stalls")
+    mode.add_argument("--noise-ablation", action="store_true", help="the pre-loaded setting with actuation noise set to 0")
+    ap.add_argument("--runs", default=BASE_RATE_RUNS, help="--base-rates: pattern:steps, comma-separated")
+    ap.add_argument("--lengths", default="600,2400", help="--noise-ablation: run lengths (test and training runs), comma-separated")
+    bench = common.start(__file__, ap, argv, quick=_quick)
+    args = bench.args
     from revtool import evaluation as ev
 
-    if args.quick:
-        args.seeds, args.steps, args.train_steps = 1, 200, 200
-        args.scenarios = args.scenarios or "khepera-triangle-v1,pentagon-pillar-v1"
-    methods = ev.check_methods([args.methods])
-    scenarios = tuple(s.strip() for s in (args.scenarios or ",".join(SCENARIOS)).split(",") if s.strip())
-    args.out.mkdir(parents=True, exist_ok=True)
-    logs = args.logs or args.out / "logs"
+    analysis = next((a for a in ANALYSES if getattr(args, a)), None)
+    default_scenarios, default_methods = ANALYSES[analysis] if analysis else (",".join(SCENARIOS), None)
+    scenarios = tuple(s.strip() for s in (args.scenarios or default_scenarios).split(",") if s.strip())
+    out: Path = args.out
+    logs = args.logs or out / "logs"
+    if analysis == "base_rates":
+        base_rates(bench, scenarios)
+        return bench.finish()
     logs.mkdir(parents=True, exist_ok=True)
+    if analysis is not None:
+        assert default_methods is not None
+        methods = tuple(ev.check_methods([args.methods])) if args.methods else default_methods
+        (collision_kinds if analysis == "collision_kinds" else noise_ablation)(bench, scenarios, methods, logs)
+        return bench.finish()
+
+    methods = ev.check_methods([args.methods or "all"])
+    out.mkdir(parents=True, exist_ok=True)
     runs_of = {s: (run_of(s)[0], args.steps or run_of(s)[1], args.train_steps or run_of(s)[2]) for s in scenarios}
-    jobs = [(s, seed, *runs_of[s], methods, str(logs)) for s in scenarios for seed in range(1, args.seeds + 1)]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [(s, seed, *runs_of[s], methods, str(logs)) for s in scenarios for seed in seeds]
     t0 = time.time()
     if args.jobs > 1:
         # Longest first (steps x channels of the test + training runs), so that the long
         # scitos-room-v1 jobs do not run last on one worker while the other idles; the
         # results go back into the jobs' order (each job is deterministic on its own).
-        order = sorted(range(len(jobs)), key=lambda k: -_cost(jobs[k][0], jobs[k][3] + jobs[k][4]))
+        order = sorted(range(len(jobs)), key=lambda k: -cost(jobs[k][0], jobs[k][3] + jobs[k][4]))
         with ProcessPoolExecutor(args.jobs) as pool:
             done = list(pool.map(one, *zip(*(jobs[k] for k in order), strict=True)))
         runs = [run for _, run in sorted(zip(order, done, strict=True), key=lambda kr: kr[0])]
@@ -283,7 +468,8 @@ def main(argv: list[str] | None = None) -> int:
                                                        indent=1), encoding="utf-8")
     plot_roc(runs, {n: m.color for n, m in info.items()}, {n: m.linestyle for n, m in info.items()}, args.out / "roc.png")
     print(text)
-    return 0
+    bench.record("checks", checks)
+    return bench.finish()
 
 
 if __name__ == "__main__":

@@ -1,23 +1,25 @@
-"""benchmarks/compare_methods.py --quick: the comparison's tables, check and ROC figure (issue 14)."""
+"""benchmarks/compare_methods.py --quick: the comparison's tables, check and ROC figure (issue 14), and its analyses."""
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _module():
-    spec = importlib.util.spec_from_file_location("compare_methods", ROOT / "benchmarks" / "compare_methods.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+@pytest.fixture
+def cm(monkeypatch):
+    """benchmarks/compare_methods.py, imported as the scripts are run: benchmarks/ first on the
+    path (its helper module ``common``; the workers find one() by its module name)."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    return importlib.import_module("compare_methods")
 
 
-def test_quick_comparison(tmp_path, capsys):
-    cm = _module()
+def test_quick_comparison(cm, tmp_path, capsys):
     assert cm.main(["--quick", "--out", str(tmp_path), "--jobs", "1", "--scenarios", "khepera-triangle-v1",
                     "--methods", "reversibility,per-action-thresholds,supervised,trivial"]) == 0
     text = (tmp_path / "compare.md").read_text()
@@ -34,11 +36,9 @@ def test_quick_comparison(tmp_path, capsys):
     assert "Done-when check" in capsys.readouterr().out
 
 
-def test_runs_per_scenario_and_two_workers_keep_the_order(tmp_path, monkeypatch):
+def test_runs_per_scenario_and_two_workers_keep_the_order(cm, tmp_path):
     """scitos-room-v1 has its own run (random, 5000 + 5000: pairs leaves it without collisions); with two
     workers the longest jobs go first and the results come back in the scenarios' order."""
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # the workers find one() by its module name
-    cm = importlib.import_module("compare_methods")
     assert cm.run_of("scitos-room-v1") == ("random", 5000, 5000) and cm.run_of("l-arena-v1") == cm.DEFAULT_RUN
     assert cm.main(["--out", str(tmp_path), "--jobs", "2", "--seeds", "1", "--steps", "120", "--train-steps", "120",
                     "--scenarios", "khepera-triangle-v1,scitos-room-v1", "--methods", "reversibility,trivial"]) == 0
@@ -46,3 +46,24 @@ def test_runs_per_scenario_and_two_workers_keep_the_order(tmp_path, monkeypatch)
     assert [(r["scenario"], r["pattern"], r["steps"]) for r in data["runs"]] == [
         ("khepera-triangle-v1", "pairs", 120), ("scitos-room-v1", "random", 120)]
     assert "scitos-room-v1 — preloaded (collision rate 0.000; random, 120 + 120 steps)" in (tmp_path / "compare.md").read_text()
+
+
+def test_analyses(cm, tmp_path, capsys):
+    """--base-rates, --collision-kinds and --noise-ablation (the scripts they were) on tiny runs, with --json."""
+    out = ["--out", str(tmp_path), "--json"]
+    assert cm.main(["--base-rates", "--seeds", "2", "--runs", "pairs:60,random:60", *out]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("machine: ") and "scitos-room-v1: collisions per step, seeds 1-2" in text
+    assert "pairs          60 steps: mean" in text and "random         60 steps: mean" in text
+    assert cm.main(["--collision-kinds", "--seeds", "1", "--steps", "150", "--methods", "reversibility,supervised", *out]) == 0
+    text = capsys.readouterr().out
+    assert "khepera-triangle-v1, seeds 1-1 x 150 steps (pairs), pre-loaded: grazing contacts are" in text
+    assert "recall grazing" in text and "\nsupervised " in text
+    assert cm.main(["--noise-ablation", "--seeds", "2", "--lengths", "120", "--methods", "reversibility,per-action-robust", *out]) == 0
+    text = capsys.readouterr().out
+    assert "== l-arena-v1, rotation noise 0 {'rot_std': 0.0}, 2 seeds x 120 steps (pre-loaded)" in text
+    assert "per-action-robust eps_rev:" in text
+    data = json.loads((tmp_path / "compare_methods.json").read_text())
+    assert data["script"] == "benchmarks/compare_methods.py" and data["args"]["noise_ablation"]
+    assert {"shipped noise", "actuation noise 0"} <= {k.split(" ", 1)[1].rsplit(" ", 1)[0] for k in data["results"]}
+    assert not (tmp_path / "compare.md").exists()  # an analysis writes no comparison
