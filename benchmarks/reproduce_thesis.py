@@ -25,20 +25,22 @@ differs and why.
     .venv/bin/python benchmarks/reproduce_thesis.py --out benchmarks/out/reproduce
     .venv/bin/python benchmarks/reproduce_thesis.py --out docs/evaluate --logs runs/reproduce   # the README figures
     .venv/bin/python benchmarks/reproduce_thesis.py --seeds 2 --steps 1200 --out /tmp/quick   # smoke run
+    .venv/bin/python benchmarks/reproduce_thesis.py --quick --out /tmp/quick   # smaller: 2 seeds, 800 + 300 steps
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
 import re
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import common
 import numpy as np
 
 from revtool import evaluation as ev
@@ -347,9 +349,8 @@ def embed(doc: Path, lines: list[str], out: Path) -> None:
 # ----------------------------------------------------------------------------- main
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/out/reproduce"))
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = common.parser(__doc__, repeat=None, out_default=common.BENCHMARKS / "out" / "reproduce")
     ap.add_argument("--logs", type=Path, default=None, help="folder for the simulated logs (default: OUT/logs; reused if present)")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=5200)
@@ -360,7 +361,8 @@ def main() -> None:
     ap.add_argument("--doc", type=Path, default=None,
                     help="also replace the block between '<!-- reproduce:begin -->' and '<!-- reproduce:end -->' in this "
                          "Markdown file with the tables (images linked relative to it)")
-    args = ap.parse_args()
+    bench = common.start(__file__, ap, argv, quick={"seeds": 2, "steps": 800, "train_steps": 600, "test_steps": 300})
+    args = bench.args
     out: Path = args.out
     logs = args.logs or out / "logs"
     out.mkdir(parents=True, exist_ok=True)
@@ -372,10 +374,12 @@ def main() -> None:
         jobs.append((SCENARIOS["fig4_4"], args.steps, s, logs / f"khepera_s{s}.mcap", None))
         jobs.append((SCENARIOS["fig4_5"], args.steps, s, logs / f"scitos_s{s}.mcap", None))
         jobs.append((SCENARIOS["appB_test3"], args.test_steps, 1000 + s, logs / f"scitos_noisy_s{s}.mcap", noise))
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        spent = list(pool.map(_collect_job, jobs))
-    print(f"collected {len(jobs)} logs in {time.perf_counter() - t0:.0f} s wall ({sum(spent):.0f} s of collect time)", flush=True)
+    def collect_all() -> list[float]:
+        with ProcessPoolExecutor(args.workers) as pool:
+            return list(pool.map(_collect_job, jobs))
+
+    spent, wall, _ = common.timed(collect_all)
+    print(f"collected {len(jobs)} logs in {wall:.0f} s wall ({sum(spent):.0f} s of collect time)", flush=True)
 
     results: dict[str, Any] = {"settings": {k: str(v) for k, v in vars(args).items()} | {"test3_noise": noise},
                                "experiments": {}}
@@ -446,7 +450,15 @@ def main() -> None:
         embed(args.doc, md[2:], out)
     (out / "results.json").write_text(json.dumps(results, indent=1, default=lambda o: None if isinstance(o, float) and math.isnan(o) else str(o)))
     print(f"wrote {out / 'reproduce.md'}")
+    bench.record("best_tile", best)
+    for name, per in results["experiments"].items():  # against the references of the same runs: Q-learning, trivial
+        gap = [s["rows"]["qlearning"]["last10"] - s["rows"]["reversibility"]["last10"] for s in per]
+        bench.record(f"{name}: Q-learning minus reversibility, last 10 windows", float(np.mean(gap)))
+        if "trivial" in per[0]["rows"]:
+            gain = [s["rows"]["reversibility"]["last10"] - s["rows"]["trivial"]["last10"] for s in per]
+            bench.record(f"{name}: reversibility minus trivial, last 10 windows", float(np.mean(gain)))
+    return bench.finish()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
