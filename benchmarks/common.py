@@ -33,8 +33,10 @@ import math
 import os
 import platform
 import resource
+import shlex
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -45,6 +47,7 @@ from typing import Any
 BENCHMARKS = Path(__file__).resolve().parent
 ROOT = BENCHMARKS.parent
 DEFAULT_OUT = BENCHMARKS / "out"  # where --json goes without --out (git-ignored)
+PAGE_RESULTS = BENCHMARKS / "results"  # docs/benchmarks.md's sources (make_benchmarks_page.py): never written here
 
 # -- the machine ---------------------------------------------------------------------------
 
@@ -121,13 +124,14 @@ def start(script: str, ap: argparse.ArgumentParser, argv: Sequence[str] | None =
     """Parse ``argv`` (the command line when None), apply ``quick`` (option -> value, or a
     function of the parsed arguments giving them) with ``--quick`` to every option still at
     its default, print the machine line; ``script`` is the script's ``__file__``."""
-    args = ap.parse_args(None if argv is None else list(argv))
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = ap.parse_args(words)
     if args.quick and quick is not None:
         settings = quick(args) if callable(quick) else quick
         for key, value in settings.items():
             if getattr(args, key) == ap.get_default(key):
                 setattr(args, key, value)
-    bench = Bench(Path(script).stem, args)
+    bench = Bench(Path(script).stem, args, argv=words)
     if show_machine:
         print(machine_line(bench.machine), flush=True)
     return bench
@@ -139,6 +143,7 @@ class Bench:
 
     name: str
     args: argparse.Namespace
+    argv: list[str] = field(default_factory=list)
     machine: dict[str, Any] = field(default_factory=machine)
     results: dict[str, Any] = field(default_factory=dict)
 
@@ -182,20 +187,43 @@ class Bench:
     def json_path(self) -> Path:
         return (self.out or DEFAULT_OUT) / f"{self.name}.json"
 
+    @property
+    def command(self) -> str:
+        """The command line of this run, as the scripts' docstrings write it."""
+        return shlex.join([".venv/bin/python", f"benchmarks/{self.name}.py", *self.argv])
+
     def finish(self, ok: bool = True, *, show_load: bool = True) -> int:
         """Print the load average after the run, write the JSON (``--json``); the exit status."""
         after = load_average()
         if show_load:
             print(f"load average after: {fmt_load(after)}")
         if getattr(self.args, "json", False):
-            path = self.json_path()
-            path.parent.mkdir(parents=True, exist_ok=True)
-            args = {k: str(v) if isinstance(v, Path) else v for k, v in vars(self.args).items()}
-            data = {"script": f"benchmarks/{self.name}.py", "machine": self.machine, "load_average_after": after,
-                    "args": args, "results": self.results, "ok": bool(ok)}
-            path.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n", encoding="utf-8")
-            print(f"wrote {path}")
+            self.write_json(ok, after)
         return 0 if ok else 1
+
+    def write_json(self, ok: bool, after: Sequence[float] | None) -> None:
+        """``{"script", "command", "machine", "load_average_after", "args", "results", "ok"}`` into
+        :meth:`json_path`; a file there that is not such a record is left alone, and nothing is
+        written into benchmarks/results/ (make_benchmarks_page.py's files, in their own format)."""
+        path = self.json_path()
+        if path.parent.resolve() == PAGE_RESULTS:
+            print(f"not writing {path}: {PAGE_RESULTS} holds make_benchmarks_page.py's result files (their own format)",
+                  file=sys.stderr)
+            return
+        if path.exists():
+            try:
+                old = json.loads(path.read_text(encoding="utf-8"))
+            except ValueError:
+                old = None
+            if not (isinstance(old, dict) and old.get("script") == f"benchmarks/{self.name}.py" and "results" in old):
+                print(f"not writing {path}: a file there is not this script's results record", file=sys.stderr)
+                return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        args = {k: str(v) if isinstance(v, Path) else v for k, v in vars(self.args).items()}
+        data = {"script": f"benchmarks/{self.name}.py", "command": self.command, "machine": self.machine,
+                "load_average_after": after, "args": args, "results": self.results, "ok": bool(ok)}
+        path.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n", encoding="utf-8")
+        print(f"wrote {path}")
 
 
 def _jsonable(o: Any) -> Any:
