@@ -19,7 +19,11 @@ points). A scenario file of your own: ``make_env("my-room.toml")``, or
 :class:`RobotEnv` is a :class:`gymnasium.Env` over :class:`sim_logger.env.SimEnv` (the same
 physics, world and action execution as the logged runs):
 
-- actions: ``Discrete(K)``, index into the scenario's action set (``env.action_names``),
+- actions: ``Discrete(K)``, index into the scenario's action set (``env.action_names``):
+  whatever the space contains (``env.action_space.contains(a)``: a python int, a numpy
+  integer scalar, a 0-d integer array such as Stable-Baselines3's ``model.predict`` returns);
+  anything else is refused with a ValueError naming the action (floats, bools... as
+  Gymnasium's own spaces decide, e.g. ``3.0`` and ``np.array([3])`` are not members);
   or with ``continuous=True`` a ``Box(-1, 1, (2,))``: ``[u_trans, u_rot]`` scaled by the
   scenario's continuous-pattern limits to ``[m_trans, m_rot] = [u_trans * trans_max,
   u_rot * rot_max]`` (Gymnasium's advice: a symmetric, normalised space; ``info["command"]``
@@ -30,7 +34,10 @@ physics, world and action execution as the logged runs):
 - ``reset(seed=)`` seeds the environment's one :class:`numpy.random.Generator`
   (``self.np_random``), which the world draws all actuation and sensing noise from, so the
   same seed and actions give the same rollout (bit for bit) in any process; ``options``
-  may give ``pose`` ``(x, y, yaw)`` and, in the coverage room, ``object_position``;
+  may give ``pose`` ``(x, y, yaw)`` (metres, metres, radians: finite, the robot inside the
+  room, clear of walls and furniture) and, in the coverage room, ``object_position``
+  ``(x, y)`` (finite, inside the room); anything else is a ValueError naming the option
+  and the expected shape, raised before the world changes;
 - ``step`` returns ``(obs, reward, terminated, truncated, info)``: reward = the App. B
   reward (completed fraction, negative on a collision); ``terminated`` is always False
   (a collision does not end a thesis run); registered ids truncate after
@@ -56,7 +63,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sim_logger.env import SimEnv
-from sim_logger.scenario import Scenario, list_scenarios, load_scenario
+from sim_logger.scenario import Scenario, list_scenarios, load_scenario, point_in_polygon
 
 NAMESPACE = "revtool"
 #: steps per episode of the registered ids (the thesis' 5200-step runs, Figs. 4.4, 4.5)
@@ -108,12 +115,51 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
         unknown = set(opts) - {"pose", "object_position"}
         if unknown:
             raise ValueError(f"reset options: unknown key(s) {', '.join(sorted(unknown))} (known: object_position, pose)")
+        if opts.get("pose") is not None:
+            opts["pose"] = self._pose_option(opts["pose"])
+        if opts.get("object_position") is not None:
+            opts["object_position"] = self._object_option(opts["object_position"])
         # The world draws its noise from the env's generator: one generator per env, seeded
         # by reset(seed=) exactly like World(seed) seeds its own (PCG64(SeedSequence(seed))).
         # (World.reset without a seed keeps the generator it has.)
         self.sim.world.rng = self.np_random
         obs, info = self.sim.reset(options=opts)
         return obs, self._clean(info)
+
+    @staticmethod
+    def _numbers(name: str, value: Any, n: int, shape: str) -> np.ndarray:
+        """``value`` as ``n`` finite floats, else a ValueError naming the option and the shape."""
+        try:
+            a = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != (n,) or isinstance(value, str | bytes):
+            got = f"shape {a.shape}" if a is not None and not isinstance(value, str | bytes) else type(value).__name__
+            raise ValueError(f"reset options: {name} must be {n} numbers {shape}; got {value!r} ({got})")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"reset options: {name} must be {n} finite numbers {shape}; got {value!r}")
+        return a
+
+    def _pose_option(self, value: Any) -> tuple[float, float, float]:
+        sc = self.scenario
+        x, y, yaw = (float(v) for v in self._numbers("pose", value, 3, "(x, y, yaw) in metres, metres, radians"))
+        if not self.sim.world.inside((x, y, yaw)):
+            raise ValueError(f"reset options: pose ({x:g}, {y:g}) is outside the room of {sc.id} or inside its "
+                             "furniture (the robot's centre must be in the walls' interior)")
+        # the same clearance World.reset asks of a start pose, checked before anything is rebuilt
+        if self.sim.world.caster.clearance(x, y) < sc.robot.radius - sc.physics.collision_slop:
+            raise ValueError(f"reset options: pose ({x:g}, {y:g}) puts the robot (radius {sc.robot.radius:g} m) "
+                             f"into a wall or furniture of {sc.id}")
+        return (x, y, yaw)
+
+    def _object_option(self, value: Any) -> tuple[float, float]:
+        sc = self.scenario
+        if sc.object is None:
+            raise ValueError(f"reset options: object_position: {sc.id} has no movable object (only the coverage room has one)")
+        x, y = (float(v) for v in self._numbers("object_position", value, 2, "(x, y) in metres"))
+        if not bool(point_in_polygon(x, y, sc.interior)):
+            raise ValueError(f"reset options: object_position ({x:g}, {y:g}) is outside the room of {sc.id}")
+        return (x, y)
 
     @staticmethod
     def _clean(info: dict[str, Any]) -> dict[str, Any]:
@@ -126,8 +172,8 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
                 raise ValueError(f"action must be [u_trans, u_rot] (two finite numbers in [-1, 1]), got {action!r}")
             obs, reward, terminated, truncated, info = self.sim.step(np.clip(a, -1.0, 1.0) * self.action_scale)
         else:
-            if isinstance(action, bool) or not isinstance(action, int | np.integer) or not 0 <= int(action) < len(self.action_names):
-                raise ValueError(f"action must be an integer in 0..{len(self.action_names) - 1}, got {action!r}")
+            if not self.action_space.contains(action):
+                raise ValueError(invalid_action(action, self.action_space))
             obs, reward, terminated, truncated, info = self.sim.step(int(action))
         return obs, float(reward), bool(terminated), bool(truncated), self._clean(info)
 
@@ -137,6 +183,16 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
         from sim_logger.render import render_rgb
 
         return render_rgb(self.sim.world, self.sim.last_scan)
+
+
+def invalid_action(action: Any, space: spaces.Space[Any]) -> str:
+    """The message for an action ``space`` does not contain (Gymnasium's ``f"{action!r} ({type(action)}) invalid"``)."""
+    what = f"{action!r} ({type(action)}) invalid"
+    if isinstance(space, spaces.Discrete):
+        lo, hi = int(space.start), int(space.start + space.n - 1)
+        return (f"{what}: not in the action space {space}: an integer in {lo}..{hi} (int, numpy integer or 0-d "
+                "integer array)")
+    return f"{what}: not in the action space {space}"
 
 
 def make_env(scenario: Scenario | str | Path, *, continuous: bool = False, noise: Mapping[str, float] | None = None,
@@ -190,4 +246,5 @@ def _register_builtin() -> None:
 
 _register_builtin()
 
-__all__ = ["MAX_EPISODE_STEPS", "NAMESPACE", "RobotEnv", "env_id", "make_env", "register_scenario", "registered_ids"]
+__all__ = ["MAX_EPISODE_STEPS", "NAMESPACE", "RobotEnv", "env_id", "invalid_action", "make_env", "register_scenario",
+           "registered_ids"]

@@ -35,6 +35,15 @@ with one ``assess_many`` call, and:
    assessment is executed (the reverse action; the RMM's path). With a learner a stall
    also triggers the probe, which is the same reverse action: it runs once.
 
+The agent's action is anything the env's ``Discrete`` space contains (a python int, a numpy
+integer, a 0-d integer array as Stable-Baselines3's ``model.predict`` gives); anything else
+is a ValueError naming it. ``preference(obs)`` must give one score per action (NaN-free).
+An assessor with a ``scale`` (a ReversibilityModel: its states are metres x scale) must
+match the env's observations (``scenario.sensors.scale``): a model learned with ``--scale
+1`` on the millimetre Khepera env would compare states a thousand times off (no prediction,
+no veto), so the shield refuses it (ModelError, the check ``revtool shield`` applies to a
+pre-loaded model) unless a ``state_fn`` converts the observations.
+
 ``step`` returns the 5-tuple of the last executed step, rewards summed over everything
 executed, ``terminated``/``truncated`` if any executed step said so, and under
 ``info["shield"]``: ``proposed``, ``vetoed``, ``forced``, ``executed`` (action ids in order),
@@ -53,9 +62,10 @@ import gymnasium
 import numpy as np
 
 from revtool.assessment import Assessments, Assessor
-from revtool.errors import UsageError
+from revtool.errors import ModelError, UsageError
 from revtool.reversibility.incremental import OnlineLearner
 from revtool.reversibility.params import ReversibilityParams
+from revtool.reversibility.prepare import check_prior_scale
 from revtool.steptable import Action, ActionSet
 
 REPLACEMENTS = ("preferred", "safest", "noop")
@@ -70,6 +80,28 @@ def scenario_action_set(env: gymnasium.Env[Any, Any]) -> ActionSet:
     return ActionSet(tuple(Action(a.name, a.vec) for a in sc.actions), dict(sc.reverse))
 
 
+def env_scale(env: gymnasium.Env[Any, Any]) -> float | None:
+    """The env's observation units as metres x scale (a ``sim_logger.gym`` scenario's ``sensors.scale``), else None."""
+    scale = getattr(getattr(getattr(env.unwrapped, "scenario", None), "sensors", None), "scale", None)
+    return None if scale is None else float(scale)
+
+
+def check_assessor_scale(env: gymnasium.Env[Any, Any], assessor: Any) -> None:
+    """ModelError when ``assessor`` (with a ``scale``, e.g. a ReversibilityModel) reads states in other
+    units than ``env`` observes: the pre-loaded-model check of ``revtool shield``
+    (:func:`revtool.reversibility.prepare.check_prior_scale`), for any shielded env."""
+    observed, model = env_scale(env), getattr(assessor, "scale", None)
+    if observed is None or model is None:
+        return
+    try:
+        check_prior_scale(float(model), observed)
+    except ModelError as err:
+        raise ModelError(f"ReversibilityShield: the assessor's states are metres x {float(model):g}, the env's "
+                         f"observations metres x {observed:g} (nothing it knows would be near: no prediction, no "
+                         f"veto); learn the model from logs read with --scale {observed:g}, or give state_fn= "
+                         "converting the observations") from err
+
+
 def choice(name: str, value: str, options: tuple[str, ...]) -> str:
     """``value`` if it is one of ``options``, else a UsageError naming ``name``."""
     if value not in options:
@@ -77,8 +109,13 @@ def choice(name: str, value: str, options: tuple[str, ...]) -> str:
     return value
 
 
-class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
+class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils.RecordConstructorArgs):
     """Veto what the assessor predicts irreversible (module docstring).
+
+    It records its constructor arguments (``gymnasium.utils.RecordConstructorArgs``, not
+    copied: the assessor and the learner are the caller's objects), so a shielded
+    ``gymnasium.make`` env has a ``spec`` that can remake it and passes
+    ``gymnasium.utils.env_checker.check_env``.
 
     >>> import sim_logger.gym
     >>> from revtool.shield import ReversibilityShield
@@ -93,7 +130,11 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
                  unknown: str = "allow", all_vetoed: str = "safest", undo_after_failure: bool = False,
                  threshold_scale: float = 1.0, preference: Callable[[Any], np.ndarray] | None = None,
                  state_fn: Callable[[Any, dict[str, Any]], Any] | None = None, seed: int | None = None) -> None:
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(
+            self, assessor=assessor, learner=learner, replacement=replacement, probe=probe, unknown=unknown,
+            all_vetoed=all_vetoed, undo_after_failure=undo_after_failure, threshold_scale=threshold_scale,
+            preference=preference, state_fn=state_fn, seed=seed, _disable_deepcopy=True)
+        gymnasium.Wrapper.__init__(self, env)
         if not isinstance(env.action_space, gymnasium.spaces.Discrete):
             raise UsageError("ReversibilityShield: the env needs a Discrete action space (a scenario's action set)")
         if assessor is None and learner is None:
@@ -117,6 +158,8 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
         if tuple(chosen.action_names) != self.action_names:
             raise UsageError(f"ReversibilityShield: the assessor's actions {', '.join(chosen.action_names)} "
                              f"are not the env's {', '.join(self.action_names)}")
+        if state_fn is None:  # a state_fn is the caller's conversion from observations to states
+            check_assessor_scale(env, chosen)
         self.rng = np.random.default_rng(seed)
         self._obs: Any = None
         self._info: dict[str, Any] = {}
@@ -129,8 +172,8 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
                **kwargs: Any) -> ReversibilityShield:
         """A shield learning online from zero (or from ``prior``, a ReversibilityModel: pre-loaded experience)."""
         obs_shape = env.observation_space.shape or (0,)
-        scale = getattr(getattr(getattr(env.unwrapped, "scenario", None), "sensors", None), "scale", None)
-        learner = OnlineLearner(scenario_action_set(env), int(np.prod(obs_shape)), params, prior=prior, scale=scale)
+        learner = OnlineLearner(scenario_action_set(env), int(np.prod(obs_shape)), params, prior=prior,
+                                scale=env_scale(env))
         return cls(env, learner=learner, **kwargs)
 
     # -- gymnasium API -------------------------------------------------------------------
@@ -178,10 +221,26 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
             best = ok[irr == irr.min()]
             return int(best[self.rng.integers(len(best))])
         if self.preference is not None:
-            scores = np.asarray(self.preference(self._obs), dtype=np.float64)[ok]
+            scores = self._preference_scores()[ok]
             best = ok[scores == scores.max()]
             return int(best[self.rng.integers(len(best))])
         return int(ok[self.rng.integers(len(ok))])
+
+    def _preference_scores(self) -> np.ndarray:
+        """``preference(obs)`` as one score per action, else a ValueError naming the expected shape."""
+        assert self.preference is not None
+        raw = self.preference(self._obs)
+        try:
+            scores = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"preference(obs) must return {self.n_actions} numbers, one score per action "
+                             f"({', '.join(self.action_names)}); got {raw!r}") from err
+        if scores.shape != (self.n_actions,):
+            raise ValueError(f"preference(obs) must return {self.n_actions} scores, shape ({self.n_actions},), one per "
+                             f"action ({', '.join(self.action_names)}); got shape {scores.shape}: {raw!r}")
+        if np.isnan(scores).any():
+            raise ValueError(f"preference(obs) returned NaN among its scores: {raw!r}")
+        return scores
 
     def _forced(self, a: Assessments) -> int | None:
         if self.all_vetoed == "noop":
@@ -193,9 +252,11 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._obs is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
+        if not self.action_space.contains(action):
+            # Gymnasium's wording (its envs assert f"{action!r} ({type(action)}) invalid"), as sim_logger.gym's
+            raise ValueError(f"{action!r} ({type(action)}) invalid: not in the action space {self.action_space}: an "
+                             f"integer in 0..{self.n_actions - 1} (int, numpy integer or 0-d integer array)")
         proposed = int(action)
-        if not 0 <= proposed < self.n_actions:
-            raise ValueError(f"action must be an integer in 0..{self.n_actions - 1}, got {action!r}")
         a = self.assess_all()
         allowed = self._allowed(a)
         vetoed = not bool(allowed[proposed])
@@ -261,4 +322,5 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any]):
                 return [(path[0], "probe")]
         return []
 
-__all__ = ["ALL_VETOED", "PROBES", "REPLACEMENTS", "UNKNOWN", "ReversibilityShield", "choice", "scenario_action_set"]
+__all__ = ["ALL_VETOED", "PROBES", "REPLACEMENTS", "UNKNOWN", "ReversibilityShield", "check_assessor_scale", "choice",
+           "env_scale", "scenario_action_set"]
