@@ -39,7 +39,7 @@ from typing import IO, Any
 import numpy as np
 
 from sim_logger.errors import SimError
-from sim_logger.files import publish
+from sim_logger.files import THROUGH, NotWritableError, publish, refusal, target_kind
 from sim_logger.mcap_log import RunLogWriter, robot_static_transforms
 from sim_logger.patterns import Chooser, ModelBytes, make_pattern
 from sim_logger.scenario import Scenario, load_scenario
@@ -221,13 +221,16 @@ def run(
     final: Path | None = None
     if isinstance(out_path, str | Path):
         final = Path(out_path)
-        if final.exists() and not force:
+        kind = target_kind(final)
+        why = refusal(final, kind)
+        if why is not None:
+            raise SimError(why)
+        if kind == "file" and not force:  # a character device or FIFO is written through: nothing replaced
             raise SimError(f"{final}: already exists (use --force to overwrite)")
-        if final.is_dir():
-            raise SimError(f"{final}: is a directory")
         if not final.parent.is_dir():
             raise SimError(f"{final.parent}: no such directory")
-        target: Path | IO[bytes] = Path(part_path) if part_path is not None else _unique_part(final)
+        # Written through (a device, FIFO, /dev/stdout): the temporary is not beside it (/dev is no place for one).
+        target: Path | IO[bytes] = Path(part_path) if part_path is not None else _unique_part(final, aside=kind == THROUGH)
     else:
         target = out_path
 
@@ -278,6 +281,8 @@ def run(
                 publish(target, final, force=force)
             except FileExistsError:
                 raise SimError(f"{final}: already exists (written by another process meanwhile?; use --force to overwrite)") from None
+            except NotWritableError as err:
+                raise SimError(err.strerror or str(err)) from None
     except BaseException:
         if isinstance(target, Path):
             target.unlink(missing_ok=True)
@@ -310,11 +315,12 @@ def run(
     return summary
 
 
-def _unique_part(final: Path) -> Path:
+def _unique_part(final: Path, *, aside: bool = False) -> Path:
+    where = Path(tempfile.gettempdir()) if aside else final.parent
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+        fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=where)
     except OSError as err:
-        raise SimError(f"{final.parent}: cannot write there ({err.strerror or err})") from err
+        raise SimError(f"{where}: cannot write there ({err.strerror or err})") from err
     os.close(fd)
     return Path(name)
 
