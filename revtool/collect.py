@@ -83,6 +83,17 @@ def resolve_recipe(name: str) -> Path:
     )
 
 
+def _written_through(path: Path) -> bool:
+    """An existing character device, FIFO or descriptor (``-o /dev/null``, ``-o /dev/stdout``):
+    one run's file, written through (revtool/outputs.py rule 6)."""
+    from sim_logger.files import THROUGH, target_kind
+
+    try:
+        return target_kind(path) == THROUGH
+    except OSError:
+        return False
+
+
 def plan_jobs(
     output: Path,
     *,
@@ -141,7 +152,7 @@ def plan_jobs(
             raise PatternError(f"unknown pattern {pattern!r} (valid{' with --style robot' if style == 'robot' else ''}: {', '.join(valid)})")
         n_runs = runs if runs is not None else 1
         s0 = seed if seed is not None else 0
-        single = n_runs == 1 and output.suffix == ".mcap" and not output.is_dir()
+        single = n_runs == 1 and not output.is_dir() and (output.suffix == ".mcap" or _written_through(output))
         for r in range(n_runs):
             path = output if single else output / f"{sc.id}-{pattern}-s{s0 + r}.mcap"
             jobs.append(Job(scenario, pattern, steps, s0 + r, path, {}, str(model) if model is not None else None,
@@ -237,10 +248,20 @@ def _style_kwargs(j: Job) -> dict[str, Any]:
     return {"style": "robot", "robot_style": RobotStyle(bumper=j.bumper)}
 
 
-def _run_local(jobs: list[Job], parts: dict[Path, Path], workers: int, force: bool, run_progress: RunProgress
-               ) -> Iterator[dict[str, Any]]:
+def _summary(s: Any, final: dict[str, Path]) -> dict[str, Any]:
+    """A run's summary naming its final file (a run written through wrote its staged file)."""
+    d: dict[str, Any] = s.to_dict()
+    d["path"] = str(final.get(d["path"], d["path"]))
+    return d
+
+
+def _run_local(jobs: list[Job], parts: dict[Path, Path], staged: dict[Path, Path], workers: int, force: bool,
+               run_progress: RunProgress) -> Iterator[dict[str, Any]]:
+    """``parts``: the temporary each run publishes onto its file; ``staged``: for a file written
+    through (a device, FIFO, /dev/stdout), the staged file the run writes instead (Outputs copies it)."""
     from sim_logger.run import run
 
+    final = {str(staged[j.path]): j.path for j in jobs if j.path in staged}
     if workers <= 1 or len(jobs) == 1:
         for k, j in enumerate(jobs):
             with run_progress(k, j) as cb:
@@ -251,25 +272,27 @@ def _run_local(jobs: list[Job], parts: dict[Path, Path], workers: int, force: bo
 
                 _RAISE[0] = False
                 try:
-                    s = run(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
-                            force=force, on_progress=tick, part_path=parts[j.path], **_style_kwargs(j))
+                    s = run(j.scenario, j.pattern, j.steps, j.seed, staged.get(j.path, j.path), model=j.model,
+                            noise=j.noise or None, force=force, on_progress=tick, part_path=parts.get(j.path),
+                            **_style_kwargs(j))
                 finally:
                     _RAISE[0] = True
                 _check_stop()
-            yield s.to_dict()
+            yield _summary(s, final)
         return
     from joblib import delayed
 
     from revtool.parallel import process_pool
 
     par = process_pool(min(workers, len(jobs)), return_as="generator_unordered")
-    calls = (delayed(run)(j.scenario, j.pattern, j.steps, j.seed, j.path, model=j.model, noise=j.noise or None,
-                          force=force, part_path=parts[j.path], **_style_kwargs(j)) for j in jobs)
+    calls = (delayed(run)(j.scenario, j.pattern, j.steps, j.seed, staged.get(j.path, j.path), model=j.model,
+                          noise=j.noise or None, force=force, part_path=parts.get(j.path), **_style_kwargs(j))
+             for j in jobs)
     for s in par(calls):
-        yield s.to_dict()
+        yield _summary(s, final)
 
 
-def _run_dask(jobs: list[Job], parts: dict[Path, Path], scheduler: str, force: bool,
+def _run_dask(jobs: list[Job], parts: dict[Path, Path], staged: dict[Path, Path], scheduler: str, force: bool,
               on_workers: Callable[[int], None]) -> Iterator[dict[str, Any]]:
     """Runs on a dask cluster. The workers get contents, not paths (their working directory
     and files are not this machine's): the loaded scenario and the model's bytes; they
@@ -294,8 +317,11 @@ def _run_dask(jobs: list[Job], parts: dict[Path, Path], scheduler: str, force: b
         for fut in as_completed(futures):  # type: ignore[no-untyped-call]  # dask.distributed is unannotated
             j = futures[fut]
             summary, data = fut.result()
-            parts[j.path].write_bytes(data)
-            publish_file(parts[j.path], j.path, force=force)
+            if j.path in staged:  # written through at commit
+                staged[j.path].write_bytes(data)
+            else:
+                parts[j.path].write_bytes(data)
+                publish_file(parts[j.path], j.path, force=force)
             d = summary.to_dict()
             d["path"] = str(j.path)
             yield d
@@ -347,6 +373,7 @@ def collect(
     on_run: Callable[[dict[str, Any]], None] | None = None,
     inputs: Sequence[Path | str | None] = (),
     size_limit: int | None = None,
+    into: Path | None = None,
 ) -> CollectResult:
     """Make every job's file; ``on_run(summary)`` is called as each run completes.
 
@@ -355,13 +382,18 @@ def collect(
     ``inputs`` — scenario, recipe, model files), claimed for the whole collection, written
     under unique temporaries; the expected size is checked first (:func:`check_size`).
     Interrupted (Ctrl-C or SIGTERM): completed files stay, the workers are stopped, the
-    temporaries of the others are removed, and KeyboardInterrupt propagates.
+    temporaries of the others are removed, and KeyboardInterrupt propagates. ``into``: the
+    folder the jobs' files are named into (``-o DIR``): it gets revtool's mark, and ``force``
+    never replaces a foreign file there. A job's file that is an existing character device
+    or FIFO (``-o /dev/null``) is written through when the collection ends.
     """
     from revtool.outputs import Outputs
 
     check_executor(executor, scheduler, workers)
     t0 = time.perf_counter()
-    outs = Outputs("collect", files=[j.path for j in jobs], inputs=[*inputs, *(j.model for j in jobs)], force=force)
+    paths = [j.path for j in jobs]
+    outs = Outputs("collect", files=[] if into is not None else paths, into={into: paths} if into is not None else None,
+                   inputs=[*inputs, *(j.model for j in jobs)], force=force)
     check_size(jobs, limit=size_limit)
     done: list[dict[str, Any]] = []
     n_workers = [workers]
@@ -370,9 +402,10 @@ def collect(
         n_workers[0] = n
 
     with outs, _interruptible():
-        parts = {j.path: outs.part(j.path) for j in jobs}
-        it = (_run_dask(jobs, parts, scheduler or "", force, on_workers) if executor == "dask"
-              else _run_local(jobs, parts, workers, force, run_progress or _no_progress))
+        staged = {j.path: outs.file(j.path) for j in jobs if outs.writes_through(j.path)}
+        parts = {j.path: outs.part(j.path) for j in jobs if j.path not in staged}
+        it = (_run_dask(jobs, parts, staged, scheduler or "", force, on_workers) if executor == "dask"
+              else _run_local(jobs, parts, staged, workers, force, run_progress or _no_progress))
         for d in it:
             _check_stop()
             done.append(d)

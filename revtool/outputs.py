@@ -32,6 +32,34 @@ The rules (docs/reliability.md):
    staging folder is removed, and folders created for the outputs are removed when empty.
 5. **Unwritable places are one error line.** The nearest existing folder of every output
    is probed with a real temporary file before any work.
+6. **Only regular files are replaced; devices and FIFOs are written through.** An existing
+   character device or FIFO named as a file output (``-o /dev/null``, a named pipe, a
+   terminal), also reached through a symbolic link, and an open descriptor's link
+   (``/dev/stdout``, ``/dev/fd/N``, ``/proc/PID/fd/N``, whatever it refers to) is *written
+   through*: at commit the staged bytes are copied into it, opened ``O_WRONLY | O_APPEND``
+   without ``O_CREAT``; nothing is replaced, so no ``--force`` is needed. Its staging
+   folder is in the temporary directory (``$TMPDIR``), it takes no claim, and it is
+   written before the other outputs are moved (outside the held-signal section: a FIFO
+   waits for its reader and Ctrl-C still stops the command); bytes written through cannot
+   be taken back. A block device, a socket or any other non-regular file is refused with
+   one line, with or without ``--force``; so is a directory, or a symbolic link to one,
+   named as a file output. A symbolic link that dangles or points to a regular file is a
+   name like a regular file: ``--force`` replaces the link itself, never its target.
+7. **Files written into a folder are marked there too.** Some commands write files of
+   their own naming into a folder that is not theirs as a whole (``evaluate --plots DIR``,
+   ``collect -o DIR`` with several runs): :class:`Outputs` ``into=``. Such a folder may
+   exist and hold anything (it may be the working directory: ``--plots .``); the folder
+   is never replaced, only the named files in it. Its ``.revtool-output.json`` (marked
+   ``"into": true``) lists every file revtool wrote there with its size and modification
+   time; ``--force`` replaces an existing file of the same name only when the mark lists
+   it unchanged — a foreign file (or one changed since) is refused, with ``--force`` too.
+   The mark is updated under a lock after the files are in place (and, when a command is
+   interrupted, for the files its writers already put in place). A folder carrying the
+   mark of another command's folder output (replaced as a whole by that command) is
+   refused, and so is an invalid mark.
+8. **Never a system folder.** ``/`` and the top-level system folders (``/usr``, ``/etc``,
+   ``/dev``, ...; also ``/usr/X``) are refused as folder outputs and as folders to write
+   into, with one line.
 """
 
 from __future__ import annotations
@@ -41,8 +69,9 @@ import errno
 import json
 import os
 import shutil
+import stat
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -51,12 +80,19 @@ from typing import Any
 from revtool.errors import OutputExistsError, RevtoolError
 from revtool.interrupts import deferred, stop_workers
 
+# sim_logger.files (the one definition of "no clobber" and of what is written through, shared
+# with the simulator's writer) is imported where it is used: importing the sim_logger package
+# loads the simulator (pymunk), which no --help may load.
+
 MARK = ".revtool-output.json"
 MARK_FORMAT = "revtool-output"
 MARK_MAX_BYTES = 8 << 20
 LOCK_SUFFIX = ".revtool-lock"
 STAGING_PREFIX = ".revtool-"
 STAGING_SUFFIX = ".tmp"
+#: Never an output folder nor a folder to write into (rule 8); ``/usr/X`` too.
+SYSTEM_FOLDERS = frozenset({"/", "/bin", "/boot", "/dev", "/etc", "/lib", "/lib32", "/lib64", "/libx32", "/proc",
+                            "/run", "/sbin", "/srv", "/sys", "/usr", "/var"})
 
 
 class OutputPathError(RevtoolError):
@@ -178,6 +214,9 @@ def check_replaceable_folder(folder: Path, command: str) -> None:
             f"{folder / present[0]}: not written by revtool {command} ({folder} carries no valid {MARK}); "
             "--force replaces only revtool's own output — move it away or choose another output"
         )
+    if mark.get("into"):
+        raise OutputExistsError(f"{folder}: holds files revtool wrote into it (listed in {folder / MARK}), it is not the "
+                                f"output folder of 'revtool {command}'; choose another output")
     if mark["command"] != command:
         raise OutputExistsError(f"{folder}: holds the output of 'revtool {mark['command']}', not of 'revtool {command}'; "
                                 "choose another output")
@@ -190,17 +229,111 @@ def check_replaceable_folder(folder: Path, command: str) -> None:
             )
 
 
+def check_not_system(folder: Path | str, what: str = "an output folder") -> None:
+    """Refuse ``/`` and the system folders (:data:`SYSTEM_FOLDERS`, ``/usr/X``) as ``what``."""
+    real = os.path.realpath(os.path.abspath(folder))
+    if real in SYSTEM_FOLDERS or os.path.dirname(real) == "/usr":
+        where = "" if real == os.path.abspath(folder) else f" ({real})"
+        raise OutputPathError(f"{folder}: is a system folder{where}, never {what}; name a folder of your own")
+
+
+def _stat_record(path: Path) -> list[int]:
+    st = os.lstat(path)
+    return [st.st_size, st.st_mtime_ns]
+
+
+def _ident(path: Path) -> tuple[int, int, int, int] | None:
+    """Who is at ``path`` now (device, inode, modification time, size), ``None`` when nothing is."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size
+
+
+def _listed_unchanged(mark: Mapping[str, Any], rel: str, path: Path) -> bool:
+    """``mark`` (of a folder written into) lists ``rel`` and the file at ``path`` is still the one it recorded."""
+    if rel not in mark["files"] or rel == MARK:
+        return False
+    rec = (mark.get("stat") or {}).get(rel) if isinstance(mark.get("stat"), dict) else None
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    if not stat.S_ISREG(st.st_mode):
+        return False
+    return not (isinstance(rec, list) and len(rec) == 2 and rec != [st.st_size, st.st_mtime_ns])
+
+
+def check_into_folder(folder: Path, command: str) -> dict[str, Any] | None:
+    """Raise unless revtool may write files of its own naming into ``folder`` (rule 7); its mark, if any."""
+    check_not_system(folder, "a folder to write into")
+    if not os.path.lexists(folder):
+        return None
+    if not folder.is_dir():
+        raise OutputExistsError(f"{folder}: exists and is not a directory")
+    if not os.path.lexists(folder / MARK):
+        return None
+    mark = read_mark(folder)
+    if mark is None:
+        raise OutputExistsError(f"{folder / MARK}: not a valid revtool mark (revtool lists there the files it wrote into "
+                                f"{folder}); move it away or choose another folder")
+    if not mark.get("into"):
+        raise OutputExistsError(f"{folder}: is the output folder of 'revtool {mark['command']}' (replaced as a whole by "
+                                f"it); write the files of revtool {command} into another folder")
+    return mark
+
+
+def update_into_mark(folder: Path, command: str, added: Iterable[str]) -> None:
+    """List ``added`` (names relative to ``folder``, now in place) in ``folder``'s mark, under a lock.
+
+    Entries whose file is gone or changed since it was recorded are dropped.
+    """
+    from revtool import __version__
+
+    added = sorted(set(added))
+    if not added:
+        return
+    lock = _Claim(folder / MARK, wait=True)
+    try:
+        current = check_into_folder(folder, command)
+        entries: dict[str, list[int]] = {}
+        if current is not None:
+            for rel in current["files"]:
+                if _listed_unchanged(current, rel, folder / rel):  # still there as recorded: kept (the same record)
+                    entries[rel] = _stat_record(folder / rel)
+        for rel in added:
+            entries[rel] = _stat_record(folder / rel)
+        files = sorted(entries)
+        data = {"format": MARK_FORMAT, "command": command, "revtool_version": __version__, "into": True,
+                "files": [*files, MARK], "stat": {rel: entries[rel] for rel in files}}
+        fd, tmp = tempfile.mkstemp(prefix=STAGING_PREFIX, suffix=STAGING_SUFFIX, dir=folder)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(json.dumps(data, indent=1) + "\n")
+            os.replace(tmp, folder / MARK)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+    finally:
+        lock.release()
+
+
 @dataclass(frozen=True)
 class Output:
-    """One declared output: a file, or a folder (marked as revtool's own)."""
+    """One declared output: a file, or a folder (marked as revtool's own); ``into``: the
+    folder a file of revtool's naming is written into (rule 7)."""
 
     path: Path
     kind: str  # "file" | "folder"
+    into: Path | None = None
 
 
 def _check_existing(o: Output, command: str, force: bool) -> None:
     p = o.path
     if o.kind == "folder":
+        check_not_system(p)
         if p.is_symlink():
             raise OutputExistsError(f"{p}: is a symbolic link; name a folder to write")
         if not os.path.lexists(p):
@@ -211,16 +344,34 @@ def _check_existing(o: Output, command: str, force: bool) -> None:
             raise OutputExistsError(f"{p}: already exists and is not empty (use --force to replace revtool's own output)")
         check_replaceable_folder(p, command)
         return
-    if p.is_dir() and not p.is_symlink():
-        raise OutputExistsError(f"{p}: is a directory; name a file to write")
-    if os.path.lexists(p) and not force:
+    from sim_logger.files import refusal, target_kind
+
+    kind = target_kind(p)
+    why = refusal(p, kind)
+    if why is not None:
+        raise (OutputExistsError if kind in ("dir", "link-dir") else OutputPathError)(why)
+    if kind != "file":
+        return  # nothing there, or written through (rule 6): nothing is replaced
+    if not force:
         raise OutputExistsError(f"{p}: already exists (use --force to overwrite)")
+    if o.into is not None:
+        mark = read_mark(o.into) if o.into.is_dir() else None
+        rel = p.relative_to(o.into).as_posix()
+        if mark is None or not mark.get("into") or not _listed_unchanged(mark, rel, p):
+            if mark is None:
+                why = f"{_show(o.into)} carries no {MARK} listing it"
+            elif rel in mark["files"]:
+                why = f"changed since revtool wrote it, says {o.into / MARK}"
+            else:
+                why = f"not listed in {o.into / MARK}"
+            raise OutputExistsError(f"{p}: not written by revtool ({why}); --force replaces only revtool's own files "
+                                    "— move it away or choose another folder")
 
 
 class _Claim:
     """An exclusive ``flock`` on ``.NAME.revtool-lock`` beside an output, held while the command runs."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, wait: bool = False) -> None:
         import fcntl
 
         self.lock = path.with_name(f".{path.name}{LOCK_SUFFIX}")
@@ -230,7 +381,7 @@ class _Claim:
             except OSError as err:
                 raise RevtoolError(f"{path}: cannot claim the output ({err.strerror or err})") from err
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))  # wait: a short update (a mark)
             except OSError as err:
                 os.close(fd)
                 if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
@@ -257,12 +408,14 @@ class _Claim:
 def publish_file(staged: Path, final: Path, *, force: bool) -> None:
     """Move the finished ``staged`` file onto ``final``: without ``force`` never over an existing name."""
     # The one no-clobber move, shared with the simulator's writer.
-    from sim_logger.files import publish
+    from sim_logger.files import NotWritableError, publish
 
     try:
-        publish(staged, final, force=force)
+        publish(staged, final, force=force, through=False)  # written-through outputs are not published
     except FileExistsError:
         raise OutputExistsError(f"{final}: appeared while this command ran (another process?); left it as it is") from None
+    except NotWritableError as err:
+        raise OutputPathError(err.strerror or str(err)) from None
 
 
 class Outputs:
@@ -273,6 +426,10 @@ class Outputs:
     :meth:`file` / :meth:`folder` give the temporary paths to write, :meth:`part` a unique
     temporary name for a writer that puts its file in place itself (the simulator's).
     Leaving the block commits; an exception (or interrupt) removes every temporary.
+
+    ``into`` maps a folder to the files of revtool's naming written into it (rule 7:
+    ``evaluate --plots DIR``, ``collect -o DIR``); they are file outputs (a path also given
+    in ``files`` is the same output) and the folder's mark lists them.
     """
 
     def __init__(
@@ -281,19 +438,34 @@ class Outputs:
         *,
         files: Sequence[Path | str | None] = (),
         folders: Sequence[Path | str | None] = (),
+        into: Mapping[Path, Iterable[Path | str]] | None = None,
         inputs: Iterable[Path | str | None] = (),
         force: bool = False,
     ) -> None:
+        from sim_logger.files import THROUGH, target_kind
+
         self.command = command
         self.force = force
-        self.outputs = tuple(Output(Path(p), "file") for p in files if p is not None) + tuple(
-            Output(Path(p), "folder") for p in folders if p is not None
-        )
+        members: list[Output] = []
+        for folder, paths in (into or {}).items():
+            base = Path(folder)
+            for p in map(Path, paths):
+                if not p.is_relative_to(base) or p == base:
+                    raise RevtoolError(f"internal: {p} is not a file inside {base}")
+                members.append(Output(p, "file", base))
+        named = {o.path for o in members}
+        self.outputs = (tuple(Output(Path(p), "file") for p in files if p is not None and Path(p) not in named)
+                        + tuple(members) + tuple(Output(Path(p), "folder") for p in folders if p is not None))
+        self._into = tuple(dict.fromkeys(o.into for o in members if o.into is not None))
         inputs = [p for p in inputs if p is not None]
-        seen: dict[Path, Path] = {}
         for o in self.outputs:
             guard(o.path, inputs=inputs)
-            key = _resolve(o.path)
+        # Written through (rule 6): an existing character device, FIFO or descriptor; never replaced.
+        self._through = {o.path for o in self.outputs if o.kind == "file" and target_kind(o.path) == THROUGH}
+        seen: dict[Path, Path] = {}
+        for o in self.outputs:
+            # /dev/stdout and /dev/stderr may both be the terminal: written through, they are two outputs
+            key = Path(os.path.abspath(o.path)) if o.path in self._through else _resolve(o.path)
             if key in seen:
                 raise OutputPathError(f"{o.path}: given as two outputs of this command ({seen[key]})")
             seen[key] = o.path
@@ -301,14 +473,21 @@ class Outputs:
             for b in self.outputs:
                 if a is not b and a.kind == "folder" and _resolve(b.path).is_relative_to(_resolve(a.path)):
                     raise OutputPathError(f"{b.path}: inside the output folder {a.path}, which is replaced as a whole")
+        for folder in self._into:
+            check_into_folder(folder, command)
         for o in self.outputs:
             _check_existing(o, command, force)
-        for parent in sorted({o.path.parent for o in self.outputs}):
-            probe_writable(parent, for_path=next(o.path for o in self.outputs if o.path.parent == parent))
+        placed = [o for o in self.outputs if o.path not in self._through]
+        for parent in sorted({o.path.parent for o in placed}):
+            probe_writable(parent, for_path=next(o.path for o in placed if o.path.parent == parent))
+        if self._through:  # their staging folder
+            probe_writable(tempfile.gettempdir(), for_path=next(o.path for o in self.outputs if o.path in self._through))
         self._staging: dict[Path, Path] = {}
+        self._aside: Path | None = None  # the staging folder of the outputs written through
         self._claims: list[_Claim] = []
         self._made: list[Path] = []
         self._parts: set[Path] = set()
+        self._before: dict[Path, tuple[int, int, int, int] | None] = {}
         self._entered = False
 
     # -- paths to write --------------------------------------------------------------
@@ -323,7 +502,15 @@ class Outputs:
     def _staged(self, o: Output) -> Path:
         if not self._entered:
             raise RevtoolError(f"internal: {self.command}: outputs used outside 'with Outputs(...)'")
+        if o.path in self._through:
+            assert self._aside is not None
+            return self._aside / str(self.outputs.index(o)) / o.path.name
         return self._staging[o.path.parent] / o.path.name
+
+    def writes_through(self, path: Path | str) -> bool:
+        """The declared file output ``path`` is an existing character device, FIFO or descriptor
+        (``/dev/null``, a named pipe, ``/dev/stdout``): its bytes are copied into it at commit (rule 6)."""
+        return Path(path) in self._through
 
     def file(self, path: Path | str) -> Path:
         """The temporary path to write the declared file output ``path`` to."""
@@ -340,7 +527,10 @@ class Outputs:
 
         The writer claims the final name (the simulator links it, refusing an existing
         file); at commit such an output is left alone, on failure its temporary is removed.
+        Not for an output written through (:meth:`writes_through`): write :meth:`file`.
         """
+        if self.writes_through(path):
+            raise RevtoolError(f"internal: {path} is written through at commit; write outs.file({str(path)!r})")
         staged = self.file(path)
         self._parts.add(Path(path))
         return staged
@@ -348,7 +538,7 @@ class Outputs:
     # -- lifecycle -------------------------------------------------------------------
 
     def _make_parents(self) -> None:
-        for parent in sorted({o.path.parent for o in self.outputs}):
+        for parent in sorted({o.path.parent for o in self.outputs if o.path not in self._through}):
             missing: list[Path] = []
             p = Path(os.path.abspath(parent))
             while not os.path.lexists(p):
@@ -369,15 +559,25 @@ class Outputs:
         try:
             self._make_parents()
             for o in self.outputs:
-                self._claims.append(_Claim(o.path))
+                if o.path not in self._through:
+                    self._claims.append(_Claim(o.path))
             for o in self.outputs:  # recheck under the claims: another process may have finished meanwhile
                 _check_existing(o, self.command, self.force)
-            for parent in sorted({o.path.parent for o in self.outputs}):
+            for parent in sorted({o.path.parent for o in self.outputs if o.path not in self._through}):
                 try:
                     self._staging[parent] = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, suffix=STAGING_SUFFIX,
                                                                    dir=os.path.abspath(parent)))
                 except OSError as err:
                     raise RevtoolError(f"{parent}: cannot write there ({err.strerror or err})") from err
+            if self._through:
+                try:
+                    self._aside = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, suffix=STAGING_SUFFIX))
+                    for k, o in enumerate(self.outputs):
+                        if o.path in self._through:
+                            (self._aside / str(k)).mkdir()
+                except OSError as err:
+                    raise RevtoolError(f"{tempfile.gettempdir()}: cannot write there ({err.strerror or err})") from err
+            self._before = {o.path: _ident(o.path) for o in self.outputs if o.into is not None}
         except BaseException:
             self._cleanup()
             raise
@@ -389,21 +589,54 @@ class Outputs:
             if issubclass(exc_type, KeyboardInterrupt):
                 stop_workers()  # no worker may write into the staging folder after it is gone
             with deferred():
-                self._cleanup()
+                self._fail()
             return
+        try:
+            self._write_through()  # not with signals held: a FIFO waits for its reader, Ctrl-C must stop that
+        except BaseException:
+            with deferred():
+                self._fail()
+            raise
         with deferred():
             try:
                 self._commit()
             finally:
                 self._cleanup()
 
+    def _fail(self) -> None:
+        """Remove every temporary; the files a writer already put in place (:meth:`part`) are marked."""
+        for folder in self._into:
+            with contextlib.suppress(RevtoolError, OSError):
+                update_into_mark(folder, self.command, self._parts_in_place(folder))
+        self._cleanup()
+
+    def _parts_in_place(self, folder: Path) -> list[str]:
+        """The :meth:`part` outputs in ``folder`` that their writer put in place during this run."""
+        out = []
+        for o in self.outputs:
+            if o.into == folder and o.path in self._parts:
+                now = _ident(o.path)
+                if now is not None and now != self._before.get(o.path) and o.path.is_file() and not o.path.is_symlink():
+                    out.append(o.path.relative_to(folder).as_posix())
+        return out
+
+    def _write_through(self) -> None:
+        from sim_logger.files import write_through
+
+        for o in self.outputs:
+            if o.path in self._through and os.path.lexists(staged := self._staged(o)):
+                try:
+                    write_through(staged, o.path)
+                except OSError as err:
+                    raise RevtoolError(f"{o.path}: cannot write into it ({err.strerror or err})") from err
+
     def _commit(self) -> None:
         done: list[tuple[Output, Path | None]] = []  # (output, backup of what it replaced)
         try:
             for o in self.outputs:
                 staged = self._staged(o)
-                if o.path in self._parts or not os.path.lexists(staged):
-                    continue  # not written (optional output, or a part already moved by its writer)
+                if o.path in self._through or o.path in self._parts or not os.path.lexists(staged):
+                    continue  # written through already, not written (optional output), or a part moved by its writer
                 backup = staged.with_name(f".{o.path.name}.replaced")
                 if o.kind == "folder":
                     write_mark(staged, self.command)
@@ -429,6 +662,9 @@ class Outputs:
                         replaced = backup
                     publish_file(staged, o.path, force=self.force)
                     done.append((o, replaced))
+            for folder in self._into:  # after the files are in place: a mark never lists a file that is not ours
+                placed = [o.path.relative_to(folder).as_posix() for o, _ in done if o.into == folder]
+                update_into_mark(folder, self.command, placed + self._parts_in_place(folder))
         except BaseException as err:
             for o, replaced in reversed(done):
                 with contextlib.suppress(OSError):
@@ -444,9 +680,10 @@ class Outputs:
             raise
 
     def _cleanup(self) -> None:
-        for staging in self._staging.values():
+        for staging in [*self._staging.values(), *([self._aside] if self._aside is not None else [])]:
             shutil.rmtree(staging, ignore_errors=True)
         self._staging.clear()
+        self._aside = None
         for claim in self._claims:
             claim.release()
         self._claims.clear()
@@ -460,15 +697,19 @@ class Outputs:
 
 __all__ = [
     "MARK",
+    "SYSTEM_FOLDERS",
     "Output",
     "OutputBusyError",
     "OutputPathError",
     "Outputs",
+    "check_into_folder",
+    "check_not_system",
     "check_replaceable_folder",
     "guard",
     "nearest_existing",
     "probe_writable",
     "publish_file",
     "read_mark",
+    "update_into_mark",
     "write_mark",
 ]

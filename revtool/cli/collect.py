@@ -69,6 +69,7 @@ def command(
     jobs = plan_jobs(output, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=recipe,
                      model=model, style=style, bumper=bumper)
     inputs = [*(j.scenario for j in jobs), resolve_recipe(recipe) if recipe else None]
+    into = None if [j.path for j in jobs] == [output] else output  # run files named into the folder -o
     limit = None if yes else SIZE_LIMIT
 
     def on_run(d: dict[str, Any]) -> None:
@@ -88,10 +89,10 @@ def command(
                 on_run(d)
 
             result = collect(jobs, workers=workers, executor=executor, scheduler=scheduler, force=force,
-                             on_run=on_run_bar, inputs=inputs, size_limit=limit)
+                             on_run=on_run_bar, inputs=inputs, size_limit=limit, into=into)
     else:
         result = collect(jobs, workers=workers, executor=executor, scheduler=scheduler, force=force,
-                         run_progress=run_progress, on_run=on_run, inputs=inputs, size_limit=limit)
+                         run_progress=run_progress, on_run=on_run, inputs=inputs, size_limit=limit, into=into)
     summary = result.summary()
     if json_:
         emit_json(summary)

@@ -129,7 +129,7 @@ def command(
         distance=distance, exact=exact, topic_map_file=topic_map, workers=workers, executor=executor, scheduler=scheduler,
         predictions=predictions, plots=plots, save_qtable=save_qtable, bands=bands, title=title)
     ev.check_options(opts)
-    outs = Outputs("evaluate", files=opts.output_files(), inputs=opts.input_files(), force=force)
+    outs = Outputs("evaluate", files=opts.output_files(), into=opts.output_folders(), inputs=opts.input_files(), force=force)
     tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
     with progress_bar("evaluating", quiet=quiet) as bar:
         summary, notes = ev.evaluate_logs(replace(opts, topic_map=tmap), outs, on_progress=bar)

@@ -71,6 +71,11 @@ class EvaluateOptions:
         """Every file the command may write (declared before any work)."""
         return [self.predictions, self.save_qtable, *(plot_paths(self.plots).values() if self.plots else ())]
 
+    def output_folders(self) -> dict[Path, list[Path]]:
+        """The folders files of revtool's naming are written into (``--plots``), and those files:
+        ``Outputs(into=...)``, so a foreign file of the same name is never replaced."""
+        return {self.plots: list(plot_paths(self.plots).values())} if self.plots else {}
+
     def input_files(self) -> list[Path | None]:
         """Every file the command reads (never an output)."""
         return [*self.logs, *self.train, self.model, self.qtable, self.pairs, self.topic_map_file]
