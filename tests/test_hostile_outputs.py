@@ -617,4 +617,6 @@ def test_dask_workers_get_file_contents_and_the_worker_count_is_reported(cli, in
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["workers"] == 2 and summary["runs"] == 2
-    assert sorted(p.name for p in (here / "runs").iterdir()) == sorted(Path(f).name for f in summary["files"])
+    names = sorted(Path(f).name for f in summary["files"])
+    assert sorted(p.name for p in (here / "runs").iterdir()) == sorted([*names, MARK])  # the runs, listed in the mark
+    assert read_mark(here / "runs")["files"] == [*names, MARK]
