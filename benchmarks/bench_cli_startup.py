@@ -6,7 +6,7 @@ own start-up ``python -c pass``, each as a fresh process; prints the median wall
 the ratio to ``python -c pass``, and the median CPU time (user + sys of the child), which a
 busy second core disturbs less than wall time.
 
-``--signal-window`` (README "Reliability"): how soon revtool's signal handler is in place,
+``--signal-window`` (docs/reliability.md): how soon revtool's signal handler is in place,
 against the whole start-up. A SIGINT before revtool's handler is installed is Python's own
 business (a KeyboardInterrupt traceback from the interpreter's start-up); after it, every
 signal gives the one ``error: interrupted`` line. This starts ``revtool inspect MISSING.mcap``
