@@ -96,7 +96,7 @@ ScaleOpt = Annotated[
 WorkersOpt = Annotated[int, workers_option("one log file each (results in the order the logs are given)")]
 ExecutorOpt = Annotated[
     Executor,
-    typer.Option("--executor", help="local (worker processes on this machine) or dask (a dask.distributed cluster: its workers open the log paths given, so they must see the same files at the same paths)."),
+    typer.Option("--executor", help="local (worker processes on this machine) or dask (a dask.distributed cluster: its workers open the logs by their absolute paths, relative ones taken from this directory, so they must see the same files at the same paths)."),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address for --executor dask, e.g. tcp://host:8786.", show_default=False)]
 
