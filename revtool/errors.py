@@ -63,6 +63,12 @@ class UnsignedModelWarning(UserWarning):
     asked (``allow_unsigned=True``, ``--allow-unsigned``): edits to it cannot be detected."""
 
 
+class LogWarning(UserWarning):
+    """Something about a log its reader must be told (a damaged index read another way, a topic
+    of a conventional name but another type, scans contradicting their log times): the commands
+    print each as one ``warning: ...`` line, ``inspect`` shows it and ``--json`` carries it."""
+
+
 class OutputExistsError(UsageError):
     """An output path exists and ``--force`` was not given."""
 
@@ -73,6 +79,7 @@ __all__ = [
     "EvaluationError",
     "InconsistentLogError",
     "LogError",
+    "LogWarning",
     "ModelError",
     "ModelFileError",
     "OutputExistsError",

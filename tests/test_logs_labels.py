@@ -133,7 +133,12 @@ def test_bumper_window_and_stall_threshold():
     np.testing.assert_allclose(completion(cmd, ach), [1.0, 0.5, 0.0])
     lab = derive(start, end, commanded=np.tile(cmd[:1], (4, 1)), achieved=np.tile(ach[:1], (4, 1)),
                  motion_topics=("/cmd_vel", "/odom"))  # fmt: skip
-    assert lab.source == "stall" and "commanded /cmd_vel vs achieved /odom" in lab.description
+    # 4 steps: too few for a noise floor, so no labels (not "0 collisions"; issue 26 item 15)
+    assert lab.source == "none" and "commanded /cmd_vel vs achieved /odom" in lab.description and not lab.known.any()
+    start12 = np.arange(12) * 10 * S
+    lab = derive(start12, start12 + S, commanded=np.tile(cmd[:1], (12, 1)), achieved=np.tile(ach[:1], (12, 1)),
+                 motion_topics=("/cmd_vel", "/odom"))  # fmt: skip
+    assert lab.source == "stall" and "commanded /cmd_vel vs achieved /odom" in lab.description and lab.known.all()
     assert derive(start, end).source == "none" and not derive(start, end).known.any()
 
 

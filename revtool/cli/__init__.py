@@ -16,9 +16,11 @@ from revtool import interrupts as _interrupts
 
 _handlers_before_import = _interrupts.exit_while_importing()
 
+import contextlib  # noqa: E402
+import errno  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
-from collections.abc import Sequence  # noqa: E402
+from collections.abc import Iterator, Sequence  # noqa: E402
 from typing import Annotated, Any  # noqa: E402
 
 from revtool.deferred_imports import defer_rich_help_imports  # noqa: E402
@@ -208,7 +210,8 @@ def _interrupted() -> int:
 
 def _run(args: list[str], debug: bool) -> int:
     try:
-        result = app(args=args, prog_name="revtool", standalone_mode=False)
+        with _log_warnings():
+            result = app(args=args, prog_name="revtool", standalone_mode=False)
         code = int(result) if isinstance(result, int) else 0
         if code == 130:  # typer turns Ctrl-C / SIGTERM (KeyboardInterrupt) into a silent exit 130
             code = _interrupted()
@@ -239,6 +242,30 @@ def _run(args: list[str], debug: bool) -> int:
     return code
 
 
+@contextlib.contextmanager
+def _log_warnings() -> Iterator[None]:
+    """Each :class:`revtool.errors.LogWarning` (a log read with a documented treatment the user
+    must know of) becomes one ``warning: ...`` line on stderr, even with ``--quiet``."""
+    import warnings
+
+    from revtool.errors import LogWarning
+
+    with warnings.catch_warnings():
+        show = warnings.showwarning
+
+        def showwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                        file: Any = None, line: str | None = None) -> None:  # fmt: skip
+            if issubclass(category, LogWarning):
+                sys.stderr.write(f"warning: {' '.join(str(message).split())}\n")
+                sys.stderr.flush()
+            else:
+                show(message, category, filename, lineno, file, line)
+
+        warnings.simplefilter("always", LogWarning)
+        warnings.showwarning = showwarning
+        yield
+
+
 def _failed(exc: Exception) -> int:
     """The one ``error:`` line (and exit code) for an exception that ended a command."""
     if isinstance(exc, RevtoolError):
@@ -249,5 +276,9 @@ def _failed(exc: Exception) -> int:
         return _error(exc.format_message(), exc.exit_code)
     if isinstance(exc, BrokenPipeError):
         return 0
+    if isinstance(exc, OSError) and exc.errno == errno.ENAMETOOLONG:  # a path given on the command line
+        from revtool.outputs import shortened
+
+        return _error(f"{shortened(exc.filename or '?')}: file name too long", 1)
     # a bug: say so in one line, unless debugging
     return _error(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for a traceback; please report it)", 3)

@@ -16,7 +16,9 @@ the default for logs without an action set).
    ``B0.15``, ``L42``, ``R42``, ``FL0.3/45``.
 4. **Reverse pairs** by the identify-pairs analysis of discrete actions
    (:func:`revtool.pairs.analyse_discrete`: the action ``q`` after ``p`` that best restores
-   the state), reported per action with the reason when none is found.
+   the state), reported per action with the reason when none is found. An action is never
+   its own reverse unless it is the zero motion (a cluster mean below ``ZERO_MOTION`` in the
+   normalised units): a log of left turns only has no reverse pairs, and its verdict says so.
 
 The table keeps its measured ``action_vec``; it gains ``action_id`` and the action set
 (vectors = the cluster means), and ``meta["auto_actions"]`` says what was found.
@@ -40,6 +42,7 @@ SAMPLE = 1000
 N_INIT = 4
 MIN_SHARE = 0.02
 SILHOUETTE_TOL = 0.02
+ZERO_MOTION = 0.05  # |m_trans| + |m_rot| in units of the 95th-percentile magnitudes: the zero motion (may be its own reverse)
 
 
 def _features(vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -126,7 +129,7 @@ def auto_action_set(table: StepTable, *, source: str = "log") -> StepTable:
     ids, centres, report = cluster(vec)
     if len(centres) == 0:
         return replace(table, meta={**table.meta, "auto_actions": report})
-    x, _ = _features(vec)
+    x, scale = _features(vec)
     names = [_name(c, x[ids == j].mean(axis=0) if (ids == j).any() else np.zeros(2)) for j, c in enumerate(centres)]
     for j, nm in enumerate(names):  # the same rounded name twice: more digits
         if names.count(nm) > 1:
@@ -149,9 +152,17 @@ def auto_action_set(table: StepTable, *, source: str = "log") -> StepTable:
         report["unpaired"] = {nm: info.get("reason", "") for nm, info in res.summary["per_action"].items() if info.get("reverse") is None}
     except PairsError as err:
         report["unpaired"] = {nm: str(err).removeprefix(f"{source}: ") for nm in names}
+    # A motion is not its own reverse (two left turns do not undo one): only the zero motion
+    # may be paired with itself, whatever the state analysis found.
+    norm = np.abs(centres / scale).sum(axis=1)
+    for j, nm in enumerate(names):
+        if reverse.get(nm) == nm and norm[j] >= ZERO_MOTION:
+            del reverse[nm]
+            report["unpaired"][nm] = (f"its best restorer is {nm} itself, but a motion is not its own reverse (doing {nm} "
+                                      f"twice does not undo it): no step of the log moves back")  # fmt: skip
     report["reverse"] = reverse
     report["reverse_method"] = "identify-pairs analysis of discrete actions (revtool.pairs.analyse_discrete)"
     return replace(out, action_set=ActionSet(aset.actions, reverse), meta={**table.meta, "auto_actions": report})
 
 
-__all__ = ["K_MAX", "MIN_PER_CLUSTER", "MIN_SHARE", "SAMPLE", "SILHOUETTE_TOL", "auto_action_set", "cluster"]
+__all__ = ["K_MAX", "MIN_PER_CLUSTER", "MIN_SHARE", "SAMPLE", "SILHOUETTE_TOL", "ZERO_MOTION", "auto_action_set", "cluster"]

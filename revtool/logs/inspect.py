@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from revtool.errors import InconsistentLogError, LogError, StepTableError, TopicError
+from revtool.errors import InconsistentLogError, LogError, LogWarning, StepTableError, TopicError
 from revtool.logs.messages import (
     T_ODOM,
     T_SCAN,
@@ -91,7 +92,7 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
         try:
             data = collect_topics(reader, path, dict.fromkeys(scan_topics, "scan"), None)
             scans = {t: _scan_summary(data[t]) for t in scan_topics}
-        except StepTableError as err:
+        except (StepTableError, TopicError) as err:  # a beam count change, a topic on interleaved channels
             scans = {t: {"error": str(err)} for t in scan_topics}
     duration = (end - start) * 1e-9 if messages else 0.0
     summary: dict[str, Any] = {
@@ -112,7 +113,9 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
         "verdict": None,
     }
     try:
-        table = read_steps([path], tm)
+        with warnings.catch_warnings():  # they are in the table's meta: shown once, with the log
+            warnings.simplefilter("ignore", LogWarning)
+            table = read_steps([path], tm)
     except InconsistentLogError:
         raise  # not a matter of which topics to read: the log contradicts itself
     except (TopicError, StepTableError) as err:
@@ -146,6 +149,7 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
         if key in table.meta:
             steps[key] = int(table.meta[key] or 0)
     summary["steps"] = steps
+    summary["warnings"] = list(table.meta.get("log_warnings", check.warnings))
     summary["verdict"] = verdict(table)
     return summary
 

@@ -18,7 +18,8 @@ force one):
    of it (1 = done, 0 = stuck). A step is a collision when ``completed`` falls below the
    noise floor of free motion, chosen from the data: ``median - STALL_K x 1.4826 MAD`` of the
    completions (the spread at least ``MIN_SPREAD``; most steps must move freely: with a median
-   below 0.5 there is no free-motion mode and no label). Any unfinished part beyond the
+   below 0.5 there is no free-motion mode, and with fewer than ``MIN_STEPS`` steps no noise
+   floor: then no step is labelled, source "none", never "0 collisions"). Any unfinished part beyond the
    odometry's noise counts, as in App. B's reward, where every collision is penalised.
 
 Whatever the source, ``completed`` (clipped to [0, 1]) is known wherever commands and
@@ -139,11 +140,13 @@ def derive(start: np.ndarray, end: np.ndarray, *, mode: str = "auto", bumper: di
         known = np.isfinite(completed)
         if known.any():
             cut, info = stall_threshold(completed[known])
-            coll = known & (completed < cut) if cut is not None else np.zeros(n, bool)
-            how = f"completed < {cut:.3g} ({int(coll.sum())} stalls)" if cut is not None else f"no stalls ({info['reason']})"
-            desc = f"stall: commanded {cmd_topic} vs achieved {odom_topic}, {how}"
             detail = {"commanded": cmd_topic, "achieved": odom_topic, "threshold": cut, **info,
                       "unknown_steps": int((~known).sum())}  # fmt: skip
+            if cut is None:  # no noise floor to measure stalls against: no labels, not "0 collisions"
+                desc = f"none: no stall labels from commanded {cmd_topic} vs achieved {odom_topic} ({info['reason']})"
+                return Labels(none, none, comp01, "none", desc, detail)
+            coll = known & (completed < cut)
+            desc = f"stall: commanded {cmd_topic} vs achieved {odom_topic}, completed < {cut:.3g} ({int(coll.sum())} stalls)"
             return Labels(coll, known, comp01, "stall", desc, detail)
     why = "no bumper/hazard topic"
     if commanded is None or achieved is None:

@@ -38,7 +38,8 @@ BATCH = 8192
 # Counted treatments of table.meta (summed over the logs of one table; shown by inspect).
 TREATMENTS = ("dropped_nan_steps", "dropped_zero_duration_steps", "negative_ranges", "replaced_pos_inf", "replaced_neg_inf",
               "above_range_max", "dropped_partial_steps", "dropped_tiny_steps", "split_steps", "dropped_nan_odometry",
-              "dropped_zero_quaternion", "dropped_backwards_odometry", "dropped_nan_cmd_vel", "dropped_unlabelled_steps")
+              "dropped_zero_quaternion", "dropped_backwards_odometry", "dropped_nan_cmd_vel", "dropped_unlabelled_steps",
+              "stamp_mismatch_scans", "same_scan_steps")
 # Decode whole batches on a worker thread too? Measured slower (bench_read.py): the decoder's
 # many small numpy calls each hand the GIL back and forth with rosbags' pure-Python loop.
 # Only the bulk copy into the state array runs on a worker (ScanPrep).
@@ -213,6 +214,9 @@ def collect_topics(reader: Any, path: Path, wanted: dict[str, str], on_progress:
     that does not cover the file, or anything about it is unusual (an error included),
     rosbags reads it, as the reference.
     """
+    multi = _shared_topics(reader, wanted)
+    if multi:  # rare: a topic on several connections is read (and checked) by rosbags
+        return _collect_rosbags(reader, path, wanted, on_progress, on_scan, multi)
     file = mcap_fast.storage_file(reader, path, wanted) if wanted else None
     if file is not None:
         try:
@@ -238,10 +242,42 @@ def _collect_fast(reader: Any, path: Path, file: Path, wanted: dict[str, str], o
     return {t: s.result() for t, s in streams.items()}
 
 
-def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any) -> dict[str, dict[str, np.ndarray]]:
+def _shared_topics(reader: Any, wanted: dict[str, str]) -> set[str]:
+    """The wanted topics that more than one connection (channel) of the log carries."""
+    from collections import Counter
+
+    counts = Counter(c.topic for c in reader.connections if c.topic in wanted)
+    return {t for t, n in counts.items() if n > 1}
+
+
+def _check_shared(path: Path, topic: str, spans: dict[int, list[int]]) -> None:
+    """Several connections of one topic are one stream when they follow each other in time (a
+    driver restarted); interleaved, they are two sources under one name, and which one holds
+    the state (or the motion) is ambiguous: an error."""
+    order = sorted((lo, hi, cid, n) for cid, (lo, hi, n) in spans.items())
+    lo1, hi1, c1, n1 = order[0]
+    for lo2, hi2, c2, n2 in order[1:]:
+        if lo2 > hi1:
+            lo1, hi1, c1, n1 = lo2, hi2, c2, n2
+            continue
+        raise TopicError(f"{path}: {topic} is on {len(spans)} connections (channels) whose messages interleave in time "
+                         f"(connection {c1}: {n1} messages over [{lo1 * 1e-9:.3f}, {hi1 * 1e-9:.3f}] s; connection {c2}: "
+                         f"{n2} over [{lo2 * 1e-9:.3f}, {hi2 * 1e-9:.3f}] s): which one to read is ambiguous; "
+                         "keep one of them (e.g. with rosbags' or mcap's filter tools)")  # fmt: skip
+
+
+def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any,
+                     multi: set[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
     streams = _streams(reader, path, wanted, on_scan)
     conns = [c for c in reader.connections if c.topic in streams]
     total = sum(c.msgcount for c in conns)
+    if multi:
+        spans: dict[str, dict[int, list[int]]] = {t: {} for t in multi}
+        for conn, t, _ in reader.messages(connections=[c for c in conns if c.topic in multi]):
+            span = spans[conn.topic].setdefault(conn.id, [t, t, 0])
+            span[0], span[1], span[2] = min(span[0], t), max(span[1], t), span[2] + 1
+        for topic, per in spans.items():
+            _check_shared(path, topic, per)
     # The hot loop: two appends per message, nothing decoded here (see decode.py).
     sinks = {t: (s.raws.append, s.times.append) for t, s in streams.items()}
     n = 0
@@ -435,6 +471,7 @@ class ScanPrep:
             sub = dst[check]
             pos = np.isposinf(sub)
             neg = np.isneginf(sub)
+            self._check_limits(pos.any(axis=1), neg.any(axis=1), rmin[check], rmax[check], first_index + check)
             # A finite negative range is no distance (invalid, like NaN): the step is dropped.
             negative = np.isfinite(sub) & (sub < 0)
             self.negative += int(negative.sum())
@@ -443,8 +480,28 @@ class ScanPrep:
             self.neg_inf += int(neg.sum())
             np.copyto(sub, np.broadcast_to(rmax[check, None], sub.shape), where=pos)
             np.copyto(sub, np.broadcast_to(rmin[check, None], sub.shape), where=neg)
-            self.above += int(np.count_nonzero(sub > rmax[check, None]))
+            with np.errstate(invalid="ignore"):  # a range_max that is no distance (0, NaN) has no "above"
+                limit_ok = (np.isfinite(rmax[check]) & (rmax[check] > 0))[:, None]
+            self.above += int(np.count_nonzero((sub > rmax[check, None]) & limit_ok))
             dst[check] = sub
+
+    def _check_limits(self, has_pos: np.ndarray, has_neg: np.ndarray, rmin: np.ndarray, rmax: np.ndarray,
+                      index: np.ndarray) -> None:  # fmt: skip
+        """REP 117 replaces +inf by range_max and -inf by range_min: a scan holding one needs that
+        limit to be a distance (range_max > 0, not NaN, >= range_min; +inf, a sensor without a
+        limit, keeps +inf; range_min finite, >= 0). ``range_max = 0`` would turn every "no
+        return" into 0 m, NaN into NaN states."""
+        with np.errstate(invalid="ignore"):
+            bad_max = has_pos & ~((rmax > 0) & (rmax >= np.nan_to_num(rmin, nan=0.0)))
+            bad_min = has_neg & ~(np.isfinite(rmin) & (rmin >= 0))
+        for bad, name, value, what, inf in ((bad_max, "range_max", rmax, "a positive distance at or above range_min",
+                                             "+inf (no return within range)"),
+                                            (bad_min, "range_min", rmin, "a finite distance >= 0", "-inf (object too close)")):  # fmt: skip
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise StepTableError(f"{self.path}: {self.topic}: LaserScan message {int(index[k])} has {name} = {value[k]:g}, "
+                                     f"not {what}: its {inf} readings cannot be replaced by it (REP 117) "
+                                     f"({int(bad.sum())} such message(s) in this batch)")
 
     def _wait(self) -> None:
         """Finish the queued batches, in order (the first failure is raised here)."""
@@ -466,6 +523,35 @@ class ScanPrep:
         self._wait()
         return {"replaced_pos_inf": self.pos_inf, "replaced_neg_inf": self.neg_inf, "above_range_max": self.above,
                 "negative_ranges": self.negative, "beams": self.beams}
+
+
+STAMP_TOLERANCE_S = 0.5
+"""A scan whose header stamp differs from its log time by more than this, beyond the log's median
+difference (a constant offset between the recorder's and the sensor's clocks is allowed), is
+counted as contradicting its log time (``stamp_mismatch_scans``) and warned about: the states
+are chosen by log time."""
+
+
+def stamp_mismatch(sc: dict[str, np.ndarray]) -> tuple[int, float, float]:
+    """(scans whose stamp contradicts their log time, the median offset s, the largest deviation s)."""
+    t, stamp = sc.get("t"), sc.get("stamp")
+    if t is None or stamp is None or len(t) == 0 or len(stamp) != len(t):
+        return 0, 0.0, 0.0
+    off = t - stamp
+    med = int(np.median(off))
+    dev = np.abs(off - med)
+    n = int(np.count_nonzero(dev > int(STAMP_TOLERANCE_S * 1e9)))
+    return n, med * 1e-9, float(dev.max()) * 1e-9
+
+
+def stamp_warning(sc: dict[str, np.ndarray], topic: str) -> tuple[int, str | None]:
+    """(count, warning line or None) of :func:`stamp_mismatch`."""
+    n, med, worst = stamp_mismatch(sc)
+    if not n:
+        return 0, None
+    return n, (f"{topic}: {n} of {len(sc['t'])} scans have a header stamp more than {STAMP_TOLERANCE_S:g} s away from "
+               f"their log time (beyond the log's median difference of {med:.3f} s; up to {worst:.3f} s): the states "
+               "are chosen by log time, so these scans may describe another moment than the one they are used for")  # fmt: skip
 
 
 def read_run_info(reader: Any, path: Path, types: dict[str, str]) -> dict[str, Any] | None:

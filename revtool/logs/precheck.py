@@ -190,9 +190,12 @@ def check_mcap(path: Path) -> None:
             raise _damaged(path, "the Header record", 8, header_len, f"past the end of the file ({size} bytes)")
         _fields(path, mem, 0x01, 17, 17 + header_len, "the Header record at byte 8")
         data_start = 17 + header_len
-        if mem[data_start] not in NAMES or _uint(mem, data_start + 1, 8) > footer_at - data_start - 9:
+        if mem[data_start] not in NAMES:
             raise _damaged(path, "the Header record", 8, header_len,
                            f"after which byte {data_start} holds no record (opcode 0x{mem[data_start]:02x})")
+        if _uint(mem, data_start + 1, 8) > footer_at - data_start - 9:
+            raise _damaged(path, f"the {NAMES[mem[data_start]]} record", data_start, _uint(mem, data_start + 1, 8),
+                           f"past the end of the data section at byte {footer_at}")
         if bytes(mem[-8:]) != MAGIC:
             raise LogError(f"{path}: truncated or damaged: the file ({size} bytes) does not end with MCAP's magic, "
                            "so it has no footer (a log cut short, e.g. by a recorder that did not close it)")  # fmt: skip

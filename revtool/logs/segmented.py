@@ -46,6 +46,8 @@ from revtool.logs.messages import (
     norm_topic,
     run_scale,
     set_states,
+    stamp_mismatch,
+    stamp_warning,
     topic_listing,
 )
 from revtool.logs.segment import (
@@ -102,6 +104,27 @@ def motion_topics(types: dict[str, str], tm: TopicMap, path: Path) -> tuple[str 
             f"them from (topics: {topic_listing(types)}); name one with --odom-topic or --cmd-vel-topic"
         )
     return cmd, odom, kind, notes
+
+
+# Topics whose conventional name says what they hold: one of another type is not used (the
+# steps or labels then come from elsewhere), and the reading says so in a warning.
+CONVENTIONAL = (("/scan", (T_SCAN,), "state"), ("/cmd_vel", T_TWIST, "velocity commands"),
+                ("/odom", (T_ODOM,), "odometry"), ("/hazard_detection", (T_HAZARD,), "bumper"))  # fmt: skip
+
+
+def misnamed_topics(types: dict[str, str], tm: TopicMap) -> list[tuple[str, str, str]]:
+    """``(topic, accepted types, role)`` of each conventionally named topic of another type whose
+    role the topic map does not give to a named topic."""
+    named = {"state": tm.scan_topic, "velocity commands": tm.cmd_vel_topic, "odometry": tm.odom_topic,
+             "bumper": tm.bumper_topic}  # fmt: skip
+    out = []
+    for name, accept, role in CONVENTIONAL:
+        if named[role] or (role == "bumper" and tm.collision_labels in ("stall", "none")):
+            continue
+        for topic, ty in types.items():
+            if norm_topic(topic) == name and ty not in accept:
+                out.append((topic, " or ".join(accept), role))
+    return out
 
 
 def bumper_topic(types: dict[str, str], tm: TopicMap, path: Path) -> tuple[str, str] | None:
@@ -175,6 +198,9 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     ts = sc["t"][ts_order]
     kb, ob = _scan_index(ts, seg.start, seg.still_since, seg.start, last=True)
     ka, oa = _scan_index(ts, seg.end, seg.end, seg.still_until, last=False)
+    # A step whose state before and after is one scan (too few scans for the steps) says
+    # nothing about what its action did: counted and warned about.
+    same_scan = kb == ka
     # Commanded and achieved motion over each step, for the stall labels.
     commanded = achieved = None
     treatments = dict(seg.treatments)
@@ -218,6 +244,7 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     kw["nan_step"] = kw["nan_step"] | unlabelled
     dropped = drop_nan_steps(kw) - int(unlabelled.sum())
     end, offset = kw.pop("end"), kw.pop("scan_offset")
+    warnings = _warnings(types, tm, scan, sc, motion, labels, same_scan, len(ts))
     meta: dict[str, Any] = {
         "source": "segmented", "step_source": motion, "segmented_from": kind, "scan_topic": scan,
         "cmd_vel_topic": cmd, "odom_topic": odom, "motion_notes": notes,
@@ -225,11 +252,37 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
         "dropped_partial_steps": seg.dropped_partial, "dropped_tiny_steps": seg.dropped_tiny, "split_steps": seg.split,
         "dropped_nan_steps": dropped, "dropped_unlabelled_steps": int(unlabelled.sum()), "snap_mean_error": snap_err, **treatments, **prep.meta(),
         "collision_source": labels.source, "collision_labels": labels.description, "labels": labels.detail,
+        "stamp_mismatch_scans": stamp_mismatch(sc)[0], "same_scan_steps": int(same_scan.sum()),
     }  # fmt: skip
+    if warnings:
+        meta["log_warnings"] = warnings
     if run is not None:
         meta["run_info"] = run
     # Automatic actions are found over all the logs read together (revtool.logs.steps.read_steps).
     return StepTable(**kw, channels=prep.names, scale=scale, action_set=aset, meta=meta)
 
 
-__all__ = ["T_BOOL", "T_HAZARD", "bumper_topic", "motion_topics", "read_segmented"]
+def _warnings(types: dict[str, str], tm: TopicMap, scan: str, sc: dict[str, np.ndarray], motion: str, labels: lab.Labels,
+              same_scan: np.ndarray, n_scans: int) -> list[str]:
+    """What a reader of this table must be told (``meta["log_warnings"]``, one ``warning:`` line each)."""
+    out = []
+    for topic, accept, role in misnamed_topics(types, tm):
+        used = {"state": f"the state is {scan}", "velocity commands": f"the steps are segmented from {motion}",
+                "odometry": f"the steps are segmented from {motion}",
+                "bumper": f"collision labels: {labels.source}"}[role]  # fmt: skip
+        out.append(f"{topic} is a {types[topic]}, not a {accept}: it is not used as the {role} ({used}); name the topic "
+                   "to use in the topic map if this is not what you want")  # fmt: skip
+    if tm.collision_labels == "stall" and labels.source != "stall":
+        out.append(f'collision_labels = "stall": no step is labelled ({labels.description.removeprefix("none: ")})')
+    n_same = int(same_scan.sum())
+    if n_same:
+        out.append(f"{n_same} of {len(same_scan)} steps have the same {scan} message as their state before and after "
+                   f"({n_scans} scans for {len(same_scan)} steps): their states say nothing about what their action did; "
+                   "record the scans more often than the steps")  # fmt: skip
+    _, line = stamp_warning(sc, scan)
+    if line:
+        out.append(line)
+    return out
+
+
+__all__ = ["CONVENTIONAL", "T_BOOL", "T_HAZARD", "bumper_topic", "misnamed_topics", "motion_topics", "read_segmented"]

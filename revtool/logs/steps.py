@@ -35,13 +35,14 @@ one SHA-256) is refused: its steps would count twice.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from revtool.errors import InconsistentLogError, LogError, RevtoolError, StepTableError, UsageError
+from revtool.errors import InconsistentLogError, LogError, LogWarning, RevtoolError, StepTableError, UsageError
 from revtool.logs.messages import (
     ACTION_TOPIC,
     GROUND_TRUTH_TOPIC,
@@ -51,6 +52,7 @@ from revtool.logs.messages import (
     T_ODOM,
     T_POINT,
     T_SCAN,
+    T_STRING,
     TREATMENTS,
     ProgressFn,
     ScanPrep,
@@ -61,6 +63,8 @@ from revtool.logs.messages import (
     read_run_info,
     run_scale,
     set_states,
+    stamp_mismatch,
+    stamp_warning,
     topic_types,
 )
 from revtool.logs.reader import open_log
@@ -94,17 +98,34 @@ def _read_tables(path: Path, tm: TopicMap, on_progress: ProgressFn | None) -> tu
     with open_log(path, tm.ros_distro) as (reader, fmt):
         check = check_log(path, fmt, reader)  # an inconsistent summary or index is an error here
         types = topic_types(reader)
+        if not tm.segments:
+            check_revtool_topics(types, path)
         run = read_run_info(reader, path, types)
         has_actions = any(norm_topic(t) == ACTION_TOPIC and ty == T_ACTION for t, ty in types.items())
         if run is not None and has_actions and not tm.segments:
             table = _read_revtool(reader, path, types, run, tm, on_progress)
         else:
             table = read_segmented(reader, path, types, run, tm, on_progress)
-    if check.warnings:
+    found = [*check.warnings, *table.meta.get("log_warnings", ())]
+    if found:
         from dataclasses import replace
 
-        table = replace(table, meta={**table.meta, "log_warnings": list(check.warnings)})
+        table = replace(table, meta={**table.meta, "log_warnings": found})
     return table, fmt
+
+
+def check_revtool_topics(types: dict[str, str], path: Path) -> None:
+    """revtool's own topic names with another type: the log would silently be read as a robot
+    bag (its steps segmented from /cmd_vel) instead of from its ActionSteps. An error, unless
+    the topic map asks for segmentation (``--odom-topic`` / ``--cmd-vel-topic``)."""
+    for name, want in ((RUN_TOPIC, T_STRING), (ACTION_TOPIC, T_ACTION)):
+        for topic, ty in types.items():
+            if norm_topic(topic) == name and ty != want:
+                raise InconsistentLogError(
+                    f"{path}: {topic} is a {ty}, not a {want}: revtool's {'run info' if name == RUN_TOPIC else 'steps'} "
+                    "topic holds something else, so the log's steps cannot be read from it (to read the log as a robot "
+                    "bag, segmenting its steps from the motion, give --odom-topic or --cmd-vel-topic)"
+                )
 
 
 def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str, Any], tm: TopicMap, on_progress: ProgressFn | None) -> StepTable:
@@ -172,8 +193,10 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
             if fields is not None:
                 kw[f"{name}_{when}"] = np.column_stack([fields[c] for c in cols])
     drop_nan_steps(kw)
+    _, stamp_line = stamp_warning(sc, scan)
     meta: dict[str, Any] = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
+        "stamp_mismatch_scans": stamp_mismatch(sc)[0], **({"log_warnings": [stamp_line]} if stamp_line else {}),
         "dropped_nan_steps": nan_only, "dropped_zero_duration_steps": zero, **prep.meta(),
         "collision_source": "simulator", "collision_labels": f"simulator ground truth ({action_topic} collision flag)",
         # (N, 3) x, y, yaw and (N, 2) x, y in the world frame, where the log has them
@@ -285,7 +308,7 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
 
         tables.append(_read_one(Path(p), tm, cb))
     if len(tables) == 1:
-        return _auto_actions(tables[0], tm, str(paths[0]))
+        return _warn(_auto_actions(tables[0], tm, str(paths[0])), paths)
     if not allow_repeats:
         _refuse_same_content(tables)
     try:
@@ -302,10 +325,21 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
         if all(key in t.meta for t in tables):
             merged[key] = np.concatenate([t.meta[key] for t in tables])
     merged["per_file"] = [dict(t.meta) for t in tables]
+    merged["log_warnings"] = [f"{p}: {w}" for p, t in zip(paths, tables, strict=True) for w in t.meta.get("log_warnings", ())]
+    if not merged["log_warnings"]:
+        del merged["log_warnings"]
     sources = {t.meta.get("collision_labels") for t in tables}
     if len(sources) > 1:
         merged["collision_labels"] = "; ".join(f"{p}: {t.meta.get('collision_labels')}" for p, t in zip(paths, tables, strict=True))
-    return _auto_actions(replace(out, meta=merged), tm, f"{paths[0]} (+{len(paths) - 1} more)")
+    return _warn(_auto_actions(replace(out, meta=merged), tm, f"{paths[0]} (+{len(paths) - 1} more)"), paths)
+
+
+def _warn(table: StepTable, paths: Sequence[Path | str]) -> StepTable:
+    """Each of the table's ``log_warnings`` as a :class:`LogWarning` naming its file (the CLI
+    prints one ``warning:`` line each; ``inspect`` collects them instead)."""
+    for w in table.meta.get("log_warnings", ()):
+        warnings.warn(w if len(paths) > 1 else f"{paths[0]}: {w}", LogWarning, stacklevel=3)
+    return table
 
 
 def _refuse_repeats(paths: list[Path]) -> None:
