@@ -87,16 +87,29 @@ def check_cycle_table(path: Path, *, scenario: str = "coverage-room-v1", grid: f
     return {"table": str(path), **table.summary(), "replayed": checked, "mismatches": 0}
 
 
-def query_safety(rules: Path, state: Sequence[float], action: str) -> dict[str, Any]:
+def query_safety(rules: Path, state: Sequence[float], action: str, scenario: str = "coverage-room-v1") -> dict[str, Any]:
     """Ask the safety module of ``rules`` about ``action`` in ``state`` = (x, y, θ, ox, oy).
 
+    The state must be finite and the action one of the module's actions, or, when neither
+    the rules file nor its sub-module names any, one of ``scenario``'s (the room the state
+    is a pose in): anything else is a usage error, never an answer.
     Returns ``{"allowed", "post_action", "reason"}`` (the ``revtool cycles --rules --json`` summary).
     """
     from revtool.safety import SafetyModule
 
     if len(state) != 5:
         raise UsageError(f"--state: expected five numbers x,y,theta,ox,oy, got {len(state)}")
-    d = SafetyModule.from_rules(rules).query({"pose": list(state[:3]), "object": list(state[3:])}, action)
+    if not all(math.isfinite(v) for v in state):
+        raise UsageError(f"--state: expected five finite numbers x,y,theta,ox,oy, got {','.join(map(str, state))}")
+    module = SafetyModule.from_rules(rules)
+    actions = module.actions
+    if actions is None:
+        from sim_logger import load_scenario
+
+        actions = load_scenario(scenario).action_names
+    if action not in actions:
+        raise UsageError(f"--action {action!r}: unknown action (actions: {', '.join(actions)})")
+    d = module.query({"pose": list(state[:3]), "object": list(state[3:])}, action)
     return {"allowed": d.allowed, "post_action": list(d.post_action), "reason": d.reason}
 
 

@@ -235,7 +235,7 @@ def test_reference_logs_are_small_and_valid():
 
 
 BAD = [
-    (["--scenario", "no-such-v1", "--steps", "10"], 1, "valid: coverage-room-v1"),
+    (["--scenario", "no-such-v1", "--steps", "10"], 2, "'no-such-v1' is not one of 'coverage-room-v1'"),
     (["--scenario", K, "--pattern", "zigzag", "--steps", "10"], 2, "'zigzag' is not one of 'pairs', 'model-pairs', 'continuous', 'random'"),
     (["--scenario", K, "--steps", "0"], 2, "--steps"),
     (["--scenario", K, "--steps", "-5"], 2, "--steps"),
@@ -246,7 +246,7 @@ BAD = [
     (["--scenario", K, "--steps", "10", "--pattern", "model-pairs"], 2, "--model"),
     (["--scenario", K, "--steps", "10", "--executor", "spark"], 2, "--executor"),
     (["--scenario", K, "--steps", "10", "--executor", "dask"], 2, "--scheduler"),
-    (["--recipe", "no-such-recipe"], 1, "available: appB-test3-preload"),
+    (["--recipe", "no-such-recipe"], 2, "'no-such-recipe' is not one of 'appB-test3-preload'"),
     (["--steps", "abc", "--scenario", K], 2, "steps"),
 ]
 

@@ -75,14 +75,14 @@ def test_logs_are_bit_identical_across_runs(tmp_path):
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["-g", "teleport"], "unknown governor 'teleport'"),
+        (["-g", "teleport"], "Invalid value for '--governor' / '-g': Value error, 'teleport' is not one of 'no-safety'"),
         (["--runs", "0"], "--runs: must be at least 1"),
         (["--runs", "-3"], "--runs: must be at least 1"),
         (["--workers", "0"], "--workers"),
         (["--world", "gazebo"], "'gazebo' is not one of 'sim', 'kinematic', 'model'"),
         (["-g", "reversibility", "--cycle-table", "MISSING"], "MISSING"),
         (["-g", "model-free", "--model", "MISSING"], "MISSING"),
-        (["-g", "no-safety,", "-g", "teleport,all"], "unknown governor 'teleport'"),
+        (["-g", "no-safety,", "-g", "teleport,all"], "'teleport' is not one of 'no-safety', 'obstacle-avoidance'"),
         (["--undo", "sometimes"], "'sometimes' is not one of 'closed', 'open'"),
         (["--contact", "magnetic"], "'magnetic' is not one of 'fitted', 'motion', 'centres'"),
         (["--accept", "2"], "--accept: must be 'any' or a share in [0, 1]"),
@@ -96,7 +96,7 @@ def test_bad_input_is_one_error_line_and_writes_nothing(cli, tmp_path, args, nee
     out = tmp_path / "out"
     args = [a.replace("MISSING", str(tmp_path / "nope.rvt")) for a in args]
     code, stdout, err = cli("coverage", *args, "-o", str(out), "--quiet")
-    line = _one_error_line(code, stdout, err, expect_code=2 if args[0] in ("--world", "--workers", "--undo", "--contact", "--planner") else 1)  # the parser's: usage
+    line = _one_error_line(code, stdout, err, expect_code=2 if args[0] in ("--world", "--workers", "--undo", "--contact", "--planner") or "teleport" in " ".join(args) else 1)  # the parser's: usage
     assert needle.replace("MISSING", str(tmp_path / "nope.rvt")) in line
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []

@@ -93,7 +93,7 @@ def test_refuses_to_overwrite(cli, tmp_path):
 def test_unknown_method(cli, tmp_path):
     log = wall_log(tmp_path / "wall.mcap")
     code, _, err = cli("evaluate", str(log), "--methods", "qlearning,sarsa", "--predictions", str(tmp_path / "p.csv"))
-    assert "unknown method 'sarsa'" in one_error_line(code, err)
+    assert "Invalid value for '--methods': Value error, 'sarsa' is not one of 'reversibility'" in one_error_line(code, err, expect=2)
     assert not (tmp_path / "p.csv").exists()
 
 

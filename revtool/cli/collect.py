@@ -8,6 +8,8 @@ from typing import Annotated, Any, Literal
 import typer
 
 from revtool.cli.common import (
+    RECIPE,
+    SCENARIO,
     Executor,
     ForceOpt,
     JsonOpt,
@@ -24,13 +26,13 @@ Style = Literal["revtool", "robot"]
 
 def command(
     output: Annotated[Path, typer.Option("-o", "--output", help="Output .mcap file (one run) or directory.", show_default=False)],
-    scenario: Annotated[str | None, typer.Option("--scenario", help="Scenario id (e.g. khepera-triangle-v1) or a scenario .toml file.", show_default=False)] = None,
+    scenario: Annotated[str | None, typer.Option("--scenario", parser=SCENARIO, help="Scenario id (e.g. khepera-triangle-v1) or a scenario .toml file.", show_default=False)] = None,
     pattern: Annotated[Pattern, typer.Option("--pattern", help="Movement pattern (teleop: --style robot only).")] = "pairs",
     steps: Annotated[int | None, typer.Option("--steps", help="Actions per run.", show_default=False)] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="Seed of run 0; run r uses seed + r. [default: 0, or the recipe's]", show_default=False)] = None,
     runs: Annotated[int | None, typer.Option("--runs", help="Number of runs. [default: 1, or the recipe's]", show_default=False)] = None,
     workers: Annotated[int, workers_option("one run each")] = 1,
-    recipe: Annotated[str | None, typer.Option("--recipe", help="A dataset recipe: name in datasets/recipes/ or a .toml path.", show_default=False)] = None,
+    recipe: Annotated[str | None, typer.Option("--recipe", parser=RECIPE, help="A dataset recipe: name in datasets/recipes/ or a .toml path.", show_default=False)] = None,
     model: Annotated[Path | None, typer.Option("--model", help="Reversibility model file for --pattern model-pairs.", show_default=False)] = None,
     executor: Annotated[Executor, typer.Option("--executor", help="local (worker processes, joblib) or dask (a dask.distributed cluster).")] = "local",
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address, e.g. tcp://host:8786.", show_default=False)] = None,
@@ -67,7 +69,7 @@ def command(
 
     check_executor(executor, scheduler, workers)
     jobs = plan_jobs(output, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=recipe,
-                     model=model, style=style, bumper=bumper)
+                     model=model, style=style, bumper=bumper, size_limit=None if yes else SIZE_LIMIT)
     inputs = [*(j.scenario for j in jobs), resolve_recipe(recipe) if recipe else None]
     into = None if [j.path for j in jobs] == [output] else output  # run files named into the folder -o
     limit = None if yes else SIZE_LIMIT

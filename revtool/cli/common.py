@@ -9,8 +9,9 @@ callback and fails with :class:`revtool.errors.RevtoolError`.
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -64,6 +65,75 @@ def workers_option(jobs: str, *, min_value: int = 1, meaning: str = WORKERS_MEAN
 Executor = Literal["local", "dask"]  # revtool.parallel.EXECUTORS
 RosDistro = Literal["noetic", "foxy", "galactic", "humble", "iron", "jazzy", "kilted", "lyrical"]  # revtool.logs.topicmap.ROS_DISTROS
 ModelDistance = Literal["euclidean", "sqeuclidean", "manhattan", "scaled"]  # revtool.distances.MODEL_DISTANCES
+
+class OneOf:
+    """The parser of a registry-backed option: ``typer.Option(..., parser=OneOf(registry))``.
+
+    A value the registry (scenarios, methods, governors, agents, ...) does not hold is a usage
+    error with the same message and exit code as a fixed choice (a Literal option): typer
+    prints ``Invalid value for '--x': Value error, 'v' is not one of 'a', 'b'.`` and revtool
+    exits 2, before the command starts. ``registry`` is called only when a value is parsed,
+    so ``--help`` imports nothing. ``extra``: names the registry does not list (``all``);
+    ``lists``: the value is a comma-separated list (an empty list is refused);
+    ``files``: the option also takes a file (what kind, for the message): a value ending in
+    ``.toml`` or naming an existing path is passed on for the command to open.
+
+    >>> OneOf(lambda: ("a", "b"), extra=("all",), lists=True)("a, all")
+    'a,all'
+    >>> OneOf(lambda: ("a", "b"))("c")
+    Traceback (most recent call last):
+    ValueError: 'c' is not one of 'a', 'b'.
+    """
+
+    def __init__(self, registry: Callable[[], Iterable[str]], *, extra: Sequence[str] = (), lists: bool = False,
+                 files: str | None = None) -> None:
+        self.registry = registry
+        self.extra = tuple(extra)
+        self.lists = lists
+        self.files = files
+
+    def choices(self) -> tuple[str, ...]:
+        """The valid values: the registry's, then ``extra``."""
+        return (*self.registry(), *self.extra)
+
+    def __call__(self, value: str) -> str:
+        text = str(value)
+        if self.files is not None and (text.endswith(".toml") or os.path.lexists(text)):
+            return text
+        parts = [p.strip() for p in text.split(",")] if self.lists else [text.strip()]
+        named = [p for p in parts if p]
+        valid = self.choices()
+        for bad in [p for p in named if p not in valid] or ([] if named else [text]):
+            tail = f", or {self.files}" if self.files else ""
+            raise ValueError(f"{bad!r} is not one of {', '.join(map(repr, valid))}{tail}.")
+        return ",".join(named)
+
+
+def _scenario_ids() -> list[str]:
+    from sim_logger.scenario import list_scenarios
+
+    return list_scenarios()
+
+
+def _recipe_names() -> list[str]:
+    from revtool.collect import available_recipes
+
+    return available_recipes()
+
+
+SCENARIO = OneOf(_scenario_ids, files="a scenario .toml file")
+"""``--scenario`` of collect and cycles: a built-in scenario id or a scenario file."""
+RECIPE = OneOf(_recipe_names, files="a recipe .toml file")
+"""``collect --recipe``: a recipe name (datasets/recipes) or a recipe file."""
+
+
+def split_names(values: Sequence[str] | None, default: tuple[str, ...]) -> tuple[str, ...]:
+    """The names of a repeatable, comma-separated :class:`OneOf` option, in order, without repeats."""
+    out: list[str] = []
+    for v in values or []:
+        out += [p.strip() for p in str(v).split(",") if p.strip() and p.strip() not in out]
+    return tuple(out) or default
+
 
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or chatter on stderr.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON summary on stdout.")]
@@ -185,6 +255,8 @@ def _force_progress() -> bool:
 
 __all__ = [
     "PIPE_WIDTH",
+    "RECIPE",
+    "SCENARIO",
     "WORKERS_MEANING",
     "AllowUnsignedOpt",
     "ChannelsOpt",
@@ -196,6 +268,7 @@ __all__ = [
     "LogsArg",
     "ModelDistance",
     "OdomTopicOpt",
+    "OneOf",
     "PipeConsole",
     "ProgressCallback",
     "QuietOpt",
@@ -211,6 +284,7 @@ __all__ = [
     "info",
     "out_console",
     "progress_bar",
+    "split_names",
     "topic_map_from_options",
     "unsigned_warnings",
     "workers_option",

@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 
 import typer
 
-from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info, progress_bar, workers_option
+from revtool.cli.common import ForceOpt, JsonOpt, OneOf, QuietOpt, emit_json, info, progress_bar, workers_option
 
 GOVERNORS = ("no-safety", "obstacle-avoidance", "reversibility", "model-free")  # revtool.coverage.GOVERNORS
 World = Literal["sim", "kinematic", "model"]  # revtool.coverage.WORLDS
@@ -21,6 +21,7 @@ GovernorOpt = Annotated[
     typer.Option(
         "--governor",
         "-g",
+        parser=OneOf(lambda: GOVERNORS, extra=("all",), lists=True),
         help=f"{', '.join(GOVERNORS)}, or all (repeatable or comma-separated; each name checked against the governor registry)  [default: all]",
         show_default=False,
     ),

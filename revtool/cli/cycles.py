@@ -7,12 +7,12 @@ from typing import Annotated
 
 import typer
 
-from revtool.cli.common import ForceOpt, JsonOpt, QuietOpt, emit_json, info, progress_bar, workers_option
+from revtool.cli.common import SCENARIO, ForceOpt, JsonOpt, QuietOpt, emit_json, info, progress_bar, workers_option
 
 
 def command(
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Cycle table file to write.", show_default=False)] = None,
-    scenario: Annotated[str, typer.Option("--scenario", help="Simulator scenario id or TOML file (its geometry).")] = "coverage-room-v1",
+    scenario: Annotated[str, typer.Option("--scenario", parser=SCENARIO, help="Simulator scenario id or TOML file (its geometry).")] = "coverage-room-v1",
     log: Annotated[
         Path | None,
         typer.Option("--log", help="Data-acquisition log (random pattern) for the outcome model; default: the scenario's nominal actions.", show_default=False),
@@ -23,8 +23,8 @@ def command(
     ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of --acquire.")] = 1,
     max_depth: Annotated[int, typer.Option("--max-depth", min=1, max=20, help="Longest cycle, actions (App. E: 14).")] = 14,
-    grid: Annotated[float, typer.Option("--grid", min=0.001, help="Spacing of the analyzed object positions, m (§4.2: 0.03).")] = 0.03,
-    c_min: Annotated[float, typer.Option("--c-min", max=0.0, help="C_min: cycles with C >= C_min are super-reversible.")] = -2.0,
+    grid: Annotated[float, typer.Option("--grid", min=0.001, max=1.0, help="Spacing of the analyzed object positions, m (§4.2: 0.03).")] = 0.03,
+    c_min: Annotated[float, typer.Option("--c-min", min=-1e6, max=0.0, help="C_min: cycles with C >= C_min are super-reversible.")] = -2.0,
     workers: Annotated[int, workers_option("a share of the analyzed object positions each")] = 1,
     check: Annotated[
         Path | None,
@@ -76,7 +76,7 @@ def command(
     if modes != 1:
         raise UsageError("give exactly one of -o TABLE (build), --check TABLE or --rules RULES (query)")
     if rules is not None:
-        _query(rules, state, action, json_out)
+        _query(rules, state, action, json_out, scenario)
         return
     if state is not None or action is not None:
         raise UsageError("--state and --action go with --rules")
@@ -113,7 +113,7 @@ def command(
             info(f"  {name}: {row['points']} points, {row['with_cycle']} with a cycle, median cost {med}", quiet=quiet)
 
 
-def _query(rules: Path, state: str | None, action: str | None, json_out: bool) -> None:
+def _query(rules: Path, state: str | None, action: str | None, json_out: bool, scenario: str) -> None:
     from revtool.cycles import query_safety
     from revtool.errors import UsageError
 
@@ -125,7 +125,7 @@ def _query(rules: Path, state: str | None, action: str | None, json_out: bool) -
         raise UsageError(f"--state {state!r}: expected five numbers x,y,theta,ox,oy") from None
     if len(vals) != 5:
         raise UsageError(f"--state {state!r}: expected five numbers x,y,theta,ox,oy")
-    out = query_safety(rules, vals, action)
+    out = query_safety(rules, vals, action, scenario)
     if json_out:
         emit_json(out)
     else:

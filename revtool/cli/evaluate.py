@@ -18,6 +18,7 @@ from revtool.cli.common import (
     LogsArg,
     ModelDistance,
     OdomTopicOpt,
+    OneOf,
     QuietOpt,
     RosDistroOpt,
     ScaleOpt,
@@ -44,7 +45,7 @@ PredictionsOpt = Annotated[Path | None, typer.Option("--predictions", help="Writ
 PlotsOpt = Annotated[Path | None, typer.Option("--plots", help="Write success_rate.png (like Figs. 4.4/4.5), confusion.png and roc_pr.png (ROC and precision-recall curves) into this folder.", show_default=False)]
 SaveQOpt = Annotated[Path | None, typer.Option("--save-qtable", help="Save the final Q table (with its tiling) for `revtool export` or a later --qtable.", show_default=False)]
 WindowOpt = Annotated[int, typer.Option("--window", min=1, help="Success rate per window of this many predictions.")]
-MethodsOpt = Annotated[list[str] | None, typer.Option("--methods", help=f"Methods to run, comma-separated or repeated: {', '.join(ev.names())}, or all (default: {'all' if ev.names(default_only=True) == ev.names() else ', '.join(ev.names(default_only=True))}).", show_default=False)]
+MethodsOpt = Annotated[list[str] | None, typer.Option("--methods", parser=OneOf(ev.names, extra=("all", "default"), lists=True), help=f"Methods to run, comma-separated or repeated: {', '.join(ev.names())}, or all (default: {'all' if ev.names(default_only=True) == ev.names() else ', '.join(ev.names(default_only=True))}).", show_default=False)]
 TileOpt = Annotated[str | None, typer.Option("--tile", help="Q-learning tile size on the log's readings (×scale), or one per channel '100,168,...' (default 168: the thesis, on mm)", show_default=False)]
 QVariantOpt = Annotated[QVariant | None, typer.Option("--q-variant", help="Q update: appB  Q <- Q + a(r - Q), a=0.01;  appA  Q <- a r + Q, a=0.1 (default appB)", show_default=False)]
 RewardOpt = Annotated[QReward | None, typer.Option("--reward", help="Q-learning reward: appB (completed motion / unfinished part), appA ((|w1|+|w2|)/100 or -5), logged (default appB)", show_default=False)]

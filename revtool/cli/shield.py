@@ -12,10 +12,12 @@ from revtool.cli.common import (
     AllowUnsignedOpt,
     ForceOpt,
     JsonOpt,
+    OneOf,
     QuietOpt,
     emit_json,
     info,
     progress_bar,
+    split_names,
     unsigned_warnings,
     workers_option,
 )
@@ -24,9 +26,29 @@ Replacement = Literal["preferred", "safest", "noop"]  # revtool.shield.wrapper.R
 Probe = Literal["unknown", "always", "never"]  # revtool.shield.wrapper.PROBES
 
 ListOpt = list[str] | None
-ScenarioOpt = Annotated[ListOpt, typer.Option("--scenario", "-s", help="khepera-triangle-v1, scitos-box-v1, coverage-room-v1, scitos-room-v1 (repeatable or comma-separated)  [default: khepera-triangle-v1,scitos-box-v1]", show_default=False)]
-AgentOpt = Annotated[ListOpt, typer.Option("--agent", "-a", help="random, qlearning (repeatable or comma-separated)  [default: both]", show_default=False)]
-ConditionOpt = Annotated[ListOpt, typer.Option("--condition", "-c", help="none, online, preloaded, oracle, rmm (coverage room only)  [default: none,online,preloaded,oracle]", show_default=False)]
+
+
+def _patrol_scenarios() -> tuple[str, ...]:
+    from revtool.shield.tasks import PATROLS
+
+    return tuple(PATROLS)
+
+
+def _agents() -> tuple[str, ...]:
+    from revtool.shield.agents import AGENTS
+
+    return AGENTS
+
+
+def _conditions() -> tuple[str, ...]:
+    from revtool.shield.benchmark import CONDITIONS
+
+    return CONDITIONS
+
+
+ScenarioOpt = Annotated[ListOpt, typer.Option("--scenario", "-s", parser=OneOf(_patrol_scenarios, lists=True), help="khepera-triangle-v1, scitos-box-v1, coverage-room-v1, scitos-room-v1 (repeatable or comma-separated)  [default: khepera-triangle-v1,scitos-box-v1]", show_default=False)]
+AgentOpt = Annotated[ListOpt, typer.Option("--agent", "-a", parser=OneOf(_agents, lists=True), help="random, qlearning (repeatable or comma-separated)  [default: both]", show_default=False)]
+ConditionOpt = Annotated[ListOpt, typer.Option("--condition", "-c", parser=OneOf(_conditions, lists=True), help="none, online, preloaded, oracle, rmm (coverage room only)  [default: none,online,preloaded,oracle]", show_default=False)]
 SeedsOpt = Annotated[int, typer.Option("--seeds", "-n", help="Runs per scenario, agent and condition (seeds SEED, SEED+1, ...).")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="First seed.")]
 StepsOpt = Annotated[int, typer.Option("--steps", help="Time steps per run (executed actions, probes and no-ops included).")]
@@ -41,13 +63,6 @@ ProbeOpt = Annotated[Probe, typer.Option("--probe", help="Reversal probes of the
 UndoOpt = Annotated[bool, typer.Option("--undo-after-failure", help="After an action that stalled, execute its undo path.")]
 WorkersOpt = Annotated[int, workers_option("one (scenario, agent, condition, seed) run each; the same numbers as one")]
 OutOpt = Annotated[Path, typer.Option("--out", "-o", help="Output folder (created; refuses an existing one without --force).", show_default=False)]
-
-
-def _names(values: ListOpt, default: tuple[str, ...]) -> tuple[str, ...]:
-    out: list[str] = []
-    for v in values or []:
-        out += [p.strip() for p in str(v).split(",") if p.strip() and p.strip() not in out]
-    return tuple(out) or default
 
 
 def command(
@@ -99,7 +114,7 @@ def command(
     from revtool.shield.outputs import markdown_table, run_benchmark_to_folder, shield_options
 
     params = BenchmarkParams(
-        scenarios=_names(scenario, SCENARIOS), agents=_names(agent, AGENTS), conditions=_names(condition, DEFAULT_CONDITIONS),
+        scenarios=split_names(scenario, SCENARIOS), agents=split_names(agent, AGENTS), conditions=split_names(condition, DEFAULT_CONDITIONS),
         seeds=seeds, seed=seed, steps=steps, noise_factor=noise_factor, train_steps=train_steps, rmm_depth=rmm_depth,
     )
     shield = shield_options(replacement=replacement, threshold_scale=threshold_scale, probe=probe,
