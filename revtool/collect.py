@@ -106,13 +106,19 @@ def plan_jobs(
     model: Path | None,
     style: str = "revtool",
     bumper: bool | None = None,
+    size_limit: int | None = None,
 ) -> list[Job]:
-    """The runs to make and their output paths (see the command's help for the naming)."""
+    """The runs to make and their output paths (see the command's help for the naming).
+
+    The expected size is checked from the numbers (runs x steps per scenario) before any
+    job is made, as :func:`check_size` does (``size_limit``: ``None`` checks the free space
+    only): a request for 10^8 runs is refused at once, not after building its job list.
+    """
     from sim_logger import load_scenario
     from sim_logger.patterns import PATTERNS
     from sim_logger.recipes import load_recipe
     from sim_logger.robot_style import STYLE_PATTERNS
-    from sim_logger.run import STYLES
+    from sim_logger.run import STYLES, estimated_bytes
 
     if style not in STYLES:
         raise UsageError(f"--style: choose {' or '.join(STYLES)}, got {style!r}")
@@ -124,6 +130,9 @@ def plan_jobs(
         raise UsageError(f"--steps: must be a positive integer, got {steps}")
     if seed is not None and seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {seed}")
+    from revtool.outputs import check_name_length
+
+    check_name_length(output)  # before output.is_dir(), which a name too long makes fail
     jobs: list[Job] = []
     if recipe is not None:
         if scenario is not None:
@@ -133,6 +142,11 @@ def plan_jobs(
             raise UsageError(f"-o {output}: with --recipe, -o is a directory")
         for part in rec.parts:
             load_scenario(part.scenario)  # fail early, naming the file/field
+        sized = [(runs if runs is not None else part.runs, steps if steps is not None else part.steps, part.scenario)
+                 for part in rec.parts]
+        _check_bytes(sum(n * estimated_bytes(sc, k, style) for n, k, sc in sized), sum(n for n, _, _ in sized),
+                     max((k for _, k, _ in sized), default=0), output, limit=size_limit)
+        for part in rec.parts:
             n_runs = runs if runs is not None else part.runs
             s0 = seed if seed is not None else part.seed
             for r in range(n_runs):
@@ -152,6 +166,7 @@ def plan_jobs(
             raise PatternError(f"unknown pattern {pattern!r} (valid{' with --style robot' if style == 'robot' else ''}: {', '.join(valid)})")
         n_runs = runs if runs is not None else 1
         s0 = seed if seed is not None else 0
+        _check_bytes(n_runs * estimated_bytes(sc, steps, style), n_runs, steps, output, limit=size_limit)
         single = n_runs == 1 and not output.is_dir() and (output.suffix == ".mcap" or _written_through(output))
         for r in range(n_runs):
             path = output if single else output / f"{sc.id}-{pattern}-s{s0 + r}.mcap"
@@ -180,15 +195,26 @@ def _human(n: float) -> str:
 def check_size(jobs: list[Job], *, limit: int | None) -> int:
     """The expected size of the logs in bytes; refuse above ``limit`` (``None``: no limit),
     and always when it exceeds the free space where they go."""
+    from sim_logger.run import estimated_bytes
+
+    per: dict[tuple[str, int, str], int] = {}  # estimated once per kind of run, not once per run
+    for j in jobs:
+        key = (j.scenario, j.steps, j.style)
+        if key not in per:
+            per[key] = estimated_bytes(j.scenario, j.steps, j.style)
+    total = sum(per[(j.scenario, j.steps, j.style)] for j in jobs)
+    return _check_bytes(total, len(jobs), max(j.steps for j in jobs), jobs[0].path.parent, limit=limit)
+
+
+def _check_bytes(total: int, runs: int, steps: int, folder: Path, *, limit: int | None) -> int:
+    """:func:`check_size` from the numbers alone (``runs`` runs of up to ``steps`` steps into ``folder``)."""
     import shutil
 
     from revtool.outputs import nearest_existing
-    from sim_logger.run import estimated_bytes
 
-    total = sum(estimated_bytes(j.scenario, j.steps, j.style) for j in jobs)
-    where = nearest_existing(jobs[0].path.parent)
+    where = nearest_existing(folder)
     free = shutil.disk_usage(where).free if where.is_dir() else None
-    size = f"about {_human(total)} for {len(jobs)} run(s) of {max(j.steps for j in jobs)} steps"
+    size = f"about {_human(total)} for {runs} run(s) of {steps} steps"
     if free is not None and total > free:
         raise RevtoolError(f"--steps: the logs would take {size}, more than the {_human(free)} free in {where}")
     if limit is not None and total > limit:

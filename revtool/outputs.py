@@ -112,6 +112,33 @@ def _resolve(path: Path) -> Path:
     return Path(os.path.realpath(os.path.abspath(path)))
 
 
+def shortened(path: Path | str, keep: int = 60) -> str:
+    """``path`` for a message: whole when short, else its start and end around ``...`` and its length."""
+    text = str(path)
+    return text if len(text) <= keep + 20 else f"{text[:keep]}...{text[-16:]} ({len(text)} characters)"
+
+
+def check_name_length(path: Path | str) -> None:
+    """Refuse, before any work, an output path the file system cannot hold: a name longer than
+    its NAME_MAX (255 bytes on most; the claim file ``.NAME.revtool-lock`` beside the output
+    needs room too) or a path longer than PATH_MAX. One :class:`OutputPathError` naming the limit."""
+    text = os.fspath(path)
+    where = nearest_existing(Path(text))
+    try:
+        name_max, path_max = os.pathconf(where, "PC_NAME_MAX"), os.pathconf(where, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = 255, 4096
+    parts = Path(text).parts
+    for k, part in enumerate(parts):
+        room = name_max - (len(LOCK_SUFFIX) + 1 if k == len(parts) - 1 else 0)
+        if len(os.fsencode(part)) > room:
+            which = "" if part == text else f" in {shortened(part, 24)!r}"
+            raise OutputPathError(f"{shortened(text)}: file name too long ({len(os.fsencode(part))} bytes{which}; "
+                                  f"at most {room} here)")
+    if len(os.fsencode(os.path.abspath(text))) + len(LOCK_SUFFIX) + 1 > path_max:
+        raise OutputPathError(f"{shortened(text)}: path too long (at most {path_max - len(LOCK_SUFFIX) - 1} bytes here)")
+
+
 def guard(path: Path | str, *, inputs: Iterable[Path | str | None] = (), cwd: Path | None = None) -> None:
     """Refuse an output path that is the working directory, an input, or holds or sits in one.
 
@@ -120,6 +147,7 @@ def guard(path: Path | str, *, inputs: Iterable[Path | str | None] = (), cwd: Pa
     raw = str(path)
     if raw.strip() == "":
         raise OutputPathError(f"{raw!r}: an empty output path")
+    check_name_length(path)
     here = _resolve(Path.cwd() if cwd is None else cwd)
     out = _resolve(Path(path))
     if out == here:
