@@ -156,6 +156,8 @@ def check_options(opts: EvaluateOptions) -> tuple[str, ...]:
         raise UsageError("--save-qtable needs the qlearning method")
     if opts.window < 1:
         raise UsageError(f"--window must be >= 1, got {opts.window}")
+    if opts.alpha is not None and not 0.0 < opts.alpha <= 1.0:  # NaN fails too; a rate above 1 diverges (appB)
+        raise UsageError(f"--alpha: expected a learning rate in (0, 1], got {opts.alpha!r}")
     return names
 
 
@@ -190,6 +192,20 @@ def tile_warning(table: StepTable, result: Evaluation) -> str | None:
         return (f"the readings span less than one Q-learning tile in every channel (span/tile max {tiles_per_channel.max():.2f}); "
                 f"Q-learning sees only {result.runs['qlearning'].info.get('cells', '?')} cells — try a smaller --tile")
     return None
+
+
+def same_log_warnings(train: StepTable, test: StepTable) -> list[str]:
+    """A warning for each ``--train`` log that is a test log (the same content: size and SHA-256,
+    whatever its name): the methods would be scored on the steps they were pre-loaded with."""
+    out: list[str] = []
+    for t in train.sources:
+        for s in test.sources:
+            if t.size is not None and s.size is not None and t.size != s.size:
+                continue  # only logs of equal size can be the same: only those are hashed
+            if t.sha256 and t.sha256 == s.sha256:
+                out.append(f"--train {t.path} is the test log {s.path} (SHA-256 {t.sha256[:12]}...): the methods are "
+                           "scored on steps they were pre-loaded with, so the rates overstate how they predict new data")
+    return out
 
 
 def _source(logs: Sequence[Path]) -> str:
@@ -257,15 +273,17 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     if "qlearning" in names:
         check_tiling(qp, table)  # up front: a tile too small for the readings is bad input
     notes = [f"{len(opts.logs)} log(s): {len(table)} steps, {table.n_channels} channels"]
+    same: list[str] = []
     if opts.train:
         train_table = read_steps(opts.train, tmap, on_progress=on_progress, **read_opts)
         check_same_channels(train_table, table)
+        same = same_log_warnings(train_table, table)
         context = replace(context, train=train_table)  # each method fits its own prior from it
         notes.append(f"pre-loaded with {len(train_table)} steps of {len(opts.train)} --train log(s)")
     result = evaluate(table, methods=names, context=context, window=opts.window, source=source,
                       workers=opts.workers or min(len(names), os.cpu_count() or 1), on_progress=on_progress)
     summary = result.summary()
-    warnings = [w for w in (tile_warning(table, result),) if w] + list(summary.pop("warnings", []))
+    warnings = same + [w for w in (tile_warning(table, result),) if w] + list(summary.pop("warnings", []))
     summary.update(collision_labels=table.meta.get("collision_labels"), logs=[str(p) for p in opts.logs],
                    train=[str(p) for p in opts.train], model=str(opts.model) if opts.model is not None else None)
     if warnings:
