@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import UsageError
+from revtool.errors import ModelError, UsageError
 from revtool.shield.agents import AGENTS, make_agent
 from revtool.shield.oracle import CollisionOracle
 from revtool.shield.tasks import PatrolTask, patrol_for
@@ -46,6 +46,8 @@ from revtool.shield.wrapper import ReversibilityShield
 CONDITIONS = ("none", "online", "preloaded", "oracle", "rmm")
 DEFAULT_CONDITIONS = ("none", "online", "preloaded", "oracle")
 SCENARIOS = ("khepera-triangle-v1", "scitos-box-v1")
+MIN_TRAIN_STEPS = 100  # the pre-loaded model's pairs log: enough reversibilities per action for auto thresholds
+MAX_RMM_DEPTH = 20  # as `revtool cycles --max-depth`
 NOISE_KEYS = ("trans_std", "rot_std", "trans_abs_std", "rot_abs_std_deg", "range_std")
 
 
@@ -74,8 +76,20 @@ class BenchmarkParams:
             patrol_for(s)
             if "rmm" in self.conditions and s != "coverage-room-v1":
                 raise UsageError(f"condition rmm: only for coverage-room-v1 (the RMM needs a movable object), not {s}")
-        if self.seeds < 1 or self.steps < self.window or self.window < 1:
-            raise UsageError("seeds >= 1 and steps >= window >= 1 are needed")
+        # The messages name `revtool shield`'s options (window is no option: the curves' width).
+        if self.seeds < 1:
+            raise UsageError(f"--seeds: must be at least 1, got {self.seeds}")
+        if self.window < 1:
+            raise UsageError(f"window: must be at least 1, got {self.window}")
+        if self.steps < self.window:
+            raise UsageError(f"--steps: must be at least {self.window} (the curves count collisions per window of "
+                             f"{self.window} steps), got {self.steps}")
+        if self.train_steps < MIN_TRAIN_STEPS:
+            raise UsageError(f"--train-steps: must be at least {MIN_TRAIN_STEPS} (the pre-loaded model chooses its "
+                             f"thresholds from the log's reversibilities), got {self.train_steps}")
+        if not 1 <= self.rmm_depth <= MAX_RMM_DEPTH:
+            raise UsageError(f"--rmm-depth: must be in [1, {MAX_RMM_DEPTH}] (actions of the longest undo cycle), "
+                             f"got {self.rmm_depth}")
         if not math.isfinite(self.noise_factor) or self.noise_factor < 0:
             raise UsageError(f"noise_factor: expected a number >= 0, got {self.noise_factor!r}")
 
@@ -119,7 +133,14 @@ def train_prior(scenario_id: str, steps: int, seed: int) -> Any:
     with tempfile.TemporaryDirectory(prefix="revtool-shield-") as tmp:
         path = Path(tmp) / f"{scenario_id}-pairs-s{seed}.mcap"
         run(scenario_id, "pairs", steps, seed=seed, out_path=path)
-        return ReversibilityModel.fit(read_steps([path]))  # while the log exists: the model records its SHA-256
+        try:
+            return ReversibilityModel.fit(read_steps([path]))  # while the log exists: the model records its SHA-256
+        except ModelError as err:  # its message names the temporary log and `revtool learn`'s options
+            import re
+
+            why = re.sub(r"; give --[\w-]+ X \([^)]*\)", "", str(err).removeprefix(f"{path}: "))
+            raise UsageError(f"--train-steps {steps}: the pre-loaded model of {scenario_id} cannot be learned from "
+                             f"a {steps}-step pairs log ({why}); give more --train-steps or a model with --model") from None
 
 
 def build_rmm(scenario_id: str, depth: int, *, cycle_table: Any = None, seed: int = 0) -> Any:
