@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -236,10 +235,9 @@ class SafetyModule:
                 raise RulesError(f"{path}: no such rules file") from None
             except (OSError, UnicodeDecodeError) as err:
                 raise RulesError(f"{path}: cannot read rules file ({err})") from err
-            try:
-                data = tomllib.loads(text)
-            except tomllib.TOMLDecodeError as err:
-                raise RulesError(f"{path}: not valid TOML ({err})") from err
+            from sim_logger.schema import loads
+
+            data = loads(text, str(path), RulesError)  # also: nested too deeply for the parser
             where = _RulesText(str(path), text)
         for key in data:
             if key not in _TOP_KEYS:

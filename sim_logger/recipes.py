@@ -24,7 +24,6 @@ A recipe without ``[[parts]]`` is one part with an empty name (files
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
@@ -34,7 +33,7 @@ from pydantic import Field
 from sim_logger.errors import RecipeError
 from sim_logger.patterns import PATTERNS
 from sim_logger.scenario import NoiseTable
-from sim_logger.schema import NonNegativeInt, PositiveInt, Table, check
+from sim_logger.schema import NonNegativeInt, PositiveInt, Table, check, loads
 
 
 @dataclass(frozen=True)
@@ -122,13 +121,12 @@ def load_recipe(path: str | Path) -> Recipe:
     """Read and validate a recipe file (unknown keys and wrong types are errors naming the key)."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise RecipeError(f"{p}: no such recipe file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise RecipeError(f"{p}: cannot read recipe ({err})") from err
-    except tomllib.TOMLDecodeError as err:
-        raise RecipeError(f"{p}: not valid TOML ({err})") from err
+    data = loads(text, str(p), RecipeError)
     top = check(RecipeFile, data, str(p), RecipeError)
     parts: tuple[RecipePart, ...]
     if top.parts is None:

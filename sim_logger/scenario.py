@@ -86,8 +86,7 @@ naming the file and the field (``scenario.toml: robot.radius: input should be gr
 from __future__ import annotations
 
 import math
-import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -97,7 +96,7 @@ import numpy as np
 from pydantic import Field
 
 from sim_logger.errors import ScenarioError
-from sim_logger.schema import Table, check
+from sim_logger.schema import Table, check, loads
 
 SCENARIO_PACKAGE = "sim_logger"
 SCENARIO_DIR = "scenarios"
@@ -410,6 +409,30 @@ def _parse_noise(t: Mapping[str, Any], where: str) -> NoiseSpec:
                      rot_abs_std=math.radians(n.rot_abs_std_deg), range_std=n.range_std)
 
 
+MAX_PHYSICS_STEPS = 10_000
+"""Physics steps one action may take at most (its timeout, both motion phases): a scenario whose
+``physics.dt`` is too small for its actions (``dt = 1e-9``) is refused when it is read, instead
+of simulating for hours without a word (about 20 µs a step: 10 000 steps take a fraction of a second)."""
+
+
+def _check_physics_steps(robot: RobotSpec, actions: Sequence[ActionSpec], physics: PhysicsSpec,
+                         continuous: tuple[float, float], w: str) -> None:
+    """Refuse a scenario whose longest action could take more than :data:`MAX_PHYSICS_STEPS`
+    physics steps: the timeout of each phase of ``World.execute`` (``timeout_factor`` times
+    ``|target| / (speed * dt)``), for every action and the continuous pattern's largest one."""
+    dt, factor = physics.dt, physics.timeout_factor
+    moves = [(f"action {a.name!r}", a.trans, a.rot) for a in actions]
+    moves.append(("patterns.continuous (trans_max, rot_max)", continuous[0], continuous[1]))
+    for what, trans, rot in moves:
+        steps = sum(factor * abs(target) / (vmax * dt) for target, vmax in ((trans, robot.max_speed), (rot, robot.max_turn_rate))
+                    if target != 0.0)
+        if not steps <= MAX_PHYSICS_STEPS:
+            raise ScenarioError(
+                f"{w}physics.dt: {dt:g} s is too small for {what}: it could take {steps:.3g} physics steps "
+                f"(timeout_factor {factor:g} x distance / (robot speed x dt)), at most {MAX_PHYSICS_STEPS} are allowed; "
+                "raise physics.dt (or the robot's speeds)")
+
+
 def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a scenario mapping (as read from TOML); errors name ``source`` and the field."""
     f = check(ScenarioFile, data, source, ScenarioError)
@@ -493,6 +516,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
                           stall_fraction=ph.stall_fraction, stall_steps=ph.stall_steps, timeout_factor=ph.timeout_factor)
     area = None if f.area is None else AreaSpec(f.area.x, f.area.y, f.area.width, f.area.height, f.area.cell)
     cont = f.patterns.continuous
+    _check_physics_steps(robot, actions, physics, (cont.trans_max, cont.rot_max), w)
     return Scenario(
         id=f.id, description=f.description, robot=robot, start=start, sensors=sensors, interior=interior,
         wall_thickness=f.room.wall_thickness, obstacles=tuple(obstacles), object=obj, actions=tuple(actions),
@@ -531,11 +555,7 @@ def load_scenario(id_or_path: str | Path | Scenario) -> Scenario:
             raise ScenarioError(f"unknown scenario {s!r} (valid: {', '.join(list_scenarios())}; or a path to a .toml file)")
         text = res.read_text(encoding="utf-8")
         source = f"{s}.toml"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{source}: not valid TOML ({err})") from err
-    return parse_scenario(data, source)
+    return parse_scenario(loads(text, source, ScenarioError), source)
 
 
 __all__ = [

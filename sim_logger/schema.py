@@ -102,12 +102,46 @@ def describe(err: ValidationError, model: type[BaseModel]) -> str:
     return "; ".join(parts)
 
 
+PARSE_DEPTH = 2000
+"""Arrays and tables nested this deep still parse (:func:`loads`); deeper is one error line."""
+
+
+def loads(text: str, source: str, error: type[Exception]) -> dict[str, Any]:
+    """``tomllib.loads(text)``; invalid TOML, or nesting deeper than :data:`PARSE_DEPTH`, is
+    ``error("<source>: ...")`` (tomllib parses nested arrays recursively: a 500-deep array in an
+    unknown table would otherwise end in a RecursionError before its key is looked at)."""
+    import sys
+    import tomllib
+
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(old + 3 * PARSE_DEPTH)  # the parser's Python frames, not the C stack (3.11+)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{source}: not valid TOML ({err})") from err
+    except RecursionError:
+        raise error(f"{source}: arrays or tables nested too deeply (more than about {PARSE_DEPTH} levels)") from None
+    finally:
+        sys.setrecursionlimit(old)
+
+
 def check(model: type[T], data: Mapping[str, Any], source: str, error: type[Exception]) -> T:
-    """``model`` validated from ``data``; ``error("<source>: <key>: <problem>")`` otherwise."""
+    """``model`` validated from ``data``; ``error("<source>: <key>: <problem>")`` otherwise.
+
+    Unknown top-level keys are reported first, before their values are looked at (however
+    deeply nested those are); a value nested too deeply for the validator is one error too.
+    """
+    if model.model_config.get("extra") == "forbid":
+        for key in data:
+            if key not in model.model_fields:
+                raise error(f"{source}: {key}: unknown key (known: {', '.join(sorted(model.model_fields))})")
     try:
         return model.model_validate(dict(data))
     except ValidationError as err:
         raise error(f"{source}: {describe(err, model)}") from None
+    except RecursionError:
+        raise error(f"{source}: arrays or tables nested too deeply to validate") from None
 
 
-__all__ = ["NonNegative", "NonNegativeInt", "Point", "Positive", "PositiveInt", "Table", "check", "describe"]
+__all__ = ["PARSE_DEPTH", "NonNegative", "NonNegativeInt", "Point", "Positive", "PositiveInt", "Table", "check", "describe",
+           "loads"]

@@ -168,8 +168,8 @@ class CycleTable:
         limit: int | None = None,
     ) -> CycleTable:
         """Search every analyzed point (``limit``: only the first N canonical problems, a quick preview)."""
-        if not grid > 0:
-            raise ModelError(f"grid must be > 0, got {grid}")
+        if not 0 < grid < math.inf:
+            raise ModelError(f"grid must be a finite number > 0, got {grid}")
         t0 = time.perf_counter()
         CycleSearch(model.action_set, r_robot=model.robot_radius, r_object=model.object_radius, max_len=1,
                     cell=cell, sector=2.0 * math.pi / sectors)  # validates the lattice early
