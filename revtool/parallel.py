@@ -140,7 +140,7 @@ def _worker_name() -> str:
     try:
         from dask.distributed import get_worker
 
-        return f"Dask worker {get_worker().address}"  # type: ignore[no-untyped-call]  # dask.distributed is unannotated
+        return f"Dask worker {get_worker().address}"
     except (ImportError, ValueError):
         return "the Dask worker"
 
