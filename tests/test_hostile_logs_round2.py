@@ -160,11 +160,11 @@ def robot_log(tmp_path_factory) -> Path:
 
 def robot_bag(path: Path, actions: list[tuple[float, float]], *, scan_every: int = 1, still_scans: bool = True,
               stamp_offset: Callable[[int], int] | None = None, range_max: float = 5.0,
-              odom_gain: float = 1.0) -> Path:  # fmt: skip
+              odom_gain: float = 1.0, scan_of: Callable[[float], np.ndarray] | None = None) -> Path:  # fmt: skip
     """A robot's bag: each action (m, rad) driven by one velocity command for 0.5 s with odometry
     at 20 Hz, 0.4 s still between actions, a /scan in every ``scan_every``-th still period
-    (its header stamp shifted by ``stamp_offset(k)`` ns). ``odom_gain``: the share of each
-    command the odometry achieves."""
+    (its header stamp shifted by ``stamp_offset(k)`` ns; its ranges ``scan_of(yaw)``, or random
+    with some +inf). ``odom_gain``: the share of each command the odometry achieves."""
     rng = np.random.default_rng(0)
     dt = 50_000_000
     x = y = yaw = 0.0
@@ -177,8 +177,8 @@ def robot_bag(path: Path, actions: list[tuple[float, float]], *, scan_every: int
             for j in range(n):
                 log.odom(t, x, y, yaw)
                 if j == n // 2 and still_scans and idx % scan_every == 0:
-                    ranges = rng.uniform(0.2, 3.0, 16)
-                    ranges[rng.random(16) < 0.1] = math.inf
+                    ranges = rng.uniform(0.2, 3.0, 16) if scan_of is None else scan_of(yaw) + rng.normal(0, 0.002, 16)
+                    ranges[(rng.random(16) < 0.1) & (scan_of is None)] = math.inf
                     shift = stamp_offset(k_scan) if stamp_offset else 0
                     log.write("/scan", T_SCAN, t, cdr(T_SCAN, stamp=t + TIME_OFFSET_NS + shift, ranges=ranges, range_max=range_max))
                     k_scan += 1
@@ -399,12 +399,18 @@ def test_few_scans_for_many_steps_is_a_warning(cli, tmp_path):
 
 
 def test_an_action_is_not_its_own_reverse(cli, tmp_path):
-    """Left turns only: before, "reverse pairs: L42->L42" and "enough to learn: 32 reversals"."""
-    bag = robot_bag(tmp_path / "left.mcap", [(0.0, 0.73)] * 40 + [(0.0, 1.46)] * 20)
+    """Left turns only, in a room whose scan repeats every two turns: before, "reverse pairs:
+    L42->L42" and "enough to learn: N reversals" (with 0 reversal candidates)."""
+    beams = np.arange(16) * 2 * math.pi / 16
+
+    def room(yaw: float) -> np.ndarray:  # period 2 x 0.73 rad in the heading
+        return 1.5 + 0.8 * np.cos(beams + 2 * math.pi * yaw / 1.46)
+
+    bag = robot_bag(tmp_path / "left.mcap", [(0.0, 0.73)] * 40 + [(0.0, 0.365)] * 20, scan_of=room)
     table = read_steps(bag)
     assert all(a != b for a, b in table.action_set.reverse.items())
     unpaired = table.meta["auto_actions"]["unpaired"]
-    assert any("a motion is not its own reverse" in why for why in unpaired.values()) or not table.action_set.reverse
+    assert "its best restorer is L42 itself, but a motion is not its own reverse" in unpaired["L42"], unpaired
     _code, out, _err = cli("inspect", str(bag), "--json")
     v = json.loads(out)["logs"][0]["verdict"]
     assert not v["learnable"] and v["total"] == 0 and v["line"].startswith("too few to learn: 0 reversals"), v

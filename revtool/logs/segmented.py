@@ -46,7 +46,6 @@ from revtool.logs.messages import (
     norm_topic,
     run_scale,
     set_states,
-    stamp_mismatch,
     stamp_warning,
     topic_listing,
 )
@@ -244,7 +243,8 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     kw["nan_step"] = kw["nan_step"] | unlabelled
     dropped = drop_nan_steps(kw) - int(unlabelled.sum())
     end, offset = kw.pop("end"), kw.pop("scan_offset")
-    warnings = _warnings(types, tm, scan, sc, motion, labels, same_scan, len(ts))
+    n_stamps, stamp_line = stamp_warning(sc, scan)
+    warnings = _warnings(types, tm, scan, motion, labels, same_scan, len(ts)) + ([stamp_line] if stamp_line else [])
     meta: dict[str, Any] = {
         "source": "segmented", "step_source": motion, "segmented_from": kind, "scan_topic": scan,
         "cmd_vel_topic": cmd, "odom_topic": odom, "motion_notes": notes,
@@ -252,7 +252,7 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
         "dropped_partial_steps": seg.dropped_partial, "dropped_tiny_steps": seg.dropped_tiny, "split_steps": seg.split,
         "dropped_nan_steps": dropped, "dropped_unlabelled_steps": int(unlabelled.sum()), "snap_mean_error": snap_err, **treatments, **prep.meta(),
         "collision_source": labels.source, "collision_labels": labels.description, "labels": labels.detail,
-        "stamp_mismatch_scans": stamp_mismatch(sc)[0], "same_scan_steps": int(same_scan.sum()),
+        "stamp_mismatch_scans": n_stamps, "same_scan_steps": int(same_scan.sum()),
     }  # fmt: skip
     if warnings:
         meta["log_warnings"] = warnings
@@ -262,8 +262,8 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     return StepTable(**kw, channels=prep.names, scale=scale, action_set=aset, meta=meta)
 
 
-def _warnings(types: dict[str, str], tm: TopicMap, scan: str, sc: dict[str, np.ndarray], motion: str, labels: lab.Labels,
-              same_scan: np.ndarray, n_scans: int) -> list[str]:
+def _warnings(types: dict[str, str], tm: TopicMap, scan: str, motion: str, labels: lab.Labels, same_scan: np.ndarray,
+              n_scans: int) -> list[str]:
     """What a reader of this table must be told (``meta["log_warnings"]``, one ``warning:`` line each)."""
     out = []
     for topic, accept, role in misnamed_topics(types, tm):
@@ -279,9 +279,6 @@ def _warnings(types: dict[str, str], tm: TopicMap, scan: str, sc: dict[str, np.n
         out.append(f"{n_same} of {len(same_scan)} steps have the same {scan} message as their state before and after "
                    f"({n_scans} scans for {len(same_scan)} steps): their states say nothing about what their action did; "
                    "record the scans more often than the steps")  # fmt: skip
-    _, line = stamp_warning(sc, scan)
-    if line:
-        out.append(line)
     return out
 
 

@@ -63,7 +63,6 @@ from revtool.logs.messages import (
     read_run_info,
     run_scale,
     set_states,
-    stamp_mismatch,
     stamp_warning,
     topic_types,
 )
@@ -193,10 +192,10 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
             if fields is not None:
                 kw[f"{name}_{when}"] = np.column_stack([fields[c] for c in cols])
     drop_nan_steps(kw)
-    _, stamp_line = stamp_warning(sc, scan)
+    n_stamps, stamp_line = stamp_warning(sc, scan)
     meta: dict[str, Any] = {
         "source": "revtool", "step_source": action_topic, "scan_topic": scan, "run_info": run, "steps_read": len(aid),
-        "stamp_mismatch_scans": stamp_mismatch(sc)[0], **({"log_warnings": [stamp_line]} if stamp_line else {}),
+        "stamp_mismatch_scans": n_stamps, **({"log_warnings": [stamp_line]} if stamp_line else {}),
         "dropped_nan_steps": nan_only, "dropped_zero_duration_steps": zero, **prep.meta(),
         "collision_source": "simulator", "collision_labels": f"simulator ground truth ({action_topic} collision flag)",
         # (N, 3) x, y, yaw and (N, 2) x, y in the world frame, where the log has them
