@@ -183,6 +183,12 @@ def check_mcap(path: Path) -> None:
             return  # empty, truncated before a footer or not MCAP: the reader says which
         size = len(mem)
         footer_at = size - len(MAGIC) - FOOTER
+        if bytes(mem[-8:]) != MAGIC:
+            raise LogError(f"{path}: truncated or damaged: the file ({size} bytes) does not end with MCAP's magic, "
+                           "so it has no footer (a log cut short, e.g. by a recorder that did not close it)")  # fmt: skip
+        if mem[footer_at] != 0x02 or _uint(mem, footer_at + 1, 8) != 20:
+            raise LogError(f"{path}: damaged footer: byte {footer_at} holds opcode 0x{mem[footer_at]:02x} with length "
+                           f"{_uint(mem, footer_at + 1, 8)}, not the Footer record (opcode 0x02, 20 bytes)")  # fmt: skip
         if mem[8] != 0x01:
             return  # no header record: rosbags' "Unexpected record"
         header_len = _uint(mem, 9, 8)
@@ -196,12 +202,6 @@ def check_mcap(path: Path) -> None:
         if _uint(mem, data_start + 1, 8) > footer_at - data_start - 9:
             raise _damaged(path, f"the {NAMES[mem[data_start]]} record", data_start, _uint(mem, data_start + 1, 8),
                            f"past the end of the data section at byte {footer_at}")
-        if bytes(mem[-8:]) != MAGIC:
-            raise LogError(f"{path}: truncated or damaged: the file ({size} bytes) does not end with MCAP's magic, "
-                           "so it has no footer (a log cut short, e.g. by a recorder that did not close it)")  # fmt: skip
-        if mem[footer_at] != 0x02 or _uint(mem, footer_at + 1, 8) != 20:
-            raise LogError(f"{path}: damaged footer: byte {footer_at} holds opcode 0x{mem[footer_at]:02x} with length "
-                           f"{_uint(mem, footer_at + 1, 8)}, not the Footer record (opcode 0x02, 20 bytes)")  # fmt: skip
         summary_start = _uint(mem, footer_at + 9, 8)
         summary_crc = _uint(mem, footer_at + 25, 4)
         data_end = footer_at
@@ -291,7 +291,8 @@ def check_ros1(path: Path) -> None:
                 raise LogError(f"{path}: damaged record: {size - pos} stray bytes at byte {pos} at the end of the bag")
             hlen = _uint(mem, pos, 4)
             if hlen > size - pos - 8:
-                raise _damaged(path, "the record header", pos, hlen, f"past the end of the file ({size} bytes)")
+                raise _damaged(path, "the record header", pos, hlen,
+                               f"past the end of the file ({size} bytes): the bag is truncated or this field is damaged")
             header = _ros1_header(mem, pos + 4, pos + 4 + hlen)
             if header is None:
                 raise LogError(f"{path}: damaged record: the header of the record at byte {pos} has a field that runs "
@@ -301,7 +302,7 @@ def check_ros1(path: Path) -> None:
             if dlen > size - dat - 4:
                 op = header.get(b"op", b"?")
                 raise _damaged(path, f"the data of the record at byte {pos} (op {op.hex()})", dat, dlen,
-                               f"past the end of the file ({size} bytes)")
+                               f"past the end of the file ({size} bytes): the bag is truncated or this field is damaged")
             if header.get(b"op") == b"\x05":  # chunk: its uncompressed size
                 declared = int.from_bytes(header.get(b"size", b""), "little")
                 if declared > limit:
