@@ -22,6 +22,7 @@ import subprocess
 import sys
 import textwrap
 import tracemalloc
+import warnings
 import zlib
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from revtool.errors import InconsistentLogError, LogError, LogWarning, TopicError
 from revtool.logs import TopicMap, inspect_log, read_steps
@@ -58,7 +59,8 @@ Message = tuple[str, str, int, bytes]  # topic, type, log time (ns, absolute), C
 
 
 def rewrite(src: Path, dst: Path, edit: Callable[[str, str, int, bytes], Iterable[Message] | None] | None = None,
-            extra: Iterable[Message | tuple[str, str, int, bytes, str]] = (), *, chunk_size: int = 1 << 20) -> Path:
+            extra: Iterable[Message | tuple[str, str, int, bytes, str]] = (), *, chunk_size: int = 1 << 20,
+            index_types: IndexType = IndexType.ALL) -> Path:
     """Copy the MCAP log ``src`` to ``dst`` with mcap's ``Writer``: every message goes through
     ``edit(topic, type, log_time, data)`` (None keeps it, else the messages to write instead),
     then ``extra`` messages are added; messages are written in log-time order. A channel is
@@ -77,7 +79,7 @@ def rewrite(src: Path, dst: Path, edit: Callable[[str, str, int, bytes], Iterabl
             msgs.append((t, 10**9 + k, topic, ty, data, m[4] if len(m) > 4 else ""))  # type: ignore[misc]
     msgs.sort()
     with dst.open("wb") as out_fh:
-        w = Writer(out_fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        w = Writer(out_fh, chunk_size=chunk_size, compression=CompressionType.ZSTD, index_types=index_types)
         w.start(header.profile, header.library)
         schemas: dict[str, int] = {}
         channels: dict[tuple[str, str, str], int] = {}
@@ -250,6 +252,21 @@ def test_raised_limit_reads_the_bomb_with_bounded_memory(bomb, k_log):
     code, kb, err = peak_run("learn", str(bomb), "-o", str(bomb.with_suffix(".rmodel")), limit_mb=64)
     assert "message 401 has 8388608 beams, the topic's first message 8" in one_error_line(code, err)
     assert kb < clean_kb + 8 * 32 * 1024, (kb, clean_kb)
+
+
+def test_bomb_without_chunk_indexes(k_log, monkeypatch, tmp_path):
+    """No chunk index: rosbags scans the file and decompresses every chunk while opening it;
+    the chunk records' declared sizes are checked first."""
+    t = 141 * 10**9 + 5
+    big = [("/scan", T_SCAN, t, cdr(T_SCAN, stamp=t, ranges=np.zeros(1 << 21, np.float32), range_max=0.1))]
+    bomb = rewrite(k_log, tmp_path / "unindexed_bomb.mcap", extra=big, index_types=IndexType.NONE)
+    plain = rewrite(k_log, tmp_path / "unindexed.mcap", index_types=IndexType.NONE)
+    monkeypatch.setenv("REVTOOL_MAX_RECORD_MB", "2")
+    with pytest.raises(LogError, match=r"the chunk at byte \d+ declares \d+ bytes \(\d\.\d MiB\), more than the limit of 2\.0 MiB"):
+        read_steps(bomb)
+    with warnings.catch_warnings():  # no chunk index is nothing to compare the statistics with
+        warnings.simplefilter("error", LogWarning)
+        assert len(read_steps(plain)) == 400
 
 
 def test_default_limit_and_a_bad_setting(bomb, monkeypatch, tmp_path):

@@ -104,9 +104,11 @@ def _check_mcap(path: Path, reader: Any) -> LogCheck:
             if summary is None:
                 return LogCheck(checked=tuple(checked))
             per_channel, start, end, index_warnings = _index_counts(fh, summary, size, path)
+            if not summary.chunk_indexes:  # an unindexed file (rosbags scans it): no index to compare with
+                per_channel = None
     except OSError as err:
         raise LogError(f"{path}: cannot read ({err.strerror or err})") from err
-    for cid in sorted(per_channel):
+    for cid in sorted(per_channel or ()):
         if cid not in summary.channels:
             raise InconsistentLogError(f"{path}: {per_channel[cid]} message(s) on channel {cid}, which the MCAP summary does not "
                            "describe (a channel record is missing): the log is inconsistent")
