@@ -471,7 +471,8 @@ class ScanPrep:
             sub = dst[check]
             pos = np.isposinf(sub)
             neg = np.isneginf(sub)
-            self._check_limits(pos.any(axis=1), neg.any(axis=1), rmin[check], rmax[check], first_index + check)
+            self._check_limits(np.asarray(pos.any(axis=1)), np.asarray(neg.any(axis=1)), rmin[check], rmax[check],
+                               first_index + check)
             # A finite negative range is no distance (invalid, like NaN): the step is dropped.
             negative = np.isfinite(sub) & (sub < 0)
             self.negative += int(negative.sum())

@@ -103,14 +103,14 @@ def _check_mcap(path: Path, reader: Any) -> LogCheck:
             summary = read_summary(fh, path, reader)  # parsed once for the whole read
             if summary is None:
                 return LogCheck(checked=tuple(checked))
-            per_channel, start, end, index_warnings = _index_counts(fh, summary, size, path)
-            if not summary.chunk_indexes:  # an unindexed file (rosbags scans it): no index to compare with
-                per_channel = None
+            counted, start, end, index_warnings = _index_counts(fh, summary, size, path)
+            # an unindexed file (rosbags scans it) has no index to compare the statistics with
+            per_channel: dict[int, int] | None = counted if summary.chunk_indexes else None
     except OSError as err:
         raise LogError(f"{path}: cannot read ({err.strerror or err})") from err
-    for cid in sorted(per_channel or ()):
+    for cid in sorted(counted):
         if cid not in summary.channels:
-            raise InconsistentLogError(f"{path}: {per_channel[cid]} message(s) on channel {cid}, which the MCAP summary does not "
+            raise InconsistentLogError(f"{path}: {counted[cid]} message(s) on channel {cid}, which the MCAP summary does not "
                            "describe (a channel record is missing): the log is inconsistent")
     for cid, ch in summary.channels.items():
         if ch.schema_id and ch.schema_id not in summary.schemas:
