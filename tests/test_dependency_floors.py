@@ -33,7 +33,7 @@ floors_py = _load_floors()
 # The lowest release of each that works with revtool (installed and tested, see the comments
 # in pyproject.toml); each one below it failed.
 KNOWN_GOOD = {
-    "rosbags": "0.11",  # 0.10.0 and 0.10.11: every .mcap read fails "damaged, truncated or unreadable"
+    "rosbags": "0.11.6",  # 0.10.0, 0.10.11: every .mcap read fails; 0.11.0-0.11.5: order of messages at one time
     "scipy": "1.11.1",  # 1.11.0 is yanked
     "scikit-learn": "1.9",  # 1.4.2: ImportError validate_data; 1.6.0-1.8.0: roc_auc scoring of the estimator fails
     "rich": "13.8",  # typer 0.29.0 requires it

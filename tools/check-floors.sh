@@ -34,7 +34,7 @@ echo "floors: installed in $((SECONDS - start)) s"
 tests=(
     tests/test_dependency_floors.py
     tests/test_sim.py tests/test_gym.py tests/test_rmm_contact.py
-    tests/test_mcap_log.py tests/test_cdr.py tests/test_collect.py
+    tests/test_mcap_log.py tests/test_cdr.py tests/test_collect.py tests/test_log_conventions.py
     tests/test_inspect.py tests/test_logs.py tests/test_logs_fast.py tests/test_logs_decode.py tests/test_hostile_inputs.py
     tests/test_logs_parallel.py tests/test_dask_paths.py
     tests/test_learn.py tests/test_reversibility_estimator.py tests/test_evaluate_cli.py tests/test_export.py
