@@ -1,6 +1,6 @@
 """revtool.pairs on step tables from a synthetic scan model (a robot in a rectangular room).
 
-``room_table`` is also used by tests/test_identify_pairs.py and benchmarks/bench_pairs.py:
+``room_table`` is also used by tests/test_identify_pairs.py (benchmarks/bench_pairs.py has its own copy):
 ranges are computed analytically (ray / wall intersections), the robot stalls at a margin
 from the walls (an irreversible step), optional sensing and actuation noise.
 """

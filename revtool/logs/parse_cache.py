@@ -4,7 +4,7 @@ Opening a log with ``AnyReader`` parses every connection's message definition (r
 PEG parser) and, in ROS 2 bags and MCAP files, its QoS profiles (a YAML document per
 channel, read with ruamel.yaml). Logs of one robot carry the same texts, file after file:
 on the simulator's 8-channel logs, about a sixth of the CPU of reading a 20 000-step log
-(``benchmarks/bench_open.py`` times both). :func:`install` puts memoized versions
+(``benchmarks/bench_read_many.py --parse-cache`` times both). :func:`install` puts memoized versions
 of those parsers where rosbags looks them up: each distinct text is parsed once per process
 and every later file gets a copy of the result. Nothing else changes: a text that fails to
 parse is not cached (it raises again, the same error, for every file), definitions are keyed
@@ -90,7 +90,7 @@ def install() -> None:
 
 @contextlib.contextmanager
 def rosbags_own() -> Iterator[None]:
-    """rosbags' own parsers back in place for the block (``benchmarks/bench_open.py`` times
+    """rosbags' own parsers back in place for the block (``benchmarks/bench_read_many.py --parse-cache`` times
     reading with and without the cache in one run)."""
     for module, name, original, _ in _REPLACED:
         setattr(module, name, original)

@@ -17,7 +17,7 @@ the global ε_rev: ``max(global ε_rev, median + ROBUST_K · 1.4826 · MAD)`` of
 one-mode d_rev is mostly undos that held (noise), and a cut inside that mode flags noise:
 on l-arena-v1 (3 % rotation noise, 12 beams to 1.5 m; pre-loaded, seed 1) the global ε_rev
 is 74.8 mm and the rotations' robust cuts 156 / 163 mm, and over 5 seeds the free
-rotations' false alarms fall from 56-58 % to 6-11 % (benchmarks/noise_ablation.py).
+rotations' false alarms fall from 56-58 % to 6-11 % (benchmarks/compare_methods.py --noise-ablation).
 Distance, ranking, weights, the online
 availability rule and the engine are the faithful model's; only the thresholds differ,
 and they are always ``auto`` (given numbers are global by definition). Self-supervised:

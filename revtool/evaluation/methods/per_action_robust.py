@@ -5,7 +5,7 @@ d_rev has no second mode: a robust cut of that action's own undo noise (median +
 
 Why: on l-arena-v1 the 3 % rotation noise spreads the rotations' undo distances into one
 wide mode, and the global ε_rev inside it made 41-58 % of the free rotations false alarms
-(benchmarks/noise_ablation.py). Everything else is ``per-action-thresholds``'s (which keeps
+(benchmarks/compare_methods.py --noise-ablation). Everything else is ``per-action-thresholds``'s (which keeps
 its own rule): self-supervised, value and score ``v_rev``, thresholds ``auto``,
 evaluation-only, pre-loaded from a model file or ``context.train``.
 """
