@@ -39,7 +39,7 @@ KNOWN_GOOD = {
     "rich": "13.8",  # typer 0.29.0 requires it
     "matplotlib": "3.9",  # 3.8: Axes.boxplot() got an unexpected keyword argument 'tick_labels'
     "pymunk": "7.4",  # 6.6-6.11: no Space.on_collision; 7.0-7.3: the coverage room's reference log differs
-    "joblib": "1.4",  # 1.3.x: return_as="generator_unordered" refused
+    "joblib": "1.5",  # 1.3.2: return_as="generator_unordered" refused; 1.4.x: a signal during a worker's start can be lost
     "pydantic": "2.5.3",  # typer 0.29.0 requires it
 }
 

@@ -5,7 +5,8 @@
 # (pymunk, gymnasium, pydantic), writing and reading logs (mcap, rosbags, isal,
 # mcap-ros2-support, pyyaml, hypothesis), parallel reads (joblib, dask), learn and the
 # estimator (numpy, scipy, scikit-learn), evaluate, export, the plots (matplotlib), the
-# command line (typer, rich) and the wheel (build).
+# command line (typer, rich), Ctrl-C and SIGTERM with worker processes (joblib) and the
+# wheel (build).
 #
 #   bash tools/check-floors.sh          # about 3 minutes on 2 cores with a warm pip cache
 #
@@ -36,6 +37,7 @@ tests=(
     tests/test_sim.py tests/test_gym.py tests/test_rmm_contact.py
     tests/test_mcap_log.py tests/test_cdr.py tests/test_collect.py tests/test_log_conventions.py
     tests/test_inspect.py tests/test_logs.py tests/test_logs_fast.py tests/test_logs_decode.py tests/test_hostile_inputs.py
+    tests/test_hostile_outputs.py
     tests/test_logs_parallel.py tests/test_dask_paths.py
     tests/test_learn.py tests/test_reversibility_estimator.py tests/test_evaluate_cli.py tests/test_export.py
     tests/test_plot_backend.py tests/test_cli_conventions.py tests/test_foundation.py tests/test_wheel.py
