@@ -8,12 +8,15 @@ Importing this module registers, with :func:`gymnasium.register`::
     revtool/coverage-room-v1             Discrete(6)  f F b B L R  Box(421,) m, 0.05..30
     revtool/l-arena-v1                   Discrete(4)  F B L R    Box(12,)  mm (x1000), 0..1500
     revtool/pentagon-pillar-v1           Discrete(4)  F B L R    Box(6,)   mm (x1000), 0..400
-    revtool/scitos-room-continuous-v1    Box(-1, 1, (2,)) x [1 m, 1.57 rad]  Box(421,) m
+    revtool/<scenario>-continuous-v1     Box(-1, 1, (2,)) x [1 m, 1.57 rad]  (every scenario above)
 
 so ``gymnasium.make("revtool/khepera-triangle-v1")`` works after ``import sim_logger.gym``,
 or without the import as ``gymnasium.make("sim_logger.gym:revtool/khepera-triangle-v1")``
-(Gymnasium imports the module named before the colon; Gymnasium 1.x has no plugin entry
-points). A scenario file of your own: ``make_env("my-room.toml")``, or
+(Gymnasium imports the module named before the colon). Gymnasium 1.x loads no env plugins:
+its ``gymnasium/envs/__init__.py`` registers only its own envs (checked on 1.4.0; 0.26-0.29
+read the ``gymnasium.envs`` entry-point group, 1.0 dropped it), so an entry point in
+``pyproject.toml`` would be dead metadata and the ``module:id`` form is the way
+(``tests/test_gym.py`` runs it in a process that imports only gymnasium). A scenario file of your own: ``make_env("my-room.toml")``, or
 ``register_scenario("my-room.toml")`` -> ``"revtool/my-room-v1"`` for ``gymnasium.make``.
 
 :class:`RobotEnv` is a :class:`gymnasium.Env` over :class:`sim_logger.env.SimEnv` (the same
@@ -39,13 +42,23 @@ physics, world and action execution as the logged runs):
   ``(x, y)`` (finite, inside the room); anything else is a ValueError naming the option
   and the expected shape, raised before the world changes;
 - ``step`` returns ``(obs, reward, terminated, truncated, info)``: reward = the App. B
-  reward (completed fraction, negative on a collision); ``terminated`` is always False
-  (a collision does not end a thesis run); registered ids truncate after
+  reward (completed fraction, negative on a collision); ``terminated`` is False by default
+  (a collision does not end a thesis run; ``terminate_on_collision=True`` ends the episode
+  there); registered ids truncate after
   ``max_episode_steps`` = 5200 (the thesis' run length) through Gymnasium's ``TimeLimit``;
 - ``info``: ``collision`` (ground truth, for evaluation), ``stalled``, ``completed``,
   ``command`` (commanded motion), ``odom_delta`` (what wheel odometry saw),
   ``achieved_delta`` (completed motion), ``pose_before``, ``pose`` (x, y, yaw after),
-  ``action`` (label) and, in the coverage room, ``object`` (x, y);
+  ``action`` (label) and, in the coverage room, ``object`` (x, y); ``cost``: 1.0 on a
+  collision, else 0.0 (Safety-Gymnasium's per-step cost, for constrained RL; ground truth
+  like ``collision``); ``bumper`` (robots with a bumper ring: the Scitos G5, or
+  ``bumper=True``): the ring was pressed during the step — the robot's own contact sensing
+  (a full ring reports every contact its commanded motion drives into, which is the
+  simulator's collision rule: so it equals ``collision``); robots without one (the
+  Khepera's IR ring, the small diff-drives) have no ``bumper`` key: a learner there has
+  ``stalled`` (its motor controller timed out) as its own contact signal;
+- ``terminate_on_collision=True`` (opt-in): ``terminated`` becomes True on a collision
+  (default False: the thesis' runs go on after a contact);
 - ``render_mode="rgb_array"``: a top-down picture (:func:`sim_logger.render.render_rgb`).
 
 ``noise`` replaces values of the scenario's ``[noise]`` table (same keys), e.g. a noisier
@@ -69,6 +82,8 @@ NAMESPACE = "revtool"
 #: steps per episode of the registered ids (the thesis' 5200-step runs, Figs. 4.4, 4.5)
 MAX_EPISODE_STEPS = 5200
 ENTRY_POINT = "sim_logger.gym:RobotEnv"
+#: robots with a bumper ring (``info["bumper"]``): the Scitos G5 (sim_logger.robot_style's bumper)
+BUMPER_ROBOTS = frozenset({"scitos-g5"})
 
 
 class RobotEnv(gymnasium.Env[np.ndarray, Any]):
@@ -83,7 +98,8 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium.Env declares it so)
 
     def __init__(self, scenario: Scenario | str | Path = "khepera-triangle-v1", *, continuous: bool = False,
-                 noise: Mapping[str, float] | None = None, render_mode: str | None = None) -> None:
+                 noise: Mapping[str, float] | None = None, render_mode: str | None = None,
+                 terminate_on_collision: bool = False, bumper: bool | None = None) -> None:
         sc = load_scenario(scenario)
         if noise:
             sc = sc.with_noise(**dict(noise))
@@ -93,6 +109,9 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
         self.sim = SimEnv(sc)
         self.render_mode = render_mode
         self.continuous = bool(continuous)
+        self.terminate_on_collision = bool(terminate_on_collision)
+        #: the robot has a bumper ring (None: the scenario's robot decides, BUMPER_ROBOTS)
+        self.bumper = sc.robot.name in BUMPER_ROBOTS if bumper is None else bool(bumper)
         self.action_names = sc.action_names
         s = sc.sensors
         n = len(s.angles)
@@ -175,7 +194,14 @@ class RobotEnv(gymnasium.Env[np.ndarray, Any]):
             if not self.action_space.contains(action):
                 raise ValueError(invalid_action(action, self.action_space))
             obs, reward, terminated, truncated, info = self.sim.step(int(action))
-        return obs, float(reward), bool(terminated), bool(truncated), self._clean(info)
+        info = self._clean(info)
+        hit = bool(info["collision"])
+        info["cost"] = 1.0 if hit else 0.0  # Safety-Gymnasium's per-step cost
+        if self.bumper:
+            info["bumper"] = hit  # a full ring: pressed by every contact the command drives into
+        if self.terminate_on_collision and hit:
+            terminated = True
+        return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -196,13 +222,15 @@ def invalid_action(action: Any, space: spaces.Space[Any]) -> str:
 
 
 def make_env(scenario: Scenario | str | Path, *, continuous: bool = False, noise: Mapping[str, float] | None = None,
-             render_mode: str | None = None, max_episode_steps: int | None = None) -> gymnasium.Env[np.ndarray, Any]:
+             render_mode: str | None = None, max_episode_steps: int | None = None,
+             terminate_on_collision: bool = False, bumper: bool | None = None) -> gymnasium.Env[np.ndarray, Any]:
     """A :class:`RobotEnv` for a built-in scenario id or a scenario ``.toml`` of your own.
 
     With ``max_episode_steps`` it is wrapped in :class:`gymnasium.wrappers.TimeLimit`.
     """
     env: gymnasium.Env[np.ndarray, Any] = RobotEnv(scenario, continuous=continuous, noise=noise,
-                                                   render_mode=render_mode)
+                                                   render_mode=render_mode,
+                                                   terminate_on_collision=terminate_on_collision, bumper=bumper)
     if max_episode_steps is not None:
         env = gymnasium.wrappers.TimeLimit(env, max_episode_steps=int(max_episode_steps))
     return env
@@ -232,19 +260,18 @@ def register_scenario(scenario: str | Path, *, continuous: bool = False,
 
 
 def registered_ids() -> tuple[str, ...]:
-    """The ids this module registers for the built-in scenarios."""
-    return (*(env_id(s) for s in list_scenarios()), env_id("scitos-room-v1", continuous=True))
+    """The ids this module registers for the built-in scenarios (discrete, then continuous)."""
+    return (*(env_id(s) for s in list_scenarios()), *(env_id(s, continuous=True) for s in list_scenarios()))
 
 
 def _register_builtin() -> None:
     for s in list_scenarios():
-        if env_id(s) not in gymnasium.registry:
-            register_scenario(s)
-    if env_id("scitos-room-v1", continuous=True) not in gymnasium.registry:
-        register_scenario("scitos-room-v1", continuous=True)
+        for cont in (False, True):
+            if env_id(s, continuous=cont) not in gymnasium.registry:
+                register_scenario(s, continuous=cont)
 
 
 _register_builtin()
 
-__all__ = ["MAX_EPISODE_STEPS", "NAMESPACE", "RobotEnv", "env_id", "invalid_action", "make_env", "register_scenario",
+__all__ = ["BUMPER_ROBOTS", "MAX_EPISODE_STEPS", "NAMESPACE", "RobotEnv", "env_id", "invalid_action", "make_env", "register_scenario",
            "registered_ids"]

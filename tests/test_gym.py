@@ -28,10 +28,9 @@ def test_check_env_passes_for_every_registered_id(env_id):
     env.close()
 
 
-def test_registered_ids_cover_the_scenarios_and_the_continuous_room():
-    assert sg.registered_ids() == (
-        "revtool/coverage-room-v1", "revtool/khepera-triangle-v1", "revtool/l-arena-v1", "revtool/pentagon-pillar-v1",
-        "revtool/scitos-box-v1", "revtool/scitos-room-v1", "revtool/scitos-room-continuous-v1")
+def test_registered_ids_cover_the_scenarios_discrete_and_continuous():
+    names = ("coverage-room", "khepera-triangle", "l-arena", "pentagon-pillar", "scitos-box", "scitos-room")
+    assert sg.registered_ids() == (*(f"revtool/{n}-v1" for n in names), *(f"revtool/{n}-continuous-v1" for n in names))
     assert all(i in gymnasium.registry for i in sg.registered_ids())
     assert gymnasium.spec("revtool/khepera-triangle-v1").max_episode_steps == sg.MAX_EPISODE_STEPS
 
@@ -156,3 +155,43 @@ def test_user_scenario_toml_factory_and_registration(tmp_path):
     made = gymnasium.make(eid)
     check_env(made.unwrapped, skip_render_check=False)
     del gymnasium.registry[eid]
+
+
+def test_module_colon_id_makes_an_env_in_a_process_that_imports_only_gymnasium():
+    """Gymnasium 1.x loads no env plugins (no entry-point group): ``module:id`` imports the module."""
+    code = ("import sys, gymnasium; env = gymnasium.make('sim_logger.gym:revtool/khepera-triangle-v1'); "
+            "obs, _ = env.reset(seed=0); print(obs.shape, 'revtool/scitos-room-continuous-v1' in gymnasium.registry, "
+            "'revtool' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(sg.Path(__file__).resolve().parents[1]))
+    assert out.stdout.split() == ["(8,)", "True", "False"]
+
+
+def test_cost_bumper_and_terminate_on_collision():
+    env = sg.RobotEnv("scitos-box-v1")
+    env.reset(seed=0)
+    infos = [env.step(i % 2 * 0)[4] for i in range(30)]  # F into the wall
+    assert all(i["cost"] == float(i["collision"]) for i in infos) and any(i["cost"] == 1.0 for i in infos)
+    assert all(i["bumper"] == i["collision"] for i in infos)  # the Scitos G5's ring
+    kh = sg.RobotEnv("khepera-triangle-v1")
+    kh.reset(seed=0)
+    assert "bumper" not in kh.step(0)[4] and "cost" in kh.step(0)[4]  # no bumper on the Khepera
+    term = gymnasium.make("revtool/scitos-box-v1", terminate_on_collision=True)
+    term.reset(seed=0)
+    for _ in range(30):
+        _, _, terminated, _, info = term.step(0)
+        assert terminated == info["collision"]
+        if terminated:
+            break
+    assert terminated
+
+
+def test_continuous_ids_scale_the_action_for_every_scenario():
+    for eid in sg.registered_ids():
+        if "continuous" not in eid:
+            continue
+        env = gymnasium.make(eid)
+        env.reset(seed=0)
+        assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float64)
+        info = env.step(np.array([0.05, 0.0]))[4]
+        assert info["command"] == pytest.approx((0.05, 0.0)) and "cost" in info
