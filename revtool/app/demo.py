@@ -135,16 +135,30 @@ def identify_pairs_stage(log: Path, out: Path) -> dict[str, Any]:
     return summary
 
 
-def learn_stage(logs: Sequence[Path], out: Path) -> dict[str, Any]:
-    """``revtool learn LOG... -o OUT``."""
+def learn_stage(logs: Sequence[Path], out: Path, *, base: Path | None = None) -> dict[str, Any]:
+    """``revtool learn LOG... -o OUT``.
+
+    With ``base`` (the report folder) the model's provenance names its logs relative to it,
+    as ``revtool learn`` run from inside the folder records them (the paths as given): the
+    model file does not depend on where the demo ran, and the listed command reproduces it.
+    """
     from revtool.atomic import check_writable
     from revtool.reversibility.learn import learn_model
     from revtool.reversibility.params import ReversibilityParams
+    from revtool.steptable import SourceFile
 
     check_writable(out, force=False)
     model, summary = learn_model(logs, ReversibilityParams())
+    if base is not None:
+        model.sources = tuple(SourceFile(_relative(s.path, base), s.sha256, s.format) for s in model.sources)
+        summary["sources"] = [{"path": s.path, "sha256": s.sha256, "format": s.format} for s in model.sources]
     model.save(out)
     return {"output": str(out), **summary}
+
+
+def _relative(path: str, base: Path) -> str:
+    p = Path(path)
+    return p.relative_to(base).as_posix() if p.is_absolute() and p.is_relative_to(base) else path
 
 
 def export_stage(model: Path, out: Path) -> dict[str, Any]:
@@ -231,7 +245,7 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
               lambda: identify_pairs_stage(room, pairs)),
         Stage("learn", "learn the model-free reversibility model (Khepera)",
               ("learn", *map(str, k_logs), "-o", str(rmodel)),
-              lambda: learn_stage(k_logs, rmodel)),
+              lambda: learn_stage(k_logs, rmodel, base=out)),
         Stage("export", "export the model for a robot (JSON)",
               ("export", str(rmodel), "--format", "json", "-o", str(models / "khepera.json")),
               lambda: export_stage(rmodel, models / "khepera.json")),

@@ -82,11 +82,24 @@ def learn_model_free(setup: CoverageSetup, *, seed: int = 0, episodes: int = 60,
     """
     from revtool.logs import read_steps
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
+    from revtool.steptable import SourceFile
 
     with tempfile.TemporaryDirectory(prefix="revtool-acq-") as tmp:
         paths, _ = acquire(setup, Path(tmp), episodes=episodes, steps=steps, seed=seed)
         # Fitted while the logs exist: the model records their SHA-256.
-        return ReversibilityModel.fit(read_steps(paths), params or ReversibilityParams(predictor="noise-aware"))
+        model = ReversibilityModel.fit(read_steps(paths), params or ReversibilityParams(predictor="noise-aware"))
+        # The logs lived in a temporary folder that is gone once this returns: the provenance
+        # names each by a stable name (acquisition-seed<S>/acquisition-<i>.mcap, what
+        # acquire() would write into a folder of that name) and its content digest, so that
+        # the same seed gives a byte-identical model file wherever and whenever it is learned.
+        model.sources = tuple(SourceFile(stable_source_name(src.path, seed), src.sha256, src.format)
+                              for src in model.sources)
+        return model
+
+
+def stable_source_name(path: str, seed: int) -> str:
+    """The provenance name of an acquisition log: ``acquisition-seed<S>/<file name>``."""
+    return f"acquisition-seed{seed}/{Path(path).name}"
 
 
 
@@ -162,4 +175,4 @@ def learn_contact(setup: CoverageSetup, log: Path, *, train_fraction: float = 0.
             "held_out": held_out_table(geom, test, models), "train": len(train), "test": len(test)}
 
 
-__all__ = ["acquire", "acquire_pushes", "learn_contact", "learn_model_free"]
+__all__ = ["acquire", "acquire_pushes", "learn_contact", "learn_model_free", "stable_source_name"]
