@@ -22,7 +22,7 @@ GovernorOpt = Annotated[
         "--governor",
         "-g",
         parser=OneOf(lambda: GOVERNORS, extra=("all",), lists=True),
-        help=f"{', '.join(GOVERNORS)}, or all (repeatable or comma-separated; each name checked against the governor registry)  [default: all]",
+        help=f"{', '.join(GOVERNORS)}, or all (the thesis' three: model-free only when named; repeatable or comma-separated)  [default: all]",
         show_default=False,
     ),
 ]

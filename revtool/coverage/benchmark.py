@@ -425,14 +425,19 @@ def runs_csv(result: BenchmarkResult) -> str:
 
 
 def expand_governors(names: Sequence[str]) -> tuple[str, ...]:
-    """``all`` -> the three thesis governors plus model-free; validates each name."""
+    """``all`` -> the three thesis governors; validates each name.
+
+    ``model-free`` (beyond the thesis) is run only when named: on the coverage room it gets
+    stuck (docs/coverage.md, "The model-free governor": 42 ± 33 cells of 80 in 5 runs, one
+    run 1 cell), so ``all`` — and the demo — leave it out.
+    """
     out: list[str] = []
     for n in names:
         for part in str(n).split(","):
             part = part.strip()
             if not part:
                 continue
-            picked = list(GOVERNORS) if part == "all" else [check_governor(part)]
+            picked = list(THESIS_GOVERNORS) if part == "all" else [check_governor(part)]
             out.extend(p for p in picked if p not in out)
     return tuple(out)
 
