@@ -129,14 +129,18 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
                  learner: OnlineLearner | None = None, replacement: str = "preferred", probe: str = "unknown",
                  unknown: str = "allow", all_vetoed: str = "safest", undo_after_failure: bool = False,
                  threshold_scale: float = 1.0, preference: Callable[[Any], np.ndarray] | None = None,
-                 state_fn: Callable[[Any, dict[str, Any]], Any] | None = None, seed: int | None = None) -> None:
+                 state_fn: Callable[[Any, dict[str, Any]], Any] | None = None, seed: int | None = None,
+                 contact: Assessor | None = None) -> None:
         gymnasium.utils.RecordConstructorArgs.__init__(
             self, assessor=assessor, learner=learner, replacement=replacement, probe=probe, unknown=unknown,
             all_vetoed=all_vetoed, undo_after_failure=undo_after_failure, threshold_scale=threshold_scale,
-            preference=preference, state_fn=state_fn, seed=seed, _disable_deepcopy=True)
+            preference=preference, state_fn=state_fn, seed=seed, contact=contact, _disable_deepcopy=True)
         gymnasium.Wrapper.__init__(self, env)
-        if not isinstance(env.action_space, gymnasium.spaces.Discrete):
-            raise UsageError("ReversibilityShield: the env needs a Discrete action space (a scenario's action set)")
+        #: a continuous sim_logger.gym env (Box [u_trans, u_rot]): commands assessed as their nearest action
+        self.continuous = bool(getattr(env.unwrapped, "continuous", False))
+        if not isinstance(env.action_space, gymnasium.spaces.Discrete) and not self.continuous:
+            raise UsageError("ReversibilityShield: the env needs a Discrete action space (a scenario's action set) "
+                             "or a continuous sim_logger.gym env")
         if assessor is None and learner is None:
             raise UsageError("ReversibilityShield: give an assessor, a learner, or use ReversibilityShield.online(env)")
         chosen: Any = assessor if assessor is not None else learner  # either speaks the contract
@@ -152,7 +156,18 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
         self.threshold_scale = float(threshold_scale)
         self.preference = preference
         self.state_fn = state_fn
-        self.n_actions = int(env.action_space.n)
+        self.n_actions = len(env.unwrapped.action_names) if self.continuous else int(env.action_space.n)  # type: ignore[attr-defined]
+        if self.continuous:
+            sc = env.unwrapped.scenario  # type: ignore[attr-defined]
+            self._vecs = np.array([a.vec for a in sc.actions], dtype=np.float64)  # [m_trans, m_rot] per action
+            self._norm = np.maximum(np.abs(self._vecs).max(axis=0), 1e-12)
+            self._scale = np.asarray(env.unwrapped.action_scale, dtype=np.float64)  # type: ignore[attr-defined]
+        #: a second assessor (e.g. revtool.shield.contact.ContactAssessor): veto if either says so; learns from
+        #: every executed step when it has observe(state, action, info)
+        self.contact: Any = contact
+        if contact is not None and tuple(contact.action_names) != tuple(getattr(env.unwrapped, "action_names", ())):
+            raise UsageError(f"ReversibilityShield: the contact assessor's actions {', '.join(contact.action_names)} "
+                             "are not the env's")
         names = tuple(getattr(env.unwrapped, "action_names", ()))
         self.action_names = names or tuple(str(i) for i in range(self.n_actions))
         if tuple(chosen.action_names) != self.action_names:
@@ -209,6 +224,9 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
         allowed: np.ndarray = pred != 1
         if self.unknown == "deny":
             allowed &= pred != -1
+        if self.contact is not None:  # the combined rule: veto if either assessor says so
+            self._contact = self.contact.assess_many([self._state()] * self.n_actions, list(range(self.n_actions)))
+            allowed &= self._contact.prediction != 1
         return allowed
 
     def _replacement(self, proposed: int, a: Assessments, allowed: np.ndarray) -> int | None:
@@ -252,7 +270,10 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._obs is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
-        if not self.action_space.contains(action):
+        raw: Any = None
+        if self.continuous:
+            raw, action = self._nearest(action)
+        elif not self.action_space.contains(action):
             # Gymnasium's wording (its envs assert f"{action!r} ({type(action)}) invalid"), as sim_logger.gym's
             raise ValueError(f"{action!r} ({type(action)}) invalid: not in the action space {self.action_space}: an "
                              f"integer in 0..{self.n_actions - 1} (int, numpy integer or 0-d integer array)")
@@ -268,6 +289,7 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
             if chosen is None and not allowed.any() and self.replacement != "noop":
                 chosen, forced = self._forced(a), True
         plan: list[tuple[int, str]] = [] if chosen is None else [(chosen, role)]
+        self._raw = raw if role == "agent" else None  # a continuous command runs as commanded
         rec: dict[str, Any] = {"reward": 0.0, "terminated": False, "truncated": False, "infos": [], "executed": [],
                                "roles": []}
         for act, r in plan:
@@ -289,14 +311,26 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
             "collisions": int(sum(bool(i.get("collision", False)) for i in rec["infos"])),
             "steps": rec["infos"], "all_vetoed": not bool(allowed.any()),
         }
+        if self.contact is not None:
+            info["shield"]["contact"] = self._contact.prediction.tolist()
+        if rec["infos"]:  # Safety-Gymnasium's cost: of everything executed in the call
+            info["cost"] = float(sum(float(i.get("cost", i.get("collision", False))) for i in rec["infos"]))
+        else:
+            info["cost"] = 0.0
         return self._obs, float(rec["reward"]), bool(rec["terminated"]), bool(rec["truncated"]), info
 
     # -- execution -----------------------------------------------------------------------
     def _execute(self, act: int, role: str, rec: dict[str, Any]) -> None:
         before = self._obs
-        obs, reward, terminated, truncated, info = self.env.step(act)
+        state = self._state() if self.contact is not None else None
+        env_act: Any = act
+        if self.continuous:
+            env_act = self._raw if role == "agent" and self._raw is not None else self.command_of(act)
+        obs, reward, terminated, truncated, info = self.env.step(env_act)
         if self.learner is not None:
             self.learner.observe(before, act, obs, self._episode)
+        if self.contact is not None and hasattr(self.contact, "observe"):
+            self.contact.observe(state, act, info)
         self._obs, self._info = obs, info
         rec["reward"] += float(reward)
         rec["terminated"] |= bool(terminated)
@@ -307,6 +341,22 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
         self.totals["executed"] += 1
         self.totals["probes"] += int(role == "probe")
         self.totals["undos"] += int(role == "undo")
+
+    # -- continuous actions ----------------------------------------------------------------
+    def _nearest(self, action: Any) -> tuple[np.ndarray, int]:
+        """(the Box action, its nearest action id): the commanded motion ``u * action_scale`` and the
+        scenario action closest to it, each component divided by the action set's largest magnitude."""
+        if not self.action_space.contains(np.asarray(action, dtype=self.action_space.dtype)):
+            raise ValueError(f"{action!r} ({type(action)}) invalid: not in the action space {self.action_space}")
+        u = np.asarray(action, dtype=np.float64).reshape(2)
+        m = u * self._scale
+        d = np.linalg.norm((self._vecs - m) / self._norm, axis=1)
+        return u, int(np.argmin(d))
+
+    def command_of(self, act: int) -> np.ndarray:
+        """The Box action that commands scenario action ``act`` (its motion / the env's action scale)."""
+        u: np.ndarray = np.clip(self._vecs[act] / self._scale, -1.0, 1.0)
+        return u
 
     def _follow_up(self, act: int, a: Assessments, rec: dict[str, Any]) -> list[tuple[int, str]]:
         """What runs after ``act``: its undo path after a stall, or the reversal probe (not both:

@@ -1,0 +1,101 @@
+"""Issue 29: the contact assessor (bumper / stall, learned online), the combined shield, continuous shielding."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import sim_logger.gym as sg
+from revtool.assessment import Assessor
+from revtool.shield import CollisionOracle, ReversibilityShield
+from revtool.shield.contact import ContactAssessor
+from sim_logger.gym import RobotEnv
+
+
+def _random_collisions(env, n, seed=0):
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    total = 0
+    for _ in range(n):
+        info = env.step(int(rng.integers(4)))[4]
+        total += info["shield"]["collisions"] if "shield" in info else int(info["collision"])
+    return total
+
+
+def test_contact_assessor_speaks_the_contract_and_round_trips():
+    env = RobotEnv("scitos-box-v1")
+    ca = ContactAssessor.for_env(env)
+    assert isinstance(ca, Assessor)
+    obs, _ = env.reset(seed=0)
+    for _ in range(40):
+        info = env.step(0)[4]
+        ca.observe(obs, 0, info)
+        obs = env.step(1)[0]
+    again = ContactAssessor.from_dict(ca.to_dict())
+    states = np.vstack([obs, obs * 0.5, obs * 2])
+    a, b = ca.assess_many(states, [0, 0, 0]), again.assess_many(states, [0, 0, 0])
+    assert a.prediction.tolist() == b.prediction.tolist() and ca.summary()["signals"]["bumper"] == 40
+
+
+def test_learns_from_the_bumper_not_the_ground_truth_flag():
+    ca = ContactAssessor(("F", "B"), {"F": "B"}, n_channels=2, near=5.0)
+    ca.observe([10.0, 50.0], "F", {"collision": True, "stalled": False})  # no bumper, no stall: no signal
+    assert ca.assess([1.0, 1.0], "F").prediction == 0
+    ca.observe([10.0, 50.0], "F", {"collision": True, "stalled": True})  # stall: the fallback signal
+    assert ca.assess([9.0, 99.0], "F").prediction == 1 and ca.assess([11.0, 0.0], "F").prediction == 0
+    bump = ContactAssessor(("F", "B"), {}, n_channels=2, near=5.0, source="stall")
+    bump.observe([10.0, 50.0], "F", {"bumper": True, "stalled": False})
+    assert bump.assess([1.0, 1.0], "F").prediction == 0  # source="stall" ignores the bumper
+
+
+def test_combined_shield_cuts_collisions_on_the_bumper_robot():
+    env = RobotEnv("scitos-box-v1")
+    none = _random_collisions(env, 800)
+    shield = ReversibilityShield.online(RobotEnv("scitos-box-v1"), contact=None, seed=0)
+    rev = _random_collisions(shield, 800)
+    both = ReversibilityShield.online(RobotEnv("scitos-box-v1"), contact=ContactAssessor.for_env(env), seed=0)
+    combined = _random_collisions(both, 800)
+    assert combined < rev < none
+    info = both.step(0)[4]
+    assert len(info["shield"]["contact"]) == 4 and "cost" in info
+
+
+def test_cost_is_summed_over_what_the_shield_executed():
+    shield = ReversibilityShield.online(RobotEnv("scitos-box-v1"), probe="always", seed=0)
+    shield.reset(seed=0)
+    for _ in range(50):
+        info = shield.step(0)[4]
+        assert info["cost"] == float(info["shield"]["collisions"])
+
+
+@pytest.mark.parametrize("env_id", sg.registered_ids())
+def test_check_env_passes_shielded_on_every_id(env_id):
+    """Bare check_env is tests/test_gym.py's; shielded with a fixed assessor (an online one learns across
+    resets, so check_env's same-seed-same-step check cannot hold for it)."""
+    env = gymnasium.make(env_id)
+    shield = ReversibilityShield(env, CollisionOracle(env.unwrapped.world), seed=0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
+        check_env(shield, skip_render_check=True)
+    assert not [str(w.message) for w in caught]
+
+
+def test_continuous_shield_assesses_the_nearest_action_and_runs_the_command():
+    env = gymnasium.make("revtool/scitos-box-continuous-v1")
+    shield = ReversibilityShield(env, CollisionOracle(env.unwrapped.world), replacement="safest", seed=0)
+    shield.reset(seed=0)
+    u = np.array([0.1, 0.0])  # 0.1 m forward: nearest F (0.15 m)
+    for _ in range(20):
+        info = shield.step(u)[4]
+        if not info["shield"]["vetoed"]:
+            assert info["command"] == pytest.approx((0.1, 0.0))
+        assert info["shield"]["proposed"] == 0
+        assert not info["collision"] or info["shield"]["forced"]
+    assert shield.command_of(2) == pytest.approx([0.0, 0.7330382858376184 / 1.57])
+    with pytest.raises(ValueError, match="invalid"):
+        shield.step(np.array([2.0, 0.0]))
