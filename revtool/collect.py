@@ -16,6 +16,7 @@ and returns a :class:`CollectResult` whose :meth:`~CollectResult.summary` is the
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import time
@@ -411,14 +412,21 @@ def collect(
     temporaries of the others are removed, and KeyboardInterrupt propagates. ``into``: the
     folder the jobs' files are named into (``-o DIR``): it gets revtool's mark, and ``force``
     never replaces a foreign file there. A job's file that is an existing character device
-    or FIFO (``-o /dev/null``) is written through when the collection ends.
+    or FIFO (``-o /dev/null``) is written through when the collection ends. A folder
+    (``into``) also gets ``foxglove-layout.json``, the Foxglove layout for the logs
+    (:mod:`sim_logger.foxglove`).
     """
     from revtool.outputs import Outputs
+    from sim_logger.foxglove import LAYOUT_NAME, layout_bytes
 
     check_executor(executor, scheduler, workers)
     t0 = time.perf_counter()
     paths = [j.path for j in jobs]
-    outs = Outputs("collect", files=[] if into is not None else paths, into={into: paths} if into is not None else None,
+    # A folder of logs gets the Foxglove layout for them beside (sim_logger.foxglove), unless
+    # one is there already (an earlier collect's, or the user's own: never replaced).
+    layout = into / LAYOUT_NAME if into is not None and not os.path.lexists(into / LAYOUT_NAME) else None
+    outs = Outputs("collect", files=[] if into is not None else paths,
+                   into={into: [*paths, *([layout] if layout else [])]} if into is not None else None,
                    inputs=[*inputs, *(j.model for j in jobs)], force=force)
     check_size(jobs, limit=size_limit)
     done: list[dict[str, Any]] = []
@@ -428,6 +436,8 @@ def collect(
         n_workers[0] = n
 
     with outs, _interruptible():
+        if layout is not None:
+            outs.file(layout).write_bytes(layout_bytes())
         staged = {j.path: outs.file(j.path) for j in jobs if outs.writes_through(j.path)}
         parts = {j.path: outs.part(j.path) for j in jobs if j.path not in staged}
         it = (_run_dask(jobs, parts, staged, scheduler or "", force, on_workers) if executor == "dask"

@@ -143,8 +143,10 @@ def test_collect_runs_into_a_directory_with_seed_per_run(cli, tmp_path):
                             "-o", str(tmp_path / "runs"), "--json", "--quiet")
     assert code == 0, err
     names = sorted(p.name for p in (tmp_path / "runs").iterdir())
-    # the runs, and the mark listing them as revtool's own (a foreign file of a run's name is never replaced)
-    assert names == [".revtool-output.json", f"{K}-pairs-s7.mcap", f"{K}-pairs-s8.mcap", f"{K}-pairs-s9.mcap"]
+    # the runs, the Foxglove layout for them, and the mark listing them as revtool's own (a
+    # foreign file of a run's name is never replaced)
+    assert names == [".revtool-output.json", "foxglove-layout.json", f"{K}-pairs-s7.mcap", f"{K}-pairs-s8.mcap",
+                     f"{K}-pairs-s9.mcap"]
     s = json.loads(stdout)
     assert [r["seed"] for r in s["per_run"]] == [7, 8, 9] and s["steps"] == 150
     assert sha(tmp_path / "runs" / f"{K}-pairs-s8.mcap") == run(K, "pairs", 50, 8, tmp_path / "x.mcap").sha256

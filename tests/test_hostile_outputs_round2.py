@@ -269,7 +269,7 @@ def test_collect_into_a_folder_force_keeps_a_foreign_file(cli, tmp_path, monkeyp
     assert not (folder / f"{K}-pairs-s1.mcap").exists()  # checked before any run
     (folder / name).unlink()
     assert cli(*args)[0] == 0
-    assert read_mark(folder)["files"] == [name, f"{K}-pairs-s1.mcap", MARK]
+    assert read_mark(folder)["files"] == ["foxglove-layout.json", name, f"{K}-pairs-s1.mcap", MARK]  # + the layout (issue 30)
     assert cli(*args, "--force")[0] == 0  # its own runs, listed
     _no_leftovers(folder)
 
