@@ -21,7 +21,7 @@ from contextlib import contextmanager
 
 TYPE_CHECKING = False  # not typing's: importing typing costs tens of ms before the handler is in
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Callable, Iterator
     from types import FrameType
     from typing import Any
 
@@ -33,6 +33,7 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 _previous_thread_hook = threading.excepthook
 _stop_requested = [False]  # a stop signal arrived during this command run
+_in_command = [False]  # inside handled(): a command run by the CLI
 
 
 def _quiet_thread_errors(args: Any) -> None:
@@ -62,6 +63,57 @@ def _exit_interrupted(signum: int, frame: FrameType | None) -> None:
     os._exit(EXIT_INTERRUPTED)
 
 
+def _exit_quietly(signum: int, frame: FrameType | None) -> None:
+    os._exit(EXIT_INTERRUPTED)
+
+
+def check_stop() -> None:
+    """Raise KeyboardInterrupt (in the main thread) if a stop signal arrived during this command run.
+
+    The handler raises KeyboardInterrupt where the main thread is; when that is inside a
+    callback from C (pymunk's contact callback, through cffi) the exception is swallowed
+    there, but the flag :func:`stopping` set stays: progress ticks and the output commit
+    call this, so a swallowed interrupt still stops the command, and nothing is committed.
+    Only inside :func:`handled` (a command run): library callers keep Python's semantics.
+    """
+    if _in_command[0] and _stop_requested[0] and threading.current_thread() is threading.main_thread():
+        raise KeyboardInterrupt
+
+
+def exit_on_signal(*, message: bool) -> None:
+    """For the rest of the process, once a command has ended (its exit code known, the
+    interpreter exiting): SIGINT/SIGTERM exit 130 at once, writing ``error: interrupted``
+    when ``message`` (no error line was written yet) — never a death by the signal without a word."""
+    _install(_exit_interrupted if message else _exit_quietly)
+
+
+PAUSE_AT = "REVTOOL_PAUSE_AT"
+"""Environment hook for the interrupt tests: ``REVTOOL_PAUSE_AT=NAME`` with ``REVTOOL_PAUSE_DIR=DIR``
+makes :func:`pause_point` ``NAME`` create ``DIR/NAME`` and wait there up to 30 s for a signal."""
+
+
+def pause_point(name: str) -> None:
+    """A named point of a command run where the interrupt tests send their signal (see :data:`PAUSE_AT`).
+
+    With ``REVTOOL_PAUSE_SWALLOW=1`` an interrupt raised while waiting is swallowed, as a C
+    callback swallows it. Costs one environment lookup when the hook is not set.
+    """
+    if os.environ.get(PAUSE_AT) != name:
+        return
+    import time
+
+    folder = os.environ.get("REVTOOL_PAUSE_DIR", ".")
+    with open(os.path.join(folder, name), "w", encoding="utf-8") as f:
+        f.write(f"{os.getpid()}\n")
+    try:
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and not _stop_requested[0]:  # a held signal ends the wait too
+            time.sleep(0.01)
+    except KeyboardInterrupt:
+        if os.environ.get("REVTOOL_PAUSE_SWALLOW") != "1":
+            raise
+
+
 def _install(handler: Any) -> Handlers:
     if threading.current_thread() is not threading.main_thread():
         return {}
@@ -89,14 +141,24 @@ def install_handlers() -> Handlers:
 
 
 @contextmanager
-def handled() -> Iterator[None]:
-    """:func:`install_handlers` for the duration of a block (one command run)."""
+def handled(*, then_exit: Callable[[], bool] | None = None) -> Iterator[None]:
+    """:func:`install_handlers` for the duration of a block (one command run).
+
+    ``then_exit``: the process ends after the block (the console script): instead of the
+    previous handlers, :func:`exit_on_signal` is put in place, with ``message=then_exit()``,
+    so no signal in between finds Python's default handlers (a death by SIGINT, no line).
+    """
     previous = install_handlers()
     _stop_requested[0] = False
+    _in_command[0] = True
     try:
         yield
     finally:
-        restore(previous)
+        _in_command[0] = False
+        if then_exit is not None:
+            exit_on_signal(message=then_exit())
+        else:
+            restore(previous)
         threading.excepthook = _previous_thread_hook
         _stop_requested[0] = False
 
@@ -106,7 +168,7 @@ def deferred() -> Iterator[None]:
     """Hold SIGINT/SIGTERM back for a short critical section (renaming finished outputs).
 
     A signal that arrives meanwhile is remembered and raised as KeyboardInterrupt when the
-    block ends (unless the block is already failing), so a set of outputs is either all in
+    block ends (also when the block failed: the interrupt replaces its error), so a set of outputs is either all in
     place or all removed, never half-renamed. Python runs signal handlers in the main
     thread whichever thread the signal hits, so swapping the handlers is enough.
     """
@@ -116,11 +178,17 @@ def deferred() -> Iterator[None]:
     pending: list[int] = []
 
     def hold(signum: int, frame: FrameType | None) -> None:
+        stopping()  # known at once (check_stop after the block, a pause point), raised at the end
         pending.append(signum)
 
     old = {sig: signal.signal(sig, hold) for sig in SIGNALS}
     try:
         yield
+    except Exception as err:
+        if pending:  # the interrupt that arrived meanwhile wins over the failure: never lost
+            stopping()
+            raise KeyboardInterrupt from err
+        raise
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -181,5 +249,5 @@ def stop_workers() -> None:
         pass
 
 
-__all__ = ["EXIT_INTERRUPTED", "deferred", "exit_while_importing", "handled", "install_handlers", "restore",
-           "shield_worker_starts", "stop_requested", "stop_workers", "stopping"]
+__all__ = ["EXIT_INTERRUPTED", "PAUSE_AT", "check_stop", "deferred", "exit_on_signal", "exit_while_importing", "handled",
+           "install_handlers", "pause_point", "restore", "shield_worker_starts", "stop_requested", "stop_workers", "stopping"]

@@ -78,7 +78,7 @@ from types import TracebackType
 from typing import Any
 
 from revtool.errors import OutputExistsError, RevtoolError
-from revtool.interrupts import deferred, stop_workers
+from revtool.interrupts import check_stop, deferred, pause_point, stop_workers
 
 # sim_logger.files (the one definition of "no clobber" and of what is written through, shared
 # with the simulator's writer) is imported where it is used: importing the sim_logger package
@@ -620,6 +620,7 @@ class Outputs:
                 self._fail()
             return
         try:
+            check_stop()  # a stop signal swallowed on the way (in a C callback): nothing is committed
             self._write_through()  # not with signals held: a FIFO waits for its reader, Ctrl-C must stop that
         except BaseException:
             with deferred():
@@ -627,9 +628,11 @@ class Outputs:
             raise
         with deferred():
             try:
+                pause_point("commit")
                 self._commit()
             finally:
                 self._cleanup()
+        pause_point("committed")
 
     def _fail(self) -> None:
         """Remove every temporary; the files a writer already put in place (:meth:`part`) are marked."""

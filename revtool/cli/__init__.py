@@ -153,7 +153,11 @@ def _root(
     """
 
 
-_interrupts.restore(_handlers_before_import)
+if not os.path.basename(sys.argv[0] if sys.argv else "").startswith("revtool"):
+    # Imported (tests, a program): give the importer its handlers back. As the console
+    # script, the exit-at-once handlers stay until main() installs its own: a signal between
+    # the import and main() must not find Python's defaults (a traceback, a death by SIGINT).
+    _interrupts.restore(_handlers_before_import)
 
 
 def one_line(message: str) -> str:
@@ -163,7 +167,11 @@ def one_line(message: str) -> str:
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in message)
 
 
+_reported = [False]  # an error line was written during this run
+
+
 def _error(message: str, code: int) -> int:
+    _reported[0] = True
     sys.stderr.write(f"error: {one_line(message)}\n")
     sys.stderr.flush()
     return code
@@ -191,21 +199,43 @@ def _sim_error() -> type[Exception]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return (and, as a script, exit with) the exit code."""
-    args, debug_flag = _split_debug(list(sys.argv[1:] if argv is None else argv))
-    debug = os.environ.get("REVTOOL_DEBUG", "") not in ("", "0") or debug_flag
-    with _interrupts.handled():
-        try:
-            code = _run(args, debug)
-        except KeyboardInterrupt:  # while loading a command's modules, or in an error handler
-            code = _interrupted()
+    _reported[0] = False
+    code = 0
+    # As the console script, from the command's end to the process's (sys.exit, atexit,
+    # finalizers) a signal exits 130 with the one error line, instead of killing the
+    # interpreter without a word (Python's own handlers are never put back).
+    then_exit = (lambda: not _reported[0]) if argv is None else None
+    try:
+        with _interrupts.handled(then_exit=then_exit):
+            try:
+                args, debug_flag = _split_debug(list(sys.argv[1:] if argv is None else argv))
+                debug = os.environ.get("REVTOOL_DEBUG", "") not in ("", "0") or debug_flag
+                code = _run(args, debug)
+                _interrupts.pause_point("finished")
+            except KeyboardInterrupt:  # while loading a command's modules, in an error handler, after the command
+                code = _interrupted()
+    except KeyboardInterrupt:  # as the handlers were put back: the command's own error line stands
+        code = code if _reported[0] else _interrupted()
     if argv is None:
         sys.exit(code)
     return code
 
 
 def _interrupted() -> int:
-    _interrupts.stop_workers()
-    return _error("interrupted", _interrupts.EXIT_INTERRUPTED)
+    """Stop the workers, write ``error: interrupted`` (once), return 130. A second signal
+    meanwhile exits at once, with the line if it was not written yet (a hung worker pool
+    cannot keep the command alive); in-process callers get their handlers back from handled()."""
+    first = not _reported[0]
+    _interrupts.exit_on_signal(message=first)
+    try:
+        _interrupts.stop_workers()
+    finally:
+        if first:
+            sys.stderr.write("error: interrupted\n")
+            sys.stderr.flush()
+        _reported[0] = True
+        _interrupts.exit_on_signal(message=False)
+    return _interrupts.EXIT_INTERRUPTED
 
 
 def _run(args: list[str], debug: bool) -> int:
@@ -214,6 +244,8 @@ def _run(args: list[str], debug: bool) -> int:
             result = app(args=args, prog_name="revtool", standalone_mode=False)
         code = int(result) if isinstance(result, int) else 0
         if code == 130:  # typer turns Ctrl-C / SIGTERM (KeyboardInterrupt) into a silent exit 130
+            code = _interrupted()
+        elif _interrupts.stop_requested() and not _reported[0]:  # swallowed on the way (a C callback)
             code = _interrupted()
     except typer.Exit as exc:
         code = exc.exit_code

@@ -206,9 +206,23 @@ def info(message: str, *, quiet: bool) -> None:
 
 @contextlib.contextmanager
 def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> Iterator[ProgressCallback]:
-    """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr."""
+    """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr.
+
+    Each tick also stops the command if a stop signal was swallowed on the way (inside a C
+    callback: :func:`revtool.interrupts.check_stop`), bar or no bar.
+    """
+    from revtool.interrupts import check_stop, pause_point
+
+    def ticked(update: ProgressCallback) -> ProgressCallback:
+        def tick(done: int, tot: int) -> None:
+            pause_point("progress")
+            check_stop()
+            update(done, tot)
+
+        return tick
+
     if quiet or (not err_console.is_terminal and not _force_progress()):
-        yield lambda done, tot: None
+        yield ticked(lambda done, tot: None)
         return
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=err_console, transient=True) as bar:
@@ -217,7 +231,7 @@ def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> 
         def update(done: int, tot: int) -> None:
             bar.update(task, completed=done, total=tot)
 
-        yield update
+        yield ticked(update)
 
 
 @contextlib.contextmanager
