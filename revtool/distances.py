@@ -113,24 +113,64 @@ class Distance:
     def of_differences(self, diff: np.ndarray) -> np.ndarray:
         """(P,) distances from (P, D) element-wise differences (overwritten): the canonical sum.
 
-        ``rowwise(a, b)`` is ``of_differences(a - b)``, bit for bit.
+        ``rowwise(a, b)`` is ``of_differences(a - b)``, bit for bit. A sum beyond the float
+        range is ``inf`` (no RuntimeWarning).
         """
-        if diff.shape[1] > ROW_MAJOR_CHANNELS:
-            return self._reduce_rows(np.ascontiguousarray(diff))
-        return self._reduce(np.ascontiguousarray(diff.T))
+        with np.errstate(over="ignore", invalid="ignore"):
+            if diff.shape[1] > ROW_MAJOR_CHANNELS:
+                return self._reduce_rows(np.ascontiguousarray(diff))
+            return self._reduce(np.ascontiguousarray(diff.T))
 
     def to_point(self, memory: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Distances d(memory[j], q) for every row j of ``memory`` (M, D)."""
         q = np.asarray(q, dtype=np.float64)
-        if memory.shape[1] > ROW_MAJOR_CHANNELS:
-            return self._reduce_rows(np.subtract(memory, q[None, :], order="C"))
-        return self._reduce(np.subtract(memory.T, q[:, None], order="C"))
+        with np.errstate(over="ignore", invalid="ignore"):
+            if memory.shape[1] > ROW_MAJOR_CHANNELS:
+                d = self._reduce_rows(np.subtract(memory, q[None, :], order="C"))
+            else:
+                d = self._reduce(np.subtract(memory.T, q[:, None], order="C"))
+        return self._rescued(d, lambda i: memory[i], lambda i: np.broadcast_to(q, (len(i), len(q))))
 
     def rowwise(self, memory_rows: np.ndarray, query_rows: np.ndarray) -> np.ndarray:
         """Distances d(memory_rows[p], query_rows[p]) for p = 0..P-1 (both (P, D))."""
-        if memory_rows.shape[1] > ROW_MAJOR_CHANNELS:
-            return self._reduce_rows(np.subtract(memory_rows, query_rows, order="C"))
-        return self._reduce(np.subtract(memory_rows.T, query_rows.T, order="C"))
+        with np.errstate(over="ignore", invalid="ignore"):
+            if memory_rows.shape[1] > ROW_MAJOR_CHANNELS:
+                d = self._reduce_rows(np.subtract(memory_rows, query_rows, order="C"))
+            else:
+                d = self._reduce(np.subtract(memory_rows.T, query_rows.T, order="C"))
+        return self._rescued(d, lambda i: memory_rows[i], lambda i: query_rows[i])
+
+    def _rescued(self, d: np.ndarray, rows_a: Callable[[np.ndarray], np.ndarray],
+                 rows_b: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """``d`` with the pairs whose canonical sum overflowed recomputed without overflow.
+
+        States beyond about 1e150 (only a caller's arrays, never a log's: readings x scale
+        stay below 1e45) square to inf; the Euclidean distances of such pairs are computed
+        on the rows scaled by a power of two (exact) and scaled back: a representable
+        distance is returned as such, a larger one is ``inf``, as the squared ones are. Pairs
+        that did not overflow keep their canonical bits; a row holding NaN gives NaN as before.
+        """
+        bad = ~np.isfinite(d)
+        if not bad.any() or self.name not in ("euclidean", "scaled"):
+            return d
+        idx = np.flatnonzero(bad)
+        xa = np.asarray(rows_a(idx), dtype=np.float64)
+        xb = np.asarray(rows_b(idx), dtype=np.float64)
+        ok = np.isfinite(xa).all(axis=1) & np.isfinite(xb).all(axis=1)
+        if not ok.any():
+            return d
+        xa, xb, idx = xa[ok], xb[ok], idx[ok]
+        w = self.weights if self.weights is not None else np.ones(xa.shape[1])
+        # 2**e above every |x| * max(w, 1) of the row: after ldexp(x, -e) each weighted
+        # difference is below 2 in magnitude (ldexp is exact and never forms 2**-e itself).
+        e = (np.frexp(np.maximum(np.abs(xa).max(axis=1), np.abs(xb).max(axis=1)))[1]
+             + int(np.frexp(max(float(w.max()), 1.0))[1]))[:, None]
+        diff = (np.ldexp(xa, -e) - np.ldexp(xb, -e)) * w[None, :]
+        with np.errstate(over="ignore"):
+            out = np.ldexp(np.sqrt(np.einsum("ij,ij->i", diff, diff)), e[:, 0])
+        d = d.copy()
+        d[idx] = out
+        return d
 
     def gathered(self, memory: np.ndarray, memory_t: np.ndarray | None, mem_idx: np.ndarray, queries: np.ndarray,
                  q_idx: np.ndarray) -> np.ndarray:
@@ -138,19 +178,21 @@ class Distance:
 
         ``memory_t`` is ``memory.T`` made C-contiguous (needed for few channels).
         """
-        if memory.shape[1] > ROW_MAJOR_CHANNELS:
-            # in cache-sized pieces: fresh multi-100-MB temporaries cost more in page faults
-            out = np.empty(len(mem_idx))
-            step = max(1, (1 << 17) // memory.shape[1])
-            for a in range(0, len(mem_idx), step):
-                diff = memory[mem_idx[a : a + step]]
-                diff -= queries[q_idx[a : a + step]]
-                out[a : a + step] = self._reduce_rows(diff)
-            return out
-        assert memory_t is not None
-        diff_t = memory_t[:, mem_idx]
-        diff_t -= np.ascontiguousarray(queries.T)[:, q_idx]
-        return self._reduce(diff_t)
+        with np.errstate(over="ignore", invalid="ignore"):
+            if memory.shape[1] > ROW_MAJOR_CHANNELS:
+                # in cache-sized pieces: fresh multi-100-MB temporaries cost more in page faults
+                out = np.empty(len(mem_idx))
+                step = max(1, (1 << 17) // memory.shape[1])
+                for a in range(0, len(mem_idx), step):
+                    diff = memory[mem_idx[a : a + step]]
+                    diff -= queries[q_idx[a : a + step]]
+                    out[a : a + step] = self._reduce_rows(diff)
+            else:
+                assert memory_t is not None
+                diff_t = memory_t[:, mem_idx]
+                diff_t -= np.ascontiguousarray(queries.T)[:, q_idx]
+                out = self._reduce(diff_t)
+        return self._rescued(out, lambda i: memory[mem_idx[i]], lambda i: queries[q_idx[i]])
 
     # -- screening support ---------------------------------------------------------------
     @property

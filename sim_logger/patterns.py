@@ -324,6 +324,10 @@ def make_pattern(name: str, scenario: Scenario, rng: np.random.Generator, *,
     if name == "model-pairs":
         return ModelPairs(scenario, rng, model)
     if name == "continuous":
+        from sim_logger.scenario import check_physics_steps
+
+        check_physics_steps(scenario.robot, scenario.physics, [("patterns.continuous (trans_max, rot_max)",
+                                                                 *scenario.continuous)], f"{scenario.source or scenario.id}: ")
         return Continuous(scenario, rng)
     raise PatternError(f"unknown pattern {name!r} (valid: {', '.join(PATTERNS)})")
 

@@ -254,12 +254,16 @@ Offset = Annotated[float, Field(ge=0, le=MAX_LENGTH)]
 Angle = Annotated[float, Field(ge=-3600.0, le=3600.0)]  # degrees
 XY = Annotated[list[Coord], Field(min_length=2, max_length=2)]
 Polygon = Annotated[list[XY], Field(min_length=3)]
+# Bodies the physics can integrate: a radius or mass so small that the moment of inertia
+# (m r^2 / 2) underflows to 0 makes pymunk refuse the body (an AssertionError, not a message).
+BodySize = Annotated[float, Field(ge=1e-3, le=MAX_LENGTH)]  # m
+BodyMass = Annotated[float, Field(ge=1e-6, le=1e6)]  # kg
 
 
 class RobotTable(Table):
     name: str = "robot"
-    radius: Length
-    mass: Annotated[float, Field(gt=0, le=1e6)]
+    radius: BodySize
+    mass: BodyMass
     max_speed: Annotated[float, Field(gt=0, le=100.0)]
     max_turn_rate: Annotated[float, Field(gt=0, le=100.0)]
     compartment: Polygon | None = None
@@ -299,8 +303,8 @@ class ObstacleTable(Table):
 class ObjectTable(Table):
     x: Coord
     y: Coord
-    radius: Length = 0.15
-    mass: Annotated[float, Field(gt=0, le=1e6)] = 3.0
+    radius: BodySize = 0.15
+    mass: BodyMass = 3.0
     friction_coefficient: Annotated[float, Field(ge=0, le=100.0)] = 0.4
 
 
@@ -415,14 +419,13 @@ MAX_PHYSICS_STEPS = 10_000
 of simulating for hours without a word (about 20 µs a step: 10 000 steps take a fraction of a second)."""
 
 
-def _check_physics_steps(robot: RobotSpec, actions: Sequence[ActionSpec], physics: PhysicsSpec,
-                         continuous: tuple[float, float], w: str) -> None:
-    """Refuse a scenario whose longest action could take more than :data:`MAX_PHYSICS_STEPS`
+def check_physics_steps(robot: RobotSpec, physics: PhysicsSpec, moves: Sequence[tuple[str, float, float]],
+                        w: str) -> None:
+    """Refuse motions ``(what, trans m, rot rad)`` that could take more than :data:`MAX_PHYSICS_STEPS`
     physics steps: the timeout of each phase of ``World.execute`` (``timeout_factor`` times
-    ``|target| / (speed * dt)``), for every action and the continuous pattern's largest one."""
+    ``|target| / (speed * dt)``). A scenario's actions are checked when it is read, the
+    continuous pattern's largest motion when that pattern is made."""
     dt, factor = physics.dt, physics.timeout_factor
-    moves = [(f"action {a.name!r}", a.trans, a.rot) for a in actions]
-    moves.append(("patterns.continuous (trans_max, rot_max)", continuous[0], continuous[1]))
     for what, trans, rot in moves:
         steps = sum(factor * abs(target) / (vmax * dt) for target, vmax in ((trans, robot.max_speed), (rot, robot.max_turn_rate))
                     if target != 0.0)
@@ -516,7 +519,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
                           stall_fraction=ph.stall_fraction, stall_steps=ph.stall_steps, timeout_factor=ph.timeout_factor)
     area = None if f.area is None else AreaSpec(f.area.x, f.area.y, f.area.width, f.area.height, f.area.cell)
     cont = f.patterns.continuous
-    _check_physics_steps(robot, actions, physics, (cont.trans_max, cont.rot_max), w)
+    check_physics_steps(robot, physics, [(f"action {a.name!r}", a.trans, a.rot) for a in actions], w)
     return Scenario(
         id=f.id, description=f.description, robot=robot, start=start, sensors=sensors, interior=interior,
         wall_thickness=f.room.wall_thickness, obstacles=tuple(obstacles), object=obj, actions=tuple(actions),
@@ -568,6 +571,7 @@ __all__ = [
     "RobotSpec",
     "Scenario",
     "SensorSpec",
+    "check_physics_steps",
     "list_scenarios",
     "load_scenario",
     "parse_scenario",

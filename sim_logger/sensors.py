@@ -23,7 +23,21 @@ import math
 import numpy as np
 import pymunk
 
+from sim_logger.errors import SimError
 from sim_logger.scenario import Scenario
+
+MAX_COORD = 1e6
+"""m: the largest |x|, |y| a pose or circle may have in a ray cast (100 x a scenario's bound)."""
+
+
+def _check_pose(x: float, y: float, yaw: float, circle: tuple[float, float, float] | None) -> None:
+    ok = abs(x) <= MAX_COORD and abs(y) <= MAX_COORD and math.isfinite(yaw)  # NaN fails the comparisons
+    if circle is not None:
+        ok = ok and abs(circle[0]) <= MAX_COORD and abs(circle[1]) <= MAX_COORD and 0.0 <= circle[2] <= MAX_COORD
+    if not ok:
+        raise SimError(f"ray cast from pose ({x:.6g}, {y:.6g}, {yaw:.6g})"
+                       + (f" with the object at ({circle[0]:.6g}, {circle[1]:.6g}, r {circle[2]:.6g})" if circle else "")
+                       + f": outside the simulated world (|x|, |y| <= {MAX_COORD:g} m, finite)")
 
 
 def _segments(scenario: Scenario) -> np.ndarray:
@@ -61,7 +75,13 @@ class RayCaster:
 
     def cast(self, x: float, y: float, yaw: float, extra_circle: tuple[float, float, float] | None = None,
              rng: np.random.Generator | None = None, range_std: float = 0.0) -> np.ndarray:
-        """Readings (REP 117) of all beams from pose ``(x, y, yaw)``, with optional sensing noise."""
+        """Readings (REP 117) of all beams from pose ``(x, y, yaw)``, with optional sensing noise.
+
+        The pose and the circle must be finite and within :data:`MAX_COORD` of the origin (a
+        scenario's coordinates are within 1e4 m): anything else is a :class:`SimError`, not
+        readings computed from overflowed products.
+        """
+        _check_pose(x, y, yaw, extra_circle)
         if self.scalar:
             return self._ranges_scalar(self.distances_scalar(x, y, yaw, extra_circle), rng, range_std)
         else:
@@ -218,4 +238,4 @@ def scan_pymunk(space: pymunk.Space, scenario: Scenario, x: float, y: float, yaw
     return out
 
 
-__all__ = ["RayCaster", "scan_pymunk"]
+__all__ = ["MAX_COORD", "RayCaster", "scan_pymunk"]

@@ -98,17 +98,22 @@ def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG
             continue
         n_take = min(len(idx) - 1, max(1, round(sample * len(idx) / len(rev))))
         pos = np.sort(rng.choice(np.arange(1, len(idx)), size=n_take, replace=False))
-        xs = dist.transform(rev.s_init[idx])
-        if dist.minkowski_p == 2:  # Gram blocks of 256 samples against their prefix (BLAS-3)
-            sq = np.einsum("ij,ij->i", xs, xs)
-            for b in range(0, len(pos), 256):
-                pb = pos[b : b + 256]
-                g = sq[None, : pb[-1]] + sq[pb][:, None] - 2.0 * (xs[pb] @ xs[: pb[-1]].T)
-                g[np.arange(pb[-1])[None, :] >= pb[:, None]] = np.inf
-                out.extend(float(dist.from_norm(np.sqrt(max(v, 0.0)))) for v in g.min(axis=1))
-        else:
-            for p in pos:
-                out.append(float(dist.from_norm(np.abs(xs[:p] - xs[p]).sum(axis=1).min())))
+        with np.errstate(over="ignore", invalid="ignore"):  # states beyond ~1e150 (a caller's arrays): see below
+            xs = dist.transform(rev.s_init[idx])
+            if dist.minkowski_p == 2:  # Gram blocks of 256 samples against their prefix (BLAS-3)
+                sq = np.einsum("ij,ij->i", xs, xs)
+                for b in range(0, len(pos), 256):
+                    pb = pos[b : b + 256]
+                    g = sq[None, : pb[-1]] + sq[pb][:, None] - 2.0 * (xs[pb] @ xs[: pb[-1]].T)
+                    g[np.arange(pb[-1])[None, :] >= pb[:, None]] = np.inf
+                    for p, v in zip(pb, g.min(axis=1), strict=True):
+                        if np.isfinite(v):
+                            out.append(float(dist.from_norm(np.sqrt(max(v, 0.0)))))
+                        else:  # the Gram form overflowed: the exact distances (overflow-free)
+                            out.append(float(dist.to_point(rev.s_init[idx[:p]], rev.s_init[idx[p]]).min()))
+            else:
+                for p in pos:
+                    out.append(float(dist.from_norm(np.abs(xs[:p] - xs[p]).sum(axis=1).min())))
     return np.asarray(out)
 
 
@@ -117,7 +122,10 @@ def auto_eps_orig(rev: Reversibilities, dist: Distance, quantile: float = EPS_OR
     if len(nn) == 0:
         raise ModelError(f"cannot choose eps_orig automatically: no action has two reversibilities ({len(rev)} in all); "
                          "give --eps-orig X (a distance in the units of --distance)")
-    eps = float(np.quantile(nn, quantile))
+    with np.errstate(invalid="ignore"):  # interpolating between two inf distances (beyond the float range)
+        eps = float(np.quantile(nn, quantile))
+    if np.isnan(eps):
+        eps = float(np.quantile(nn, quantile, method="higher"))
     if eps <= 0:  # exact repeats: any positive radius selects them
         pos = nn[nn > 0]
         eps = float(pos.min()) if len(pos) else 1.0
@@ -135,12 +143,15 @@ def noise_weights(rev: Reversibilities) -> tuple[np.ndarray, dict[str, Any]]:
     """
     if len(rev) == 0:
         raise ModelError("cannot estimate channel noise: no reversibilities")
-    diff = rev.s_final - rev.s_init
-    mad = 1.4826 * np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
-    spread = rev.s_init.max(axis=0) - rev.s_init.min(axis=0)
-    sigma = np.maximum(mad, 1e-3 * spread)
+    with np.errstate(over="ignore", invalid="ignore"):  # readings beyond ~1e307 (a caller's arrays)
+        diff = rev.s_final - rev.s_init
+        mad = 1.4826 * np.median(np.abs(diff - np.median(diff, axis=0)), axis=0)
+        spread = rev.s_init.max(axis=0) - rev.s_init.min(axis=0)
+    # sigma at least the smallest normal float: 1/sigma stays finite (a subnormal would overflow)
+    sigma = np.maximum(np.maximum(mad, 1e-3 * spread), np.finfo(np.float64).tiny)
+    sigma[~np.isfinite(sigma)] = np.finfo(np.float64).max
     dropped = spread <= 0
-    w = np.where(dropped, 0.0, 1.0 / np.where(sigma > 0, sigma, 1.0))
+    w = np.where(dropped, 0.0, 1.0 / sigma)
     if not np.any(w > 0):
         if len(rev) == 1:  # one reversibility: no spread to measure, not a constant log
             raise ModelError("noise-aware predictor: only 1 reversibility in the log; estimating the channels' noise "

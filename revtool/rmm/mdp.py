@@ -338,7 +338,7 @@ class RMM:
             for what, (x, y) in (("robot", s.pose[:2]), ("object", s.object)):
                 if not (r.xmin <= x <= r.xmax and r.ymin <= y <= r.ymax):
                     raise ModelError(
-                        f"{what} at ({x:.3f}, {y:.3f}) is outside the RMM grid "
+                        f"{what} at ({x:.6g}, {y:.6g}) is outside the RMM grid "
                         f"[{r.xmin}, {r.xmax}] x [{r.ymin}, {r.ymax}] m"
                     )
         return s

@@ -42,6 +42,7 @@ from revtool.steptable import ActionSet
 
 KIND = "cycle-table"
 DEFAULT_GRID = 0.03
+MIN_GRID, MAX_GRID = 0.001, 1.0  # m: the grid spacings a table may be built on (`revtool cycles --grid`)
 
 
 @dataclass(frozen=True)
@@ -168,8 +169,8 @@ class CycleTable:
         limit: int | None = None,
     ) -> CycleTable:
         """Search every analyzed point (``limit``: only the first N canonical problems, a quick preview)."""
-        if not 0 < grid < math.inf:
-            raise ModelError(f"grid must be a finite number > 0, got {grid}")
+        if not MIN_GRID <= grid <= MAX_GRID:  # NaN and inf fail too (NaN indices); finer: billions of points
+            raise ModelError(f"grid must be in [{MIN_GRID}, {MAX_GRID}] m, got {grid}")
         t0 = time.perf_counter()
         CycleSearch(model.action_set, r_robot=model.robot_radius, r_object=model.object_radius, max_len=1,
                     cell=cell, sector=2.0 * math.pi / sectors)  # validates the lattice early
