@@ -30,10 +30,12 @@ def test_runtime_imports_numpy_only():
     assert heavy == "[" and "revtool.runtime" in mine
     # The runtime reads files with the one verified reader (modelfile + modelkinds), the
     # one distance module and answers with the one assessment record (revtool.assessment),
-    # which import only numpy and the standard library.
+    # which import only numpy and the standard library; it assesses with the one assessment
+    # core (revtool.assess_core) that ReversibilityModel, the online learner and the estimator use.
     assert "revtool.reversibility" not in mine and "revtool.steptable" not in mine
     assert set(eval("[" + mine)) <= {"revtool", "revtool._version", "revtool.errors", "revtool.modelfile",
-                                     "revtool.modelkinds", "revtool.distances", "revtool.assessment", "revtool.runtime"}
+                                     "revtool.modelkinds", "revtool.distances", "revtool.assessment", "revtool.runtime",
+                                     "revtool.assess_core", "revtool.digests"}
 
 
 @pytest.fixture(scope="module")

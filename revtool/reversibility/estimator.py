@@ -70,7 +70,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from revtool.distances import Distance
 from revtool.errors import RevtoolError
-from revtool.reversibility.fast import fast_assess
+from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities, extract
 from revtool.reversibility.params import ReversibilityParams, resolve
 from revtool.steptable import StepTable
@@ -226,8 +226,8 @@ class ReversibilityEstimator(ClassifierMixin, BaseEstimator):  # type: ignore[mi
         q = S[:, : self.n_channels_] if self.n_channels_ else np.zeros((len(S), 1))
         r = self.resolved_
         assert r is not None  # set by fit (check_is_fitted above)
-        v, pred, _, _, _ = fast_assess(self.memory_, q, a, np.full(len(q), FAR_FUTURE, dtype=np.int64), r.dist,
-                                       r.eps_orig, r.eps_rev, r.power, k=int(self.k))
+        # the one engine path of the model (revtool.reversibility.engine, the fast exact pass of params_.method)
+        v, pred, _, _, _ = run_engine(self.memory_, q, a, np.full(len(q), FAR_FUTURE, dtype=np.int64), r, self.params_)
         return v, pred
 
     def predict(self, X: Any) -> np.ndarray:

@@ -16,47 +16,16 @@ from collections.abc import Callable
 
 import numpy as np
 
+from revtool.assess_core import decide, rank_weights, select_vrev, weighted_vrev
 from revtool.distances import Distance
 from revtool.reversibility.memory import AssessmentMemory
 
 
-def rank_weights(n: int, power: float = 3.0) -> np.ndarray:
-    """Weights 1/i^power for ranks i = 1..n (Fig. 4.3: 1, 1/8, 1/27, ...).
-
-    >>> rank_weights(3).round(4).tolist()  # Fig. 4.3: 1, 1/8, 1/27
-    [1.0, 0.125, 0.037]
-    """
-    return np.arange(1, n + 1, dtype=np.float64) ** -float(power)
-
-
-def weighted_vrev(d_rev_ranked: np.ndarray, power: float = 3.0) -> float:
-    """``v_rev`` of reversibilities already in rank order — the one canonical formula.
-
-    Every exact ``v_rev`` in revtool is computed by this function on a fresh contiguous
-    array, so the naive and fast paths give bit-identical values when both are exact.
-
-    >>> import numpy as np
-    >>> round(weighted_vrev(np.array([1.0, 5.0, 9.0])), 4)  # nearest reversibility weighs most
-    1.6853
-    """
-    d = np.ascontiguousarray(d_rev_ranked, dtype=np.float64)
-    w = rank_weights(len(d), power)
-    return float(np.sum(w * d) / np.sum(w))
-
-
 def assess_one(memory: AssessmentMemory, state: np.ndarray, action: int, t: int, dist: Distance, eps_orig: float,
                power: float = 3.0) -> tuple[float, int]:
-    """``(v_rev, n_selected)`` for one query; ``v_rev`` is NaN when nothing is selected."""
-    idx = np.flatnonzero((memory.a_fwd == action) & (memory.available_from <= t))
-    if len(idx) == 0:
-        return float("nan"), 0
-    d = dist.to_point(memory.s_init[idx], state)
-    keep = d < eps_orig
-    idx, d = idx[keep], d[keep]
-    if len(idx) == 0:
-        return float("nan"), 0
-    order = np.argsort(d, kind="stable")  # ties keep memory order
-    return weighted_vrev(memory.d_rev[idx[order]], power), len(idx)
+    """``(v_rev, n_selected)`` for one query (:func:`revtool.assess_core.select_vrev`); NaN when nothing is selected."""
+    return select_vrev(memory.s_init, memory.a_fwd, memory.d_rev, dist, state, action, eps_orig, power,
+                       available_from=memory.available_from, t=t)
 
 
 def naive_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, dist: Distance,
@@ -72,13 +41,6 @@ def naive_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarr
         if on_progress is not None and (j % 1000 == 0 or j == n - 1):
             on_progress(j + 1, n)
     return v, decide(v, eps_rev), nsel
-
-
-def decide(v_rev: np.ndarray, eps_rev: float) -> np.ndarray:
-    """Prediction codes: -1 none (NaN), 1 irreversible (v_rev > ε_rev), 0 reversible."""
-    pred = np.where(v_rev > eps_rev, 1, 0).astype(np.int8)
-    pred[np.isnan(v_rev)] = -1
-    return pred
 
 
 __all__ = ["assess_one", "decide", "naive_assess", "rank_weights", "weighted_vrev"]
