@@ -34,9 +34,19 @@ from revtool.errors import ModelError, ModelFileError
 REVERSIBILITY = "reversibility"
 QTABLE = "qtable"
 CYCLE_TABLE = "cycle-table"
-REVERSIBILITY_MODEL_VERSION = 1
-PREDICTORS = ("faithful", "noise-aware", "relevance")  # revtool.reversibility.params.PREDICTORS (a test checks)
-ENGINES = ("fast", "naive")  # revtool.reversibility.params.ENGINES (a test checks)
+REVERSIBILITY_MODEL_VERSION = 2
+"""History: 1 — one ε_orig and one ε_rev (``thresholds.*.value``); 2 — the per-action predictors:
+``thresholds.per_action`` (one ε_orig/ε_rev per action id). Version-1 files load unchanged."""
+PER_ACTION_PREDICTORS = {"per-action-thresholds": "global", "per-action-robust": "robust"}
+"""Predictors with per-action thresholds -> their rule for an action whose d_rev has one mode
+(revtool.reversibility.per_action.UNIMODAL_RULES)."""
+PREDICTORS = ("faithful", "noise-aware", "relevance", *PER_ACTION_PREDICTORS)
+"""The one list of predictors (revtool.reversibility.params re-exports it; learn --predictor's Literal is checked)."""
+RECOMMENDED_PREDICTOR = "per-action-robust"
+"""The recommended assessor (docs/evaluate.md, "Recommended assessor"): ``learn --predictor`` of it,
+``evaluate --methods`` of the same name."""
+ENGINES = ("fast", "naive")
+"""How ``v_rev`` is computed (``ReversibilityParams.method``): the fast exact pass or the naive reference."""
 MIN_SCALE, MAX_SCALE = 1e-6, 1e6  # revtool.logs.topicmap's state-scale range (a test checks)
 MAX_DISTANCE = 1e300
 """The largest distance a model's states may reach: states beyond it (1e308, ...) are refused
@@ -279,10 +289,41 @@ class ReversibilityContent:
     step: np.ndarray
     d_rev: np.ndarray  # (M,) float64: d(s_final, s_init) recomputed; the stored one agrees with it
     weights: np.ndarray  # (D,) float64
+    # the per-action predictors (model version 2): (n_actions,) float64 by action id; None: one pair for all
+    eps_orig_per_action: np.ndarray | None = None
+    eps_rev_per_action: np.ndarray | None = None
 
     @property
     def distance(self) -> str:
         return self.dist.name
+
+
+def _per_action_thresholds(f: Fields, th: Fields, predictor: str, version: int, names: tuple[str, ...],
+                           params: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    """``thresholds.per_action.<action>.eps_orig/eps_rev.value`` of a per-action predictor's model
+    (version 2), as two (n_actions,) arrays by action id; None for the other predictors (which
+    must not carry them)."""
+    if predictor not in PER_ACTION_PREDICTORS:
+        if th.has("per_action"):
+            raise th.error("per_action", f"per-action thresholds in a {predictor!r} model (only "
+                                         f"{', '.join(PER_ACTION_PREDICTORS)} use them)")
+        return None
+    if version < 2:
+        raise f.error("predictor", f"{predictor!r} needs model_version 2 (per-action thresholds), the file says {version}")
+    for key in ("eps_orig", "eps_rev"):
+        if params[key] != "auto":
+            raise f.error(f"params.{key}", f"{params[key]!r}: predictor {predictor!r} chooses its thresholds per "
+                                           "action ('auto')")
+    pa = th.sub("per_action")
+    extra = sorted(set(pa.doc) - set(names))
+    if extra:
+        raise pa.error("", f"names action(s) {extra} outside the model's actions ({', '.join(names)})")
+    out = np.zeros((2, len(names)), dtype=np.float64)
+    for i, name in enumerate(names):
+        one = pa.sub(name)
+        for j, key in enumerate(("eps_orig", "eps_rev")):
+            out[j, i] = one.sub(key).number("value", minimum=0.0)
+    return out[0], out[1]
 
 
 def check_reversibility(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> None:
@@ -336,7 +377,8 @@ def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.n
     if "predictor" in f.doc and "predictor" in given:
         derived["predictor"] = (predictor, params["predictor"])
     if "distance" in given:
-        derived["distance"] = (distance, params["distance"] if predictor == "faithful" else "scaled")
+        own = predictor == "faithful" or predictor in PER_ACTION_PREDICTORS  # the others learn a scaled distance
+        derived["distance"] = (distance, params["distance"] if own else "scaled")
     if "power" in given:
         derived["power"] = (power, float(params["power"]))
     for key in ("eps_orig", "eps_rev"):
@@ -345,6 +387,7 @@ def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.n
     for key, (stored, want) in derived.items():
         if stored != want:
             raise f.error(key, f"{stored!r} contradicts params ({want!r}), from which it is derived")
+    per_action = _per_action_thresholds(f, th, predictor, version, names, params)
     s = array(arrays, "s_init", source, kinds="f", shape=(None, d), finite=True)
     assert s is not None
     m = s.shape[0]
@@ -381,6 +424,7 @@ def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.n
         source=source, manifest=dict(manifest), params=params, names=names,
         reverse_ids=np.asarray(reverse_ids, dtype=np.int64), channels=tuple(channels), dist=dist,
         eps_orig=eps["eps_orig"], eps_rev=eps["eps_rev"], power=power, scale=scale,
+        eps_orig_per_action=per_action[0] if per_action else None, eps_rev_per_action=per_action[1] if per_action else None,
         s_init=s_init, s_interim=s_interim, s_final=s_final, a_fwd=np.asarray(a_fwd, dtype=np.int64),
         a_rev=np.asarray(a_rev, dtype=np.int64), step=np.asarray(step, dtype=np.int64), d_rev=d_rev, weights=w,
     )
@@ -459,6 +503,7 @@ def validate(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], sour
     return str(got)
 
 
-__all__ = ["CYCLE_TABLE", "QTABLE", "REVERSIBILITY", "REVERSIBILITY_PARAMS", "VALIDATORS", "Fields", "Param",
+__all__ = ["CYCLE_TABLE", "ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "QTABLE", "RECOMMENDED_PREDICTOR",
+           "REVERSIBILITY", "REVERSIBILITY_PARAMS", "VALIDATORS", "Fields", "Param",
            "ReversibilityContent", "array", "check_cycle_table", "check_params", "check_qtable", "check_reversibility",
            "reversibility_content", "validate"]

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from revtool import assess_core as core
 from revtool import modelfile, modelkinds
 from revtool.assessment import Assessments, ModelFreeAssessment
 from revtool.errors import ModelError, ModelFileError
@@ -40,6 +41,18 @@ EXPORT_FORMAT = "revtool-export"
 EXPORT_VERSION = 2
 MODEL_FORMAT = modelfile.FORMAT_NAME
 MANIFEST_ARRAY = "__manifest__"
+AVAILABLE_LAG = 3
+"""A reversibility of rows (k, k+1) is usable from row k + 3 (revtool.reversibility.memory.AVAILABLE_LAG; a test checks)."""
+UNIT_NAMES = {1.0: "m", 100.0: "cm", 1000.0: "mm"}
+
+
+def units_of(scale: float) -> str:
+    """Units of states read as metres x ``scale``.
+
+    >>> units_of(1000.0), units_of(1.0), units_of(50.0)
+    ('mm', 'm', 'm x 50')
+    """
+    return UNIT_NAMES.get(float(scale), f"m x {float(scale):g}")
 
 
 def content_sha256(manifest: Any, arrays: dict[str, np.ndarray]) -> str:
@@ -250,14 +263,32 @@ class RuntimeModel:
         self.reverse_ids = c.reverse_ids
         self.eps_orig = c.eps_orig
         self.eps_rev = c.eps_rev
+        # per-action thresholds (the per-action predictors, model version 2), by action id; None: one pair
+        self.eps_orig_per_action = c.eps_orig_per_action
+        self.eps_rev_per_action = c.eps_rev_per_action
+        self.predictor = str(c.params["predictor"]) if "predictor" not in c.manifest else str(c.manifest["predictor"])
         self.power = c.power
         self.distance = c.distance
         self.channels = c.channels
+        self.scale = c.scale
         self.s_init = c.s_init
         self.a_fwd = c.a_fwd
         self.d_rev = c.d_rev
         self.weights = c.dist.weights
         self.dist = c.dist
+        self.available_from = np.zeros(len(self.a_fwd), dtype=np.int64)
+        self.time = 0  # rows observed (observe) = the row of the next step
+        self._last: tuple[np.ndarray, int, np.ndarray, int] | None = None
+
+    @property
+    def units(self) -> str:
+        """The states' units: readings = metres x :attr:`scale` (``"m"``, ``"cm"``, ``"mm"``, else
+        ``"m x SCALE"``); a robot checks them against its own sensor readings."""
+        return units_of(self.scale)
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
 
     def _distances(self, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
         return self.dist.to_point(self.s_init[idx], q)
@@ -266,35 +297,25 @@ class RuntimeModel:
     def action_names(self) -> tuple[str, ...]:
         return self.names
 
+    def eps_orig_of(self, action: str | int) -> float:
+        """ε_orig of ``action`` (its own for a per-action model)."""
+        return core.threshold_of(self.eps_orig_per_action, self.eps_orig, self._action_id(action))
+
+    def eps_rev_of(self, action: str | int) -> float:
+        """ε_rev of ``action`` (its own for a per-action model)."""
+        return core.threshold_of(self.eps_rev_per_action, self.eps_rev, self._action_id(action))
+
     def _action_id(self, action: str | int) -> int:
-        if isinstance(action, str):
-            if action not in self.names:
-                raise ModelError(f"unknown action {action!r} (actions: {', '.join(self.names)})")
-            return self.names.index(action)
-        a = int(action)
-        if not 0 <= a < len(self.names):
-            raise ModelError(f"action id {a} outside 0..{len(self.names) - 1}")
-        return a
+        return core.action_id(self.names, action)
 
     def _state(self, state: Any) -> np.ndarray:
-        q = np.asarray(state, dtype=np.float64).reshape(-1)
-        if q.shape != (len(self.channels),):
-            raise ModelError(f"state has {q.size} channel(s), the model expects {len(self.channels)}")
-        if not np.all(np.isfinite(q)):
-            raise ModelError("state contains NaN/inf")
-        return q
+        return core.check_state(state, len(self.channels))
 
     def _v_rev(self, q: np.ndarray, a: int) -> tuple[float, int]:
         """``(v_rev, n_selected)``; v_rev NaN when nothing is selected."""
-        idx = np.flatnonzero(self.a_fwd == a)
-        d = self._distances(q, idx)
-        keep = d < self.eps_orig
-        idx, d = idx[keep], d[keep]
-        if len(idx) == 0:
-            return float("nan"), 0
-        ranked = np.ascontiguousarray(self.d_rev[idx[np.argsort(d, kind="stable")]])
-        w = np.arange(1, len(ranked) + 1, dtype=np.float64) ** -self.power
-        return float(np.sum(w * ranked) / np.sum(w)), len(idx)
+        return core.select_vrev(self.s_init, self.a_fwd, self.d_rev, self.dist, q, a,
+                                core.threshold_of(self.eps_orig_per_action, self.eps_orig, a), self.power,
+                                available_from=self.available_from, t=self.time)
 
     def _undo(self, a: int) -> tuple[str, ...]:
         r = int(self.reverse_ids[a])
@@ -305,8 +326,9 @@ class RuntimeModel:
         q = self._state(state)
         a = self._action_id(action)
         v, n = self._v_rev(q, a)
-        irreversible = None if v != v else bool(v > self.eps_rev)
-        return ModelFreeAssessment(v, irreversible, self._undo(a), self.eps_rev, {"n_selected": n, "reward": self.eps_rev - v})
+        eps_rev = core.threshold_of(self.eps_rev_per_action, self.eps_rev, a)
+        irreversible = None if v != v else bool(v > eps_rev)
+        return ModelFreeAssessment(v, irreversible, self._undo(a), eps_rev, {"n_selected": n, "reward": eps_rev - v})
 
     def assess_many(self, states: Any, actions: Sequence[str | int] | np.ndarray) -> Assessments:
         """Many queries (one per row of ``states``), answered one at a time with numpy."""
@@ -319,10 +341,35 @@ class RuntimeModel:
         ids = [self._action_id(a) for a in acts]
         out = [self._v_rev(self._state(q), a) for q, a in zip(s, ids, strict=True)]
         v = np.array([x[0] for x in out], dtype=np.float64)
-        pred = np.where(np.isnan(v), -1, (v > self.eps_rev).astype(np.int8)).astype(np.int8)
+        eps = (np.array([self.eps_rev_per_action[a] for a in ids], dtype=np.float64)
+               if self.eps_rev_per_action is not None else self.eps_rev)
+        pred = core.decide(v, eps)
         undo_of = [self._undo(a) for a in range(len(self.names))]
-        return Assessments(v, pred, tuple(undo_of[a] for a in ids), self.eps_rev,
-                           {"n_selected": np.array([x[1] for x in out], dtype=np.int64), "reward": self.eps_rev - v})
+        details: dict[str, Any] = {"n_selected": np.array([x[1] for x in out], dtype=np.int64), "reward": eps - v}
+        if self.eps_rev_per_action is not None:
+            details["eps_rev"] = eps
+        return Assessments(v, pred, tuple(undo_of[a] for a in ids), self.eps_rev, details)
+
+    def observe(self, state_before: Any, action: str | int, state_after: Any, episode: int = 0) -> bool:
+        """Learn while acting: record one executed step (row :attr:`time`); a step that undoes
+        the previous one of the same episode completes a reversibility, usable from the row
+        after next (Fig. 4.3: the rule of ``online_assess``; the thresholds stay the model's).
+        True when it completed one. So a robot running the model from row 0 and observing
+        each step answers as ``revtool evaluate`` pre-loaded with this model does."""
+        before, after = self._state(state_before), self._state(state_after)
+        a = self._action_id(action)
+        last, formed = self._last, False
+        if last is not None and last[3] == int(episode) and int(self.reverse_ids[last[1]]) == a:
+            k = self.time - 1  # the forward step's row
+            d = self.dist.rowwise(after.reshape(1, -1), last[0].reshape(1, -1))
+            self.s_init = np.concatenate([self.s_init, last[0].reshape(1, -1)])
+            self.a_fwd = np.concatenate([self.a_fwd, np.array([last[1]], dtype=np.int64)])
+            self.d_rev = np.concatenate([self.d_rev, np.asarray(d, dtype=np.float64).reshape(1)])
+            self.available_from = np.concatenate([self.available_from, np.array([k + AVAILABLE_LAG], dtype=np.int64)])
+            formed = True
+        self._last = (before, a, after, int(episode))
+        self.time += 1
+        return formed
 
     def is_irreversible(self, state: Any, action: str | int) -> bool | None:
         """True/False by ε_rev, None when there is no prediction (``assess(...).irreversible``)."""
@@ -350,5 +397,15 @@ def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel:
     return RuntimeModel.from_content(read_reversibility(path, allow_unsigned=allow_unsigned))
 
 
-__all__ = ["EXPORT_FORMAT", "EXPORT_VERSION", "RuntimeModel", "content_sha256", "load", "read_any", "read_reversibility",
-           "reversibility_content"]
+__all__ = [
+    "AVAILABLE_LAG",
+    "EXPORT_FORMAT",
+    "EXPORT_VERSION",
+    "RuntimeModel",
+    "content_sha256",
+    "load",
+    "read_any",
+    "read_reversibility",
+    "reversibility_content",
+    "units_of",
+]

@@ -30,7 +30,7 @@ from revtool.cli.common import (
     topic_map_from_options,
 )
 
-Predictor = Literal["faithful", "noise-aware", "relevance"]  # revtool.reversibility.params.PREDICTORS
+Predictor = Literal["faithful", "noise-aware", "relevance", "per-action-thresholds", "per-action-robust"]  # revtool.reversibility.params.PREDICTORS
 
 
 def command(
@@ -41,7 +41,7 @@ def command(
     eps_rev: Annotated[str, typer.Option("--eps-rev", help="ε_rev: 'auto' or a number (units of --distance).")] = "auto",
     distance: Annotated[ModelDistance, typer.Option("--distance", help="d_orig = d_rev (identify-pairs has chebyshev instead of scaled: it has no per-channel weights).")] = "euclidean",
     scale: ScaleOpt = None,
-    predictor: Annotated[Predictor, typer.Option("--predictor", help="faithful (thesis), noise-aware (§6.2) or relevance (§6.2: channels weighted by how well they tell failed from held undos).")] = "faithful",
+    predictor: Annotated[Predictor, typer.Option("--predictor", help="faithful (thesis, the default), noise-aware (§6.2), relevance (§6.2: channels weighted by how well they tell failed from held undos), per-action-thresholds, or per-action-robust (the recommended assessor, docs/evaluate.md: ε per action, a robust noise cut for one-mode actions; needs --eps-* auto).")] = "faithful",
     exact: Annotated[bool, typer.Option("--exact", help="Compute every v_rev as the full sum (slower; decisions are exact anyway).")] = False,
     topic_map: TopicMapOpt = None,
     scan_topic: ScanTopicOpt = None,

@@ -39,11 +39,11 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from revtool import assess_core as core
 from revtool.assessment import Assessments, ModelFreeAssessment, verdict
 from revtool.distances import Distance
 from revtool.errors import ModelError
 from revtool.reversibility.memory import AVAILABLE_LAG, Reversibilities
-from revtool.reversibility.naive import weighted_vrev
 from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
 from revtool.reversibility.prepare import check_prior_scale
 from revtool.steptable import ActionSet
@@ -173,14 +173,9 @@ class IncrementalMemory:
         pos = np.sort(pos[pos < m])  # bucket positions, i.e. memory order
         if len(pos) == 0:
             return float("nan"), 0
-        idx = b.index.data[pos]
-        d = self.dist.to_point(self.s_init.data[idx], q)
-        keep = d < eps_orig
-        idx, d = idx[keep], d[keep]
-        if len(idx) == 0:
-            return float("nan"), 0
-        order = np.argsort(d, kind="stable")  # ties keep memory order, as naive does
-        return weighted_vrev(self._d_rev.data[idx[order]], self.power), len(idx)
+        idx = b.index.data[pos]  # the candidates of this action, in memory order: the one selection decides
+        return core.select_vrev(self.s_init.data[idx], self.a_fwd.data[idx], self._d_rev.data[idx], self.dist, q,
+                                int(action), eps_orig, self.power)
 
 
 class OnlineLearner:
@@ -256,22 +251,10 @@ class OnlineLearner:
         return self.resolved.eps_rev if self.resolved is not None else float("nan")
 
     def _action_id(self, action: str | int) -> int:
-        if isinstance(action, str):
-            if action not in self.action_set.names:
-                raise ModelError(f"unknown action {action!r} (actions: {', '.join(self.action_set.names)})")
-            return self.action_set.names.index(action)
-        a = int(action)
-        if not 0 <= a < len(self.action_set.actions):
-            raise ModelError(f"action id {a} outside 0..{len(self.action_set.actions) - 1}")
-        return a
+        return core.action_id(self.action_set.names, action)
 
     def _state(self, state: Any) -> np.ndarray:
-        s = np.asarray(state, dtype=np.float64).reshape(-1)
-        if s.shape != (self.n_channels,):
-            raise ModelError(f"state has {s.size} channel(s), the learner expects {self.n_channels}")
-        if not np.all(np.isfinite(s)):
-            raise ModelError("state contains NaN/inf")
-        return s
+        return core.check_state(state, self.n_channels, "the learner")
 
     # -- learning ------------------------------------------------------------------------
     def observe(self, state_before: Any, action: str | int, state_after: Any, episode: int = 0) -> bool:
@@ -313,12 +296,16 @@ class OnlineLearner:
         t = self.time if t is None else int(t)
         v = np.full(len(acts), np.nan)
         n = np.zeros(len(acts), dtype=np.int64)
+        eps_rev = np.full(len(acts), self.eps_rev)
         if self.resolved is not None:
             for i, a in enumerate(acts):
-                v[i], n[i] = self.memory.query(self._state(s[i]), a, t, self.resolved.eps_orig)
-        pred = np.where(v > self.eps_rev, 1, 0).astype(np.int8)
-        pred[np.isnan(v)] = -1
-        return v, pred, n
+                v[i], n[i] = self.memory.query(self._state(s[i]), a, t, self.resolved.eps_orig_of(a))
+                eps_rev[i] = self.resolved.eps_rev_of(a)
+        return v, core.decide(v, eps_rev), n
+
+    def eps_rev_of(self, action: str | int) -> float:
+        """ε_rev of ``action`` (a per-action prior's own; NaN before the first resolution)."""
+        return self.resolved.eps_rev_of(self._action_id(action)) if self.resolved is not None else float("nan")
 
     def undo_of(self, action: str | int) -> tuple[str, ...]:
         r = int(self.reverse_ids[self._action_id(action)])
@@ -328,15 +315,19 @@ class OnlineLearner:
     def assess(self, state: Any, action: str | int) -> ModelFreeAssessment:
         """The assessment of ``action`` in ``state`` now (as ``ReversibilityModel.assess``)."""
         v, p, n = self.assess_arrays([state], [action])
-        return ModelFreeAssessment(float(v[0]), verdict(int(p[0])), self.undo_of(action), self.eps_rev,
-                                   {"n_selected": int(n[0]), "reward": self.eps_rev - float(v[0])})
+        eps_rev = self.eps_rev_of(action)
+        return ModelFreeAssessment(float(v[0]), verdict(int(p[0])), self.undo_of(action), eps_rev,
+                                   {"n_selected": int(n[0]), "reward": eps_rev - float(v[0])})
 
     def assess_many(self, states: Any, actions: Sequence[str | int] | np.ndarray) -> Assessments:
         """Many queries at the current row; ``details``: ``n_selected``, ``reward`` arrays."""
         acts = list(actions.tolist() if isinstance(actions, np.ndarray) else actions)
         v, p, n = self.assess_arrays(states, acts)
-        return Assessments(v, p, tuple(self.undo_of(a) for a in acts), self.eps_rev,
-                           {"n_selected": n, "reward": self.eps_rev - v})
+        eps = np.array([self.eps_rev_of(a) for a in acts], dtype=np.float64) if acts else np.zeros(0)
+        details: dict[str, Any] = {"n_selected": n, "reward": eps - v}
+        if self.resolved is not None and self.resolved.eps_rev_per_action is not None:
+            details["eps_rev"] = eps
+        return Assessments(v, p, tuple(self.undo_of(a) for a in acts), self.eps_rev, details)
 
     def summary(self) -> dict[str, Any]:
         return {

@@ -89,7 +89,9 @@ def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topi
         table = replace(table, action_set=ActionSet(table.action_set.actions, {
             names[i]: names[j] for i, j in enumerate(rev_ids) if j >= 0}))
     model = ReversibilityModel.fit(table, params, reverse_ids=rev_ids)
-    res = online_assess(table, params, reverse_ids=rev_ids, on_progress=on_progress, resolved=model.resolved)
+    # the online pass over the reversibilities fit() prepared (extracted once)
+    res = online_assess(table, params, reverse_ids=rev_ids, on_progress=on_progress, resolved=model.resolved,
+                        prepared=model.prepared)
     summary = model.summary()
     summary["online"] = online_summary(table, res.prediction)
     summary["sources"] = [{"path": s.path, "sha256": s.sha256, "format": s.format} for s in table.sources]

@@ -21,15 +21,16 @@ from typing import Any
 
 import numpy as np
 
+from revtool import assess_core as core
 from revtool import modelfile, modelkinds, runtime
 from revtool.assessment import Assessments, ModelFreeAssessment, verdict
 from revtool.distances import Distance
 from revtool.errors import ModelError, ModelFileError, RevtoolError
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities
-from revtool.reversibility.naive import assess_one, decide
-from revtool.reversibility.params import Resolved, ReversibilityParams
-from revtool.reversibility.prepare import prepare, resolve_prepared
+from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams
+from revtool.reversibility.per_action import assess_per_action, with_per_action
+from revtool.reversibility.prepare import Prepared, prepare, resolve_prepared
 from revtool.steptable import ActionSet, SourceFile, StepTable
 
 KIND = "reversibility"
@@ -76,8 +77,17 @@ class ReversibilityModel:
         params = params or ReversibilityParams()
         prep = prepare(table, params, reverse_ids)
         resolved = resolve_prepared(prep, params)
-        return cls(params=params, action_set=prep.action_set, reverse_ids=prep.reverse_ids, channels=table.channels,
-                   scale=prep.scale, rev=prep.rev, resolved=resolved, sources=table.sources, n_steps=len(table))
+        if params.predictor in PER_ACTION_PREDICTORS:
+            resolved = with_per_action(prep.rev, resolved, prep.action_set.names, PER_ACTION_PREDICTORS[params.predictor])
+        model = cls(params=params, action_set=prep.action_set, reverse_ids=prep.reverse_ids, channels=table.channels,
+                    scale=prep.scale, rev=prep.rev, resolved=resolved, sources=table.sources, n_steps=len(table))
+        model.prepared = prep
+        return model
+
+    prepared: Prepared | None = None
+    """The prepared log of :meth:`fit` (None for a loaded model): ``online_assess(...,
+    prepared=model.prepared, resolved=model.resolved)`` runs the online pass on the same
+    reversibilities without extracting them again (``revtool learn`` does)."""
 
     # -- properties ------------------------------------------------------------------------
     @property
@@ -108,22 +118,12 @@ class ReversibilityModel:
         return AssessmentMemory(self.rev.s_init, self.rev.a_fwd, self.d_rev, np.zeros(len(self.rev), dtype=np.int64))
 
     def _action_id(self, action: str | int) -> int:
-        if isinstance(action, str):
-            if action not in self.action_set.names:
-                raise ModelError(f"unknown action {action!r} (actions: {', '.join(self.action_set.names)})")
-            return self.action_set.names.index(action)
-        a = int(action)
-        if not 0 <= a < len(self.action_set.actions):
-            raise ModelError(f"action id {a} outside 0..{len(self.action_set.actions) - 1}")
-        return a
+        return core.action_id(self.action_set.names, action)
 
-    def _state(self, state: np.ndarray) -> np.ndarray:
-        s = np.asarray(state, dtype=np.float64)
-        if s.shape[-1:] != (self.n_channels,):
-            raise ModelError(f"state has {s.shape[-1] if s.ndim else 0} channel(s), the model expects {self.n_channels}")
-        if not np.all(np.isfinite(s)):
-            raise ModelError("state contains NaN/inf")
-        return s
+    @property
+    def per_action(self) -> bool:
+        """The thresholds are per action (a predictor of :data:`.params.PER_ACTION_PREDICTORS`)."""
+        return self.resolved.eps_rev_per_action is not None
 
     # -- assessment (revtool.assessment's contract) -----------------------------------------
     def _undo(self, a: int) -> tuple[str, ...]:
@@ -137,12 +137,14 @@ class ReversibilityModel:
         ``v_rev > ε_rev``, ``undo`` = the reverse action, ``details``: ``n_selected``,
         ``reward`` = ε_rev − v_rev.
         """
-        s = self._state(state).reshape(-1)
+        s = core.check_state(state, self.n_channels)
         a = self._action_id(action)
-        v, n = assess_one(self.memory(), s, a, 0, self.dist, self.eps_orig, self.resolved.power)
-        pred = int(decide(np.array([v]), self.eps_rev)[0])
-        return ModelFreeAssessment(float(v), verdict(pred), self._undo(a), self.eps_rev,
-                                   {"n_selected": int(n), "reward": self.eps_rev - float(v)})
+        eps_rev = self.resolved.eps_rev_of(a)
+        v, n = core.select_vrev(self.rev.s_init, self.rev.a_fwd, self.d_rev, self.dist, s, a, self.resolved.eps_orig_of(a),
+                                self.resolved.power)
+        pred = int(core.decide(np.array([v]), eps_rev)[0])
+        return ModelFreeAssessment(float(v), verdict(pred), self._undo(a), eps_rev,
+                                   {"n_selected": int(n), "reward": eps_rev - float(v)})
 
     def assess_many(self, states: np.ndarray, actions: Sequence[str | int] | np.ndarray, *, exact: bool | None = None,
                     on_progress: Callable[[int, int], None] | None = None) -> Assessments:
@@ -150,32 +152,32 @@ class ReversibilityModel:
         prediction). Without ``exact`` (the params' default) ``v_rev`` is certified within
         the fast pass's bound and every verdict is exact; ``details``: ``n_selected``,
         ``reward`` arrays."""
-        s = self._state(states).reshape(-1, self.n_channels)
-        a = self._action_ids(actions)
+        s = core.check_states(states, self.n_channels)
+        a = core.action_ids(self.action_set.names, actions, allow_none=True)
         if len(a) != len(s):
             raise ModelError(f"{len(s)} states but {len(a)} actions")
         times = np.full(len(a), FAR_FUTURE, dtype=np.int64)
         ex = self.params.exact if exact is None else exact
+        undo_of = [self._undo(i) for i in range(len(self.action_set.actions))] + [()]  # index -1: no action
+        if self.per_action:
+            v, pred, nsel, _ = assess_per_action(self.memory(), s, a, times, self.resolved, self.params, exact=ex,
+                                                 on_progress=on_progress)
+            eps = np.array([self.resolved.eps_rev_of(i) for i in a.tolist()], dtype=np.float64)
+            return Assessments(v, pred, tuple(undo_of[i] for i in a.tolist()), self.eps_rev,
+                               {"n_selected": np.asarray(nsel, np.int64), "reward": eps - np.asarray(v, np.float64),
+                                "eps_rev": eps})
         v, pred, nsel, _, _ = run_engine(self.memory(), s, a, times, self.resolved, self.params, exact=ex,
                                       on_progress=on_progress)
-        undo_of = [self._undo(i) for i in range(len(self.action_set.actions))] + [()]  # index -1: no action
         return Assessments(v, pred, tuple(undo_of[i] for i in a.tolist()), self.eps_rev,
                            {"n_selected": np.asarray(nsel, np.int64), "reward": self.eps_rev - np.asarray(v, np.float64)})
-
-    def _action_ids(self, actions: Sequence[str | int] | np.ndarray) -> np.ndarray:
-        arr = np.asarray(actions).reshape(-1)
-        if arr.dtype.kind in "UO":
-            return np.array([self._action_id(x) for x in arr.tolist()], dtype=np.int64)
-        a = arr.astype(np.int64)
-        if np.any((a < -1) | (a >= len(self.action_set.actions))):
-            raise ModelError(f"action ids must be in -1..{len(self.action_set.actions) - 1}")
-        return a
 
     # -- reporting -------------------------------------------------------------------------
     def metrics(self) -> dict[str, Any]:
         names = self.action_set.names
         counts = self.rev.counts(len(names))
-        failed = np.bincount(self.rev.a_fwd[self.d_rev > self.eps_rev], minlength=len(names))[: len(names)]
+        eps = self.resolved.eps_rev_per_action
+        cut = eps[self.rev.a_fwd] if eps is not None else self.eps_rev
+        failed = np.bincount(self.rev.a_fwd[self.d_rev > cut], minlength=len(names))[: len(names)]
         return {
             "steps": self.n_steps,
             "reversibilities": len(self.rev),
@@ -263,7 +265,8 @@ class ReversibilityModel:
         try:
             params = ReversibilityParams.from_dict(dict(c.params))
             aset = ActionSet.from_dict(manifest["actions"])
-            resolved = Resolved(c.dist, c.eps_orig, c.eps_rev, c.power, dict(manifest["thresholds"]))
+            resolved = Resolved(c.dist, c.eps_orig, c.eps_rev, c.power, dict(manifest["thresholds"]),
+                                c.eps_orig_per_action, c.eps_rev_per_action)
             rev = Reversibilities(c.s_init, c.s_interim, c.s_final, c.a_fwd, c.a_rev, c.step,
                                   np.zeros(len(c.a_fwd), dtype=np.int64))
             sources = tuple(SourceFile(str(s["path"]), str(s["sha256"]), str(s["format"]))

@@ -17,7 +17,7 @@ from revtool.errors import ModelError
 from revtool.reversibility import memory as mem
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory
-from revtool.reversibility.params import Resolved, ReversibilityParams
+from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams
 from revtool.reversibility.prepare import Prepared, check_prior_scale, prepare, resolve_prepared
 from revtool.steptable import StepTable
 
@@ -59,12 +59,14 @@ def _prior_memory(prior: ReversibilityModel, names: tuple[str, ...], n_channels:
 
 
 def online_reversibilities(table: StepTable, params: ReversibilityParams, prior: ReversibilityModel | None = None,
-                           reverse_ids: np.ndarray | None = None) -> tuple[Prepared, mem.Reversibilities, mem.Reversibilities]:
+                           reverse_ids: np.ndarray | None = None, *, prepared: Prepared | None = None,
+                           ) -> tuple[Prepared, mem.Reversibilities, mem.Reversibilities]:
     """``(prepared log, reversibilities the auto thresholds come from, memory of the online
     pass)``: without ``prior`` both are the log's; with one, the thresholds come from the
     prior's reversibilities and the memory holds the prior's (available from row 0) before
-    the log's."""
-    prep = prepare(table, params, reverse_ids, require_reversal=prior is None)
+    the log's. ``prepared``: the log already prepared (``ReversibilityModel.fit``'s, of the
+    same table and reverse ids), so its reversibilities are not extracted twice."""
+    prep = prepared if prepared is not None else prepare(table, params, reverse_ids, require_reversal=prior is None)
     if prior is None:
         return prep, prep.rev, prep.rev
     prior_rev = _prior_memory(prior, prep.action_set.names, table.n_channels, prep.scale)
@@ -76,14 +78,17 @@ def online_reversibilities(table: StepTable, params: ReversibilityParams, prior:
 def online_assess(table: StepTable, params: ReversibilityParams | None = None, *,
                   prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
                   on_progress: Callable[[int, int], None] | None = None,
-                  resolved: Resolved | None = None) -> OnlineResult:
+                  resolved: Resolved | None = None, prepared: Prepared | None = None) -> OnlineResult:
     """Predict at every step of ``table`` from reversibilities completed before it.
 
     With ``prior`` (a model learned from other logs: pre-loaded experience), its
     reversibilities are in memory from the first step and ``auto`` thresholds are derived
     from the prior's reversibilities (not from this log). ``resolved`` (e.g.
     ``ReversibilityModel.fit(table, params).resolved``) skips re-deriving the distance and
-    thresholds; it must come from the same table and params (or the prior).
+    thresholds; it must come from the same table and params (or the prior); ``prepared``
+    (``ReversibilityModel.fit(...).prepared``) skips preparing the log again. A per-action
+    predictor (``params.predictor`` in :data:`.params.PER_ACTION_PREDICTORS`) runs
+    :func:`.per_action.online_assess_per_action`.
 
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> table = khepera_like(300, seed=1)  # a tiny Khepera-like pairs run, readings in mm
@@ -94,7 +99,13 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     (4.416, 36)
     """
     params = params or ReversibilityParams()
-    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids)
+    if params.predictor in PER_ACTION_PREDICTORS:
+        from revtool.reversibility.per_action import online_assess_per_action
+
+        return online_assess_per_action(table, params, prior=prior, reverse_ids=reverse_ids, on_progress=on_progress,
+                                        unimodal=PER_ACTION_PREDICTORS[params.predictor], resolved=resolved,
+                                        prepared=prepared)
+    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids, prepared=prepared)
     if resolved is None:
         resolved = resolve_prepared(prep, params, threshold_rev,
                                     source="the pre-loaded model" if prior is not None else None)

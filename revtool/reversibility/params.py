@@ -7,15 +7,19 @@ from typing import Any
 
 import numpy as np
 
+from revtool.assess_core import threshold_of
 from revtool.distances import MODEL_DISTANCES, Distance
 from revtool.errors import RevtoolError, UsageError
+from revtool.modelkinds import ENGINES, PER_ACTION_PREDICTORS, PREDICTORS, RECOMMENDED_PREDICTOR
 from revtool.reversibility import thresholds as th
 from revtool.reversibility.memory import Reversibilities
 from revtool.reversibility.relevance import relevance_weights
 
-PREDICTORS = ("faithful", "noise-aware", "relevance")
-ENGINES = ("fast", "naive")
-"""How ``v_rev`` is computed (``ReversibilityParams.method``): the fast exact pass or the naive reference."""
+# The choice lists live once, in revtool.modelkinds (numpy-only: the runtime validates files with them):
+# PREDICTORS — what ReversibilityParams.predictor / learn --predictor take; ENGINES — how v_rev is computed
+# (ReversibilityParams.method: the fast exact pass or the naive reference); PER_ACTION_PREDICTORS — the
+# predictors with per-action thresholds and their one-mode rule (revtool.reversibility.per_action);
+# RECOMMENDED_PREDICTOR — the assessor docs/evaluate.md "Recommended assessor" chose by evidence.
 
 
 def parse_eps(value: float | str, name: str, error: type[RevtoolError] = UsageError) -> float | str:
@@ -89,6 +93,9 @@ class ReversibilityParams:
             raise UsageError(f"distance: unknown distance {self.distance!r} (choose from {', '.join(MODEL_DISTANCES)})")
         if self.predictor not in PREDICTORS:
             raise UsageError(f"predictor: unknown predictor {self.predictor!r} (choose from {', '.join(PREDICTORS)})")
+        if self.predictor in PER_ACTION_PREDICTORS and (self.eps_orig != "auto" or self.eps_rev != "auto"):
+            raise UsageError(f"predictor {self.predictor}: thresholds are chosen per action (eps_orig and eps_rev "
+                             "must be 'auto'; given numbers are global: use predictor 'faithful')")
         if self.method not in ENGINES:
             raise UsageError(f"method: unknown engine {self.method!r} (choose from {', '.join(ENGINES)})")
         if not np.isfinite(self.power) or self.power <= 0:
@@ -123,6 +130,16 @@ class Resolved:
     eps_rev: float
     power: float
     thresholds: dict[str, Any]
+    eps_orig_per_action: np.ndarray | None = None  # (n_actions,): the per-action predictors' thresholds
+    eps_rev_per_action: np.ndarray | None = None
+
+    def eps_orig_of(self, a: int) -> float:
+        """ε_orig of action id ``a`` (the per-action one where there are some)."""
+        return threshold_of(self.eps_orig_per_action, self.eps_orig, a)
+
+    def eps_rev_of(self, a: int) -> float:
+        """ε_rev of action id ``a`` (the per-action one where there are some)."""
+        return threshold_of(self.eps_rev_per_action, self.eps_rev, a)
 
 
 def std_weights(states: np.ndarray) -> np.ndarray:
@@ -168,4 +185,4 @@ def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | 
     return Resolved(dist, float(eps_orig), float(eps_rev), float(params.power), info)
 
 
-__all__ = ["ENGINES", "PREDICTORS", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "resolve", "std_weights"]
+__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "resolve", "std_weights"]

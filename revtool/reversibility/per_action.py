@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities
 from revtool.reversibility.online import OnlineResult, online_reversibilities
 from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
+from revtool.reversibility.prepare import Prepared
 from revtool.reversibility.thresholds import auto_eps_orig, auto_eps_rev
 from revtool.steptable import StepTable
 
@@ -88,13 +89,52 @@ def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int,
     return out
 
 
+def with_per_action(rev: Reversibilities, overall: Resolved, names: tuple[str, ...], unimodal: str = "global") -> Resolved:
+    """``overall`` with the per-action thresholds of :func:`per_action_resolved` (its
+    ``eps_*_per_action`` arrays by action id, ``thresholds["per_action"]`` by action name: how
+    each was chosen) — what a per-action model holds and the online pass runs."""
+    per = per_action_resolved(rev, overall, len(names), unimodal)
+    info = {names[a]: {"eps_rev": {"value": r.eps_rev, **{k: v for k, v in r.thresholds.get("eps_rev", {}).items()
+                                                          if k != "value"}},
+                       "eps_orig": {"value": r.eps_orig}, "source": r.thresholds.get("source")}
+            for a, r in enumerate(per)}
+    return replace(overall, thresholds={**overall.thresholds, "per_action": info},
+                   eps_orig_per_action=np.array([r.eps_orig for r in per], dtype=np.float64),
+                   eps_rev_per_action=np.array([r.eps_rev for r in per], dtype=np.float64))
+
+
+def assess_per_action(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarray, times: np.ndarray,
+                      resolved: Resolved, params: ReversibilityParams, *, exact: bool = False,
+                      on_progress: Callable[[int, int], None] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`.engine.run_engine` per action with that action's thresholds (``resolved``'s
+    per-action arrays; without them the one pair): ``(v_rev, prediction, n_selected,
+    n_selected_exact)``; action id -1 = no prediction."""
+    n = len(actions)
+    v, pred = np.full(n, np.nan), np.full(n, -1, np.int8)
+    nsel, nx = np.zeros(n, np.int64), np.ones(n, bool)
+    done = 0
+    for a in np.unique(actions[actions >= 0]).tolist():
+        rows = np.flatnonzero(actions == a)
+        one = replace(resolved, eps_orig=resolved.eps_orig_of(a), eps_rev=resolved.eps_rev_of(a),
+                      eps_orig_per_action=None, eps_rev_per_action=None)
+        va, pa, na, xa, _ = run_engine(memory, states[rows], actions[rows], times[rows], one, params, exact=exact)
+        v[rows], pred[rows], nsel[rows], nx[rows] = va, pa, na, xa
+        done += len(rows)
+        if on_progress is not None:
+            on_progress(done, n)
+    return v, pred, nsel, nx
+
+
 def online_assess_per_action(table: StepTable, params: ReversibilityParams | None = None, *,
                              prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
                              on_progress: Callable[[int, int], None] | None = None,
-                             unimodal: str = "global") -> OnlineResult:
+                             unimodal: str = "global", resolved: Resolved | None = None,
+                             prepared: Prepared | None = None) -> OnlineResult:
     """:func:`.online.online_assess` with per-action thresholds (module docstring; ``unimodal``
     as in :func:`per_action_resolved`); the result's ``thresholds`` has the global ones and
-    ``per_action`` (by action name).
+    ``per_action`` (by action name). ``resolved``/``prepared``: a per-action model's
+    (``ReversibilityModel.fit`` of the same table and params) instead of deriving them again.
 
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> table = khepera_like(600, seed=1)  # a tiny Khepera-like pairs run, readings in mm
@@ -103,34 +143,20 @@ def online_assess_per_action(table: StepTable, params: ReversibilityParams | Non
     {'F': 4.92, 'B': 5.65, 'L': 5.65, 'R': 5.65}
     """
     params = replace(params or ReversibilityParams(), eps_orig="auto", eps_rev="auto")
-    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids)
-    overall = resolve(params, threshold_rev)
+    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids, prepared=prepared)
     names = prep.action_set.names
-    per = per_action_resolved(threshold_rev, overall, len(names), unimodal)
+    if resolved is None or resolved.eps_rev_per_action is None:
+        resolved = with_per_action(threshold_rev, resolve(params, threshold_rev), names, unimodal)
+    overall = resolved
     d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
     memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
-    n = len(table)
-    v, pred = np.full(n, np.nan), np.full(n, -1, np.int8)
-    nsel, nx = np.zeros(n, np.int64), np.ones(n, bool)
-    done = 0
-    for a, resolved in enumerate(per):
-        rows = np.flatnonzero(table.action_id == a)
-        if len(rows) == 0:
-            continue
-        va, pa, na, xa, _ = run_engine(memory, prep.before[rows], table.action_id[rows], rows.astype(np.int64),
-                                       resolved, params, exact=params.exact)
-        v[rows], pred[rows], nsel[rows], nx[rows] = va, pa, na, xa
-        done += len(rows)
-        if on_progress is not None:
-            on_progress(done, n)
-    thresholds: dict[str, Any] = {**overall.thresholds,
-                                  "per_action": {names[a]: {"eps_rev": {"value": r.eps_rev, **r.thresholds.get("eps_rev", {})},
-                                                            "eps_orig": {"value": r.eps_orig},
-                                                            "source": r.thresholds.get("source")}
-                                                 for a, r in enumerate(per)}}
+    times = np.arange(len(table), dtype=np.int64)
+    v, pred, nsel, nx = assess_per_action(memory, prep.before, np.asarray(table.action_id, np.int64), times, overall,
+                                          params, exact=params.exact, on_progress=on_progress)
+    thresholds = overall.thresholds
     return OnlineResult(v, pred, nsel, nx, overall.eps_orig, overall.eps_rev, thresholds,
                         {"reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))})
 
 
-__all__ = ["MIN_REVERSIBILITIES", "MIN_SEPARABILITY", "ROBUST_K", "UNIMODAL_RULES", "online_assess_per_action",
-           "per_action_resolved", "robust_noise_cut"]
+__all__ = ["MIN_REVERSIBILITIES", "MIN_SEPARABILITY", "ROBUST_K", "UNIMODAL_RULES", "assess_per_action",
+           "online_assess_per_action", "per_action_resolved", "robust_noise_cut", "with_per_action"]

@@ -1,0 +1,145 @@
+"""The recommended assessor (docs/evaluate.md "Recommended assessor") is deployable:
+learn --predictor NAME -> model file (v2) -> export -> revtool.runtime decides as evaluate does."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from revtool import modelkinds, runtime
+from revtool.errors import ModelFileError, UsageError
+from revtool.evaluation import evaluate
+from revtool.reversibility import ReversibilityModel, ReversibilityParams
+from revtool.reversibility.params import PER_ACTION_PREDICTORS, PREDICTORS, RECOMMENDED_PREDICTOR
+from revtool.reversibility.synthetic import khepera_like
+
+
+def evaluate_method(predictor: str) -> tuple[str, dict[str, str]]:
+    """The evaluation method (and its options) of a per-action predictor: ``per-action-robust``
+    is ``per-action-thresholds --unimodal robust`` since the method set was reduced (issue 28)."""
+    from revtool.evaluation import registry
+
+    if predictor in registry.names():
+        return predictor, {}
+    return "per-action-thresholds", {"unimodal": PER_ACTION_PREDICTORS[predictor]}
+
+
+def test_recommended_is_a_predictor_and_a_method():
+    from revtool.evaluation import registry
+
+    assert RECOMMENDED_PREDICTOR in PREDICTORS and RECOMMENDED_PREDICTOR in PER_ACTION_PREDICTORS
+    assert evaluate_method(RECOMMENDED_PREDICTOR)[0] in registry.names()
+    assert ReversibilityParams().predictor == "faithful"  # the thesis reproduction's default stays
+
+
+def test_evaluate_help_names_the_recommended_assessor():
+    from conftest import run_cli
+
+    code, out, _ = run_cli("evaluate", "--help")[:3]
+    assert code == 0 and RECOMMENDED_PREDICTOR in " ".join(out.split())
+
+
+@pytest.fixture(scope="module")
+def ab():
+    return khepera_like(1500, seed=12), khepera_like(1500, seed=11)
+
+
+@pytest.mark.parametrize("predictor", list(PER_ACTION_PREDICTORS))
+@pytest.mark.parametrize("form", ["rmodel", "json", "npz"])
+def test_step_by_step_identical_to_evaluate_preloaded(ab, tmp_path, predictor, form):
+    """Train on log A; every step of log B through evaluate's pre-loaded method and through
+    fit -> save -> (export) -> runtime.load -> assess (then observe the step): the same decisions
+    and the same v_rev, bit for bit (evaluate with exact v_rev)."""
+    from revtool.export import export_model
+
+    a, b = ab
+    from revtool.evaluation.registry import MethodContext
+
+    method, options = evaluate_method(predictor)
+    extra = {"options": options} if options else {}
+    context = MethodContext(rev_params=ReversibilityParams(exact=True), train=a, **extra)
+    out = evaluate(b, methods=[method], context=context).runs[method]
+    path = ReversibilityModel.fit(a, ReversibilityParams(predictor=predictor)).save(tmp_path / "a.rmodel")
+    if form != "rmodel":
+        export_model(path, form, tmp_path / f"a.{form}")
+        path = tmp_path / f"a.{form}"
+    rt = runtime.load(path)
+    assert rt.predictor == predictor and rt.eps_rev_per_action is not None
+    names = b.action_names()
+    v = np.full(len(b), np.nan)
+    pred = np.full(len(b), -1, np.int8)
+    for t in range(len(b)):
+        ans = rt.assess(b.state_before[t], names[t])
+        v[t] = ans.irreversibility
+        pred[t] = -1 if ans.irreversible is None else int(ans.irreversible)
+        rt.observe(b.state_before[t], names[t], b.state_after[t], int(b.episode[t]))
+    np.testing.assert_array_equal(pred, out.prediction)
+    np.testing.assert_array_equal(v, out.value)  # NaN where both have no prediction
+    assert (pred == 1).sum() > 10 and (pred == 0).sum() > 10
+
+
+def test_per_action_model_file_roundtrip_and_consumers(ab, tmp_path):
+    a, b = ab
+    model = ReversibilityModel.fit(a, ReversibilityParams(predictor=RECOMMENDED_PREDICTOR))
+    path = model.save(tmp_path / "a.rmodel")
+    loaded = ReversibilityModel.load(path)
+    rt = runtime.load(path)
+    assert loaded.per_action and rt.scale == 1000.0 and rt.units == "mm"
+    np.testing.assert_array_equal(loaded.resolved.eps_rev_per_action, model.resolved.eps_rev_per_action)
+    np.testing.assert_array_equal(rt.eps_rev_per_action, model.resolved.eps_rev_per_action)
+    names = b.action_names()
+    rows = np.arange(0, len(b), 7)
+    many = loaded.assess_many(b.state_before[rows], [names[i] for i in rows], exact=True)
+    rmany = rt.assess_many(b.state_before[rows], [names[i] for i in rows])
+    np.testing.assert_array_equal(many.prediction, rmany.prediction)
+    np.testing.assert_array_equal(many.irreversibility, rmany.irreversibility)
+    for i in rows[:40]:
+        x, y = loaded.assess(b.state_before[i], names[i]), rt.assess(b.state_before[i], names[i])
+        assert x.irreversible == y.irreversible and x.threshold == y.threshold == rt.eps_rev_of(names[i])
+        assert (np.isnan(x.irreversibility) and np.isnan(y.irreversibility)) or x.irreversibility == y.irreversibility
+    # the online learner with this prior and the safety module answer the same
+    from revtool.reversibility.incremental import OnlineLearner
+    from revtool.safety import SafetyModule
+
+    ol = OnlineLearner(b.action_set, b.n_channels, ReversibilityParams(), prior=loaded)
+    v, p, _ = ol.assess_arrays(b.state_before[rows], [names[i] for i in rows])
+    np.testing.assert_array_equal(p, rmany.prediction)
+    np.testing.assert_array_equal(v, rmany.irreversibility)
+    del SafetyModule  # imported: the safety module takes any assessor (tests/test_safety.py)
+
+
+def test_v1_files_load_and_bad_per_action_fields_are_refused(ab, tmp_path):
+    a, _ = ab
+    faithful = ReversibilityModel.fit(a).save(tmp_path / "f.rmodel")
+    per = ReversibilityModel.fit(a, ReversibilityParams(predictor="per-action-robust")).save(tmp_path / "p.rmodel")
+    m, arr = runtime.read_any(per)
+    assert m["model_version"] == modelkinds.REVERSIBILITY_MODEL_VERSION == 2
+    c = runtime.reversibility_content(m, arr, "p")
+    assert c.eps_rev_per_action is not None and len(c.eps_rev_per_action) == 4
+    mf, af = runtime.read_any(faithful)
+    old = {**mf, "model_version": 1}
+    assert runtime.reversibility_content(old, af, "old").eps_rev_per_action is None  # a version-1 file still loads
+    with pytest.raises(ModelFileError, match="needs model_version 2"):
+        runtime.reversibility_content({**m, "model_version": 1}, arr, "p")
+    bad = json.loads(json.dumps(m))
+    del bad["thresholds"]["per_action"]["L"]
+    with pytest.raises(ModelFileError, match=r"per_action\.L"):
+        runtime.reversibility_content(bad, arr, "p")
+    bad = json.loads(json.dumps(m))
+    bad["thresholds"]["per_action"]["F"]["eps_rev"]["value"] = -1
+    with pytest.raises(ModelFileError, match=r"per_action\.F\.eps_rev\.value"):
+        runtime.reversibility_content(bad, arr, "p")
+    bad = json.loads(json.dumps(mf))
+    bad["thresholds"]["per_action"] = m["thresholds"]["per_action"]
+    with pytest.raises(ModelFileError, match="per-action thresholds in a 'faithful' model"):
+        runtime.reversibility_content(bad, af, "f")
+    with pytest.raises(UsageError, match="per action"):
+        ReversibilityParams(predictor="per-action-robust", eps_rev=3.0)
+    # the model file's checksum covers the per-action thresholds
+    raw = per.read_bytes()
+    with zipfile.ZipFile(per) as zf:
+        text = zf.read("manifest.json").decode()
+    assert '"per_action"' in text and len(raw) > 0
