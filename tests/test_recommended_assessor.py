@@ -143,3 +143,32 @@ def test_v1_files_load_and_bad_per_action_fields_are_refused(ab, tmp_path):
     with zipfile.ZipFile(per) as zf:
         text = zf.read("manifest.json").decode()
     assert '"per_action"' in text and len(raw) > 0
+
+
+def test_safety_module_and_shield_run_the_per_action_model(ab, tmp_path):
+    """The safety module and ReversibilityShield read the assessor's answers: a per-action
+    runtime model's verdicts there, and the shield's scaled threshold is each action's own."""
+    from types import SimpleNamespace
+
+    from revtool.safety import SafetyModule
+    from revtool.shield.wrapper import ReversibilityShield
+
+    a, b = ab
+    path = ReversibilityModel.fit(a, ReversibilityParams(predictor=RECOMMENDED_PREDICTOR)).save(tmp_path / "a.rmodel")
+    rt = runtime.load(path)
+    names = b.action_names()
+    rows = np.arange(0, len(b), 5)
+    many = rt.assess_many(b.state_before[rows], [names[i] for i in rows])
+    assert not np.all(many.details["eps_rev"] == many.details["eps_rev"][0])  # the actions' own thresholds differ
+    np.testing.assert_array_equal(ReversibilityShield.verdicts(SimpleNamespace(threshold_scale=1.0), many),
+                                  many.prediction)
+    scaled = ReversibilityShield.verdicts(SimpleNamespace(threshold_scale=2.0), many)
+    want = np.where(many.irreversibility > 2.0 * many.details["eps_rev"], 1, 0)
+    want[np.isnan(many.irreversibility)] = -1
+    np.testing.assert_array_equal(scaled, want)
+    safety = SafetyModule(sub_module=rt)
+    for i in rows[:30]:
+        got, own = safety.assess(b.state_before[i], names[i]), rt.assess(b.state_before[i], names[i])
+        assert got.irreversible == (own.irreversible is not False)  # no prediction: denied (unknown="deny")
+        assert (got.details["threshold"] == rt.eps_rev_of(names[i]) and got.irreversibility == own.irreversibility) \
+            or np.isnan(own.irreversibility)

@@ -215,7 +215,9 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
         if self.threshold_scale == 1.0 or not np.isfinite(a.threshold):
             own: np.ndarray = a.prediction
             return own
-        pred = np.where(a.irreversibility > self.threshold_scale * a.threshold, 1, 0).astype(np.int8)
+        # a per-action model (learn --predictor per-action-*) gives each query's own ε_rev in details
+        threshold = np.asarray(a.details["eps_rev"], np.float64) if "eps_rev" in a.details else a.threshold
+        pred = np.where(a.irreversibility > self.threshold_scale * threshold, 1, 0).astype(np.int8)
         pred[np.isnan(a.irreversibility)] = -1
         return pred
 
