@@ -40,9 +40,9 @@ import numpy as np
 from rosbags.convert.converter import convert
 from rosbags.highlevel import AnyReader
 
+from revtool.digests import sha256_file
 from revtool.logs import read_steps
 from revtool.logs.messages import StateArray, alloc_states
-from revtool.modelfile import sha256_file
 from sim_logger.mcap_log import RunLogWriter
 
 BAR = 1.5

@@ -107,7 +107,7 @@ class ActionSet:
 
 class FileDigest:
     """The SHA-256 of a log (a file, or every file of a bag directory in sorted order, as
-    :func:`revtool.modelfile.sha256_file`), computed when first asked for.
+    :func:`revtool.digests.sha256_file`), computed when first asked for.
 
     Reading a log does not need its hash; provenance (a model file's sources, the same log
     given under two names) does. The reader records each file's size and modification time;
