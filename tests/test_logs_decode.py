@@ -7,15 +7,9 @@ import pytest
 from logfactory import write_log
 from rosbags.highlevel import AnyReader
 
-from revtool.logs import decode
+from revtool.logs import decode, kinds
+from revtool.logs.kinds.laserscan import laser_scans
 from revtool.logs.reader import open_log
-
-KINDS = {
-    "sensor_msgs/msg/LaserScan": "scan",
-    "nav_msgs/msg/Odometry": "odom",
-    "geometry_msgs/msg/Twist": "twist",
-    "revtool_msgs/msg/ActionStep": "action",
-}
 
 
 def _compare(path, max_per_topic=400):
@@ -25,20 +19,21 @@ def _compare(path, max_per_topic=400):
         ros1 = not reader.is2
         by_topic: dict[str, tuple[str, list[bytes]]] = {}
         for conn, _, raw in reader.messages():
-            kind = KINDS.get(conn.msgtype)
+            kind = kinds.of_type(conn.msgtype)
             if kind is None:
                 continue
             entry = by_topic.setdefault(conn.topic, (conn.msgtype, []))
             if len(entry[1]) < max_per_topic:
                 entry[1].append(raw)
         for topic, (msgtype, raws) in by_topic.items():
-            kind = KINDS[msgtype]
-            fast = decode.FAST[kind](raws, ros1)
-            slow = decode.from_objects(kind, [reader.deserialize(r, msgtype) for r in raws])
+            kind = kinds.of_type(msgtype)
+            assert kind is not None
+            fast = kind.fast(raws, ros1)
+            slow = kind.objects([reader.deserialize(r, msgtype) for r in raws])
             assert fast.keys() == slow.keys(), topic
             for key in fast:
                 np.testing.assert_array_equal(fast[key], slow[key], err_msg=f"{path.name} {topic} {key}")
-            checked.add(kind)
+            checked.add(kind.name)
     return checked
 
 
@@ -73,11 +68,11 @@ def test_real_bags_match_deserializer(real_data, name):
 def test_big_endian_cdr_is_refused_by_fast_path():
     raw = b"\x00\x00\x00\x00" + bytes(40)
     with pytest.raises(decode.FastPathError):
-        decode.laser_scans([raw], ros1=False)
+        laser_scans([raw], ros1=False)
 
 
 def test_message_ending_early_is_refused_by_fast_path(real_data):
     with AnyReader([real_data / "ccny_laser_scan_matcher_demo_ros1.bag"]) as r:
         raw = next(raw for _, _, raw in r.messages())
     with pytest.raises(decode.FastPathError):
-        decode.laser_scans([raw, raw[:-9]], ros1=True)
+        laser_scans([raw, raw[:-9]], ros1=True)

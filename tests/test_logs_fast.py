@@ -19,6 +19,7 @@ from mcap.reader import make_reader
 
 from revtool.errors import RevtoolError
 from revtool.logs import TopicMap, decode, inspect_log, mcap_fast, messages, read_steps
+from revtool.logs.kinds.laserscan import laser_scans
 from revtool.logs.reader import open_log
 from revtool.steptable import SourceFile
 from sim_logger.mcap_log import RunLogWriter, encode_laser_scan
@@ -263,10 +264,10 @@ def test_packed_batches_decode_like_lists():
     start = np.concatenate([[0], np.cumsum(lens[:-1])])
     packed = decode.Packed(np.frombuffer(b"".join(raws), np.uint8), start, lens)
     assert packed[2] == raws[2] and packed[1:3] == raws[1:3]
-    assert_same(decode.laser_scans(packed, False), decode.laser_scans(raws, False))
+    assert_same(laser_scans(packed, False), laser_scans(raws, False))
     same_len = [encode_laser_scan(10**9 + i, "base", rng.uniform(0, 1, 7).astype(np.float32), 0.0, 1.0, 0.1, 0.0, 5.0) for i in range(4)]
     rows = np.frombuffer(b"".join(same_len), np.uint8).reshape(4, -1)
-    assert_same(decode.laser_scans(decode.Packed.rows(rows.copy()), False), decode.laser_scans(same_len, False))
+    assert_same(laser_scans(decode.Packed.rows(rows.copy()), False), laser_scans(same_len, False))
 
 
 @pytest.mark.parametrize("special", [None, -0.0, 4.0, np.inf, -np.inf, np.nan, -1e-30, 4.000001])

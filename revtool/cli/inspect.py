@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
+
+import typer
 
 from revtool.cli.common import (
     ChannelsOpt,
@@ -13,7 +15,6 @@ from revtool.cli.common import (
     OdomTopicOpt,
     QuietOpt,
     RosDistroOpt,
-    ScanTopicOpt,
     SchedulerOpt,
     TopicMapOpt,
     WorkersOpt,
@@ -90,7 +91,7 @@ def command(
     logs: LogsArg,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
-    scan_topic: ScanTopicOpt = None,
+    scan_topic: Annotated[str | None, typer.Option("--state-topic", "--scan-topic", help="Topic holding the state: a LaserScan or a PointCloud2 (--scan-topic: its older name).", show_default=False)] = None,
     odom_topic: OdomTopicOpt = None,
     cmd_vel_topic: CmdVelTopicOpt = None,
     channels: ChannelsOpt = None,

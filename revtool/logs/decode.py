@@ -11,15 +11,14 @@ alignment to the field size counted from the end of the encapsulation header) an
 
 Anything unusual (big-endian CDR, a message that ends early, a string that runs past the
 end) raises :class:`FastPathError`; the caller then falls back to rosbags' deserializer,
-which gives the authoritative answer or error. tests/test_logs_decode.py checks every
-decoder against that deserializer.
+which gives the authoritative answer or error. The decoders of each message kind live in
+:mod:`revtool.logs.kinds` (one module per kind, built on :class:`Cursor`);
+tests/test_logs_decode.py checks every decoder against that deserializer.
 """
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -61,7 +60,7 @@ class Packed(Sequence[bytes]):
         return self.buf[s : s + int(self.lens[i])].tobytes()
 
 
-class _Cursor:
+class Cursor:
     """Walks a batch of messages field by field.
 
     When every message of the batch has the same length and the cursor sits at the same
@@ -226,224 +225,4 @@ class _Cursor:
                 raise FastPathError("unexpected trailing bytes")
 
 
-def laser_scans(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode LaserScan messages: stamp, geometry fields (M,) and ranges (M, beams) float32.
-
-    Raises :class:`FastPathError` also when the beam count differs between messages of
-    the batch (the caller then finds the first differing message with :func:`beam_counts`).
-    """
-    c = _Cursor(raws, ros1)
-    stamp = c.header()
-    geom = c.take("<f4", 7)
-    n = c.scalar("<u4").astype(np.int64)
-    if np.any(n != n[0]):
-        raise FastPathError("beam count changes")
-    beams = int(n[0])
-    ranges = c.take("<f4", beams) if beams else np.zeros((len(n), 0), np.float32)
-    ni = c.scalar("<u4").astype(np.int64)
-    c.advance(ni * 4)
-    c.done()
-    return {
-        "stamp": stamp,
-        "angle_min": geom[:, 0].astype(np.float64),
-        "angle_max": geom[:, 1].astype(np.float64),
-        "angle_increment": geom[:, 2].astype(np.float64),
-        "range_min": geom[:, 5].astype(np.float64),
-        "range_max": geom[:, 6].astype(np.float64),
-        "ranges": ranges,
-    }
-
-
-def beam_counts(raws: Sequence[bytes | memoryview], ros1: bool) -> np.ndarray:
-    """(M,) beam count of each LaserScan message."""
-    c = _Cursor(raws, ros1)
-    c.header()
-    c.take("<f4", 7)
-    return c.scalar("<u4").astype(np.int64)
-
-
-def odometry(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode nav_msgs/Odometry: stamp, x, y, yaw, qnorm (M,) (see :func:`quaternion_yaw`)."""
-    c = _Cursor(raws, ros1)
-    stamp = c.header()
-    c.skip_string()  # child_frame_id
-    pose = c.take("<f8", 7)
-    c.take("<f8", 36)
-    c.take("<f8", 6)
-    c.take("<f8", 36)
-    c.done()
-    yaw, qnorm = quaternion_yaw(pose[:, 3], pose[:, 4], pose[:, 5], pose[:, 6])
-    return {"stamp": stamp, "x": pose[:, 0].copy(), "y": pose[:, 1].copy(), "yaw": yaw, "qnorm": qnorm}
-
-
-def quaternion_yaw(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray, qw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Yaw of quaternions and their norms. The yaw formula is invariant to the quaternion's
-    scale (a non-normalised quaternion gives its rotation's yaw); a zero quaternion has no
-    rotation at all (yaw 0, norm 0), which the segmentation refuses to read as one."""
-    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
-    return yaw, np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-
-
-def twists(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode geometry_msgs/Twist: v (linear.x), w (angular.z) (M,)."""
-    c = _Cursor(raws, ros1)
-    vals = c.take("<f8", 6)
-    c.done()
-    return {"v": vals[:, 0].copy(), "w": vals[:, 5].copy()}
-
-
-def points(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode geometry_msgs/PointStamped: stamp, x, y (M,)."""
-    c = _Cursor(raws, ros1)
-    stamp = c.header()
-    xyz = c.take("<f8", 3)
-    c.done()
-    return {"stamp": stamp, "x": xyz[:, 0].copy(), "y": xyz[:, 1].copy()}
-
-
-def action_steps(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode revtool_msgs/ActionStep (fields of sim_logger/msg/.../ActionStep.msg)."""
-    c = _Cursor(raws, ros1)
-    end = c.header()
-    start = c.time()
-    episode = c.scalar("<u4").astype(np.int64)
-    step = c.scalar("<u4").astype(np.int64)
-    label = c.short_strings()  # checked against action_id by the reader
-    action_id = c.scalar("<i4").astype(np.int64)
-    vecs = c.take("<f8", 6)
-    flags = c.take("u1", 2)
-    tail = c.take("<f8", 2)
-    c.done()
-    return {
-        "end": end,
-        "start": start,
-        "episode": episode,
-        "step": step,
-        "label": label,
-        "action_id": action_id,
-        "action_vec": vecs[:, 0:2].copy(),
-        "achieved_delta": vecs[:, 2:4].copy(),
-        "odom_delta": vecs[:, 4:6].copy(),
-        "collision": flags[:, 0] != 0,
-        "stalled": flags[:, 1] != 0,
-        "completed": tail[:, 0].copy(),
-        "reward": tail[:, 1].copy(),
-    }
-
-
-# HazardDetection types that mean the robot ran into something (irobot_create_msgs).
-HAZARD_HIT_TYPES = (1, 3)  # BUMP, STALL
-
-
-def hazards(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode irobot_create_msgs/HazardDetectionVector: stamp, count, hit (a BUMP or STALL detection)."""
-    if ros1:
-        raise FastPathError("HazardDetectionVector is a ROS 2 message")
-    m = len(raws)
-    stamp = np.zeros(m, np.int64)
-    count = np.zeros(m, np.int64)
-    hit = np.zeros(m, bool)
-    u32, i32u32 = struct.Struct("<I"), struct.Struct("<iI")
-    for i, raw in enumerate(raws):
-        try:
-            if bytes(raw[1:2]) != b"\x01":
-                raise FastPathError("big-endian CDR")
-            sec, nsec = i32u32.unpack_from(raw, 4)
-            stamp[i] = sec * 1_000_000_000 + nsec
-            off = 12 + 4 + u32.unpack_from(raw, 12)[0]
-            off += (-(off - 4)) % 4
-            n = u32.unpack_from(raw, off)[0]
-            off += 4
-            count[i] = n
-            for _ in range(n):
-                off += (-(off - 4)) % 4
-                off += 8
-                off += 4 + u32.unpack_from(raw, off)[0]
-                if raw[off] in HAZARD_HIT_TYPES:
-                    hit[i] = True
-                off += 1
-        except (struct.error, IndexError) as err:
-            raise FastPathError(f"HazardDetectionVector: {err}") from err
-    return {"stamp": stamp, "count": count, "hit": hit}
-
-
-def bools(raws: Sequence[bytes | memoryview], ros1: bool) -> dict[str, np.ndarray]:
-    """Decode std_msgs/Bool: hit (data)."""
-    c = _Cursor(raws, ros1)
-    data = c.take("u1", 1)
-    c.done(exact=False)
-    return {"hit": data[:, 0] != 0}
-
-
-def _stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def from_objects(kind: str, msgs: Sequence[Any]) -> dict[str, np.ndarray]:
-    """The same dicts as the fast decoders, from deserialized rosbags messages (fallback)."""
-    m = len(msgs)
-    if kind == "scan":
-        counts = {len(x.ranges) for x in msgs}
-        if len(counts) > 1:
-            raise FastPathError("beam count changes")
-        beams = counts.pop() if counts else 0
-        return {
-            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
-            "angle_min": np.array([x.angle_min for x in msgs], np.float64),
-            "angle_max": np.array([x.angle_max for x in msgs], np.float64),
-            "angle_increment": np.array([x.angle_increment for x in msgs], np.float64),
-            "range_min": np.array([x.range_min for x in msgs], np.float64),
-            "range_max": np.array([x.range_max for x in msgs], np.float64),
-            "ranges": np.array([np.asarray(x.ranges, np.float32) for x in msgs], np.float32).reshape(m, beams),
-        }
-    if kind == "odom":
-        q = np.array([[o.x, o.y, o.z, o.w] for o in (x.pose.pose.orientation for x in msgs)], np.float64).reshape(m, 4)
-        yaw, qnorm = quaternion_yaw(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
-        return {
-            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
-            "x": np.array([x.pose.pose.position.x for x in msgs], np.float64),
-            "y": np.array([x.pose.pose.position.y for x in msgs], np.float64),
-            "yaw": yaw,
-            "qnorm": qnorm,
-        }
-    if kind == "point":
-        return {
-            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
-            "x": np.array([x.point.x for x in msgs], np.float64),
-            "y": np.array([x.point.y for x in msgs], np.float64),
-        }
-    if kind == "twist":
-        tw = [x.twist if hasattr(x, "twist") else x for x in msgs]  # TwistStamped too
-        return {"v": np.array([t.linear.x for t in tw], np.float64), "w": np.array([t.angular.z for t in tw], np.float64)}
-    if kind == "hazard":
-        return {
-            "stamp": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
-            "count": np.array([len(x.detections) for x in msgs], np.int64),
-            "hit": np.array([any(d.type in HAZARD_HIT_TYPES for d in x.detections) for x in msgs], bool),
-        }
-    if kind == "bool":
-        return {"hit": np.array([bool(x.data) for x in msgs], bool)}
-    if kind == "action":
-        return {
-            "end": np.array([_stamp_ns(x.header.stamp) for x in msgs], np.int64),
-            "start": np.array([_stamp_ns(x.start) for x in msgs], np.int64),
-            "episode": np.array([x.episode for x in msgs], np.int64),
-            "step": np.array([x.step for x in msgs], np.int64),
-            "label": np.array([x.action.encode("utf-8") for x in msgs], dtype="S"),
-            "action_id": np.array([x.action_id for x in msgs], np.int64),
-            "action_vec": np.array([x.action_vec for x in msgs], np.float64).reshape(m, 2),
-            "achieved_delta": np.array([x.achieved_delta for x in msgs], np.float64).reshape(m, 2),
-            "odom_delta": np.array([x.odom_delta for x in msgs], np.float64).reshape(m, 2),
-            "collision": np.array([x.collision for x in msgs], bool),
-            "stalled": np.array([x.stalled for x in msgs], bool),
-            "completed": np.array([x.completed for x in msgs], np.float64),
-            "reward": np.array([x.reward for x in msgs], np.float64),
-        }
-    raise ValueError(kind)
-
-
-FAST = {"scan": laser_scans, "odom": odometry, "twist": twists, "action": action_steps, "point": points,
-        "hazard": hazards, "bool": bools}
-
-__all__ = ["FAST", "HAZARD_HIT_TYPES", "FastPathError", "Packed", "action_steps", "beam_counts", "bools", "from_objects", "hazards",
-           "laser_scans", "odometry", "points", "quaternion_yaw", "twists"]
+__all__ = ["Cursor", "FastPathError", "Packed"]

@@ -9,15 +9,17 @@ from typing import Any
 
 import numpy as np
 
+from revtool.digests import sha256_file
 from revtool.errors import InconsistentLogError, LogError, LogWarning, StepTableError, TopicError
+from revtool.logs import kinds
 from revtool.logs.messages import (
     T_ODOM,
-    T_SCAN,
     T_TWIST,
     TREATMENTS,
     collect_topics,
     find_topic,
     read_run_info,
+    state_topic,
     topic_types,
 )
 from revtool.logs.reader import open_log
@@ -25,7 +27,6 @@ from revtool.logs.steps import read_steps
 from revtool.logs.topicmap import TopicMap
 from revtool.logs.verdict import RECORD, verdict
 from revtool.logs.verify import check_log
-from revtool.modelfile import sha256_file
 
 
 def _scan_summary(data: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -79,8 +80,9 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
             messages = sum(int(t["count"]) for t in topics)
             start, end = check.start_ns or 0, check.end_ns or 0
         # A topic the user named must exist (and have the right type), even for inspect.
+        if tm.scan_topic:
+            state_topic(types, tm.scan_topic, path)
         for wanted, accept, role, flag in (
-            (tm.scan_topic, (T_SCAN,), "LaserScan", "--scan-topic"),
             (tm.odom_topic, (T_ODOM,), "Odometry", "--odom-topic"),
             (tm.cmd_vel_topic, T_TWIST, "Twist", "--cmd-vel-topic"),
         ):
@@ -88,9 +90,11 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
                 find_topic(types, wanted, accept, role, path, flag)
         run = read_run_info(reader, path, types)
         scans: dict[str, Any] = {}
-        scan_topics = sorted(t for t, ty in types.items() if ty == T_SCAN)
+        state_kinds = {t: k.name for t in sorted(types) if (k := kinds.of_type(types[t])) is not None and k.state is not None}
+        scan_topics = list(state_kinds)
+        state = (run or {}).get("state")
         try:
-            data = collect_topics(reader, path, dict.fromkeys(scan_topics, "scan"), None)
+            data = collect_topics(reader, path, state_kinds, None, state_params=state if isinstance(state, dict) else None)
             scans = {t: _scan_summary(data[t]) for t in scan_topics}
         except (StepTableError, TopicError) as err:  # a beam count change, a topic on interleaved channels
             scans = {t: {"error": str(err)} for t in scan_topics}

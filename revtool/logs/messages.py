@@ -1,6 +1,6 @@
 """Topics of one log as column arrays: the shared extraction layer of :mod:`revtool.logs.steps`
 and :mod:`revtool.logs.segmented` (topic names and types, streaming and batched decoding of
-LaserScan/Odometry/Twist/ActionStep messages, the scan range treatment (docs/design.md, 'Data contract'), states
+messages of the kinds of :mod:`revtool.logs.kinds`, the scan range treatment (docs/design.md, 'Data contract'), states
 from scan rows, NaN-step dropping). No step logic lives here; see :mod:`revtool.logs.steps`
 for the range treatment's rules.
 """
@@ -11,19 +11,18 @@ import gc
 import mmap
 import sys
 from array import array
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from revtool.digests import parse_json, versioned
 from revtool.errors import LogError, StepTableError, TopicError
-from revtool.logs import decode, mcap_fast
+from revtool.logs import decode, kinds, mcap_fast
 from revtool.logs.topicmap import check_scale, parse_channels
-from revtool.modelfile import parse_json, versioned
 
-T_SCAN = "sensor_msgs/msg/LaserScan"
 T_ODOM = "nav_msgs/msg/Odometry"
 T_TWIST = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 T_ACTION = "revtool_msgs/msg/ActionStep"
@@ -83,14 +82,47 @@ def find_topic(types: dict[str, str], wanted: str | None, accept: Sequence[str],
     return cands[0] if cands else None
 
 
+def state_topic(types: dict[str, str], wanted: str | None, path: Path) -> tuple[str, kinds.Kind] | None:
+    """The topic holding the state and its kind: ``wanted`` (``--state-topic``, alias
+    ``--scan-topic``) or the only topic of a state kind (:func:`revtool.logs.kinds.state_kinds`);
+    None when nothing was asked for and the log has none. Errors as :func:`find_topic`'s."""
+    accept = kinds.state_types()
+    cands = sorted(t for t, ty in types.items() if ty in accept)
+    labels = sorted({k.label for k in (kinds.of_type(types[t]) for t in cands) if k is not None}) or [kinds.state_kinds()[0].label]
+    flag = "--scan-topic" if labels == ["LaserScan"] else "--state-topic"
+    if wanted:
+        hits = [t for t in types if norm_topic(t) == norm_topic(wanted)]
+        if hits and types[hits[0]] not in accept:
+            names = " or ".join(f"{k.types[0].replace('/msg/', '/')}" for k in kinds.state_kinds())
+            raise TopicError(f"{path}: topic {hits[0]!r} is a {types[hits[0]]}, not a {names} (--state-topic)")
+        topic = find_topic(types, wanted, accept, "state", path, "--state-topic")
+    else:
+        topic = find_topic(types, None, accept, " or ".join(labels), path, flag)
+    if topic is None:
+        return None
+    kind = kinds.of_type(types[topic])
+    assert kind is not None
+    return topic, kind
+
+
+def no_state_topic(types: dict[str, str], path: Path) -> TopicError:
+    """The error for a log without a state topic."""
+    first, *others = (k.types[0].replace("/msg/", "/") for k in kinds.state_kinds())
+    nor = f" (nor a {' or '.join(others)} one)" if others else ""
+    return TopicError(f"{path}: no {first} topic for the state{nor}; topics: {topic_listing(types)}")
+
+
 # -- one pass over the messages ------------------------------------------------------
 
 
 class _Stream:
     """Raw messages of one topic, decoded batch by batch."""
 
-    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: ScanPrep | None = None) -> None:
-        self.path, self.topic, self.msgtype, self.kind = path, topic, msgtype, kind
+    def __init__(self, path: Path, topic: str, msgtype: str, kind: str, reader: Any, ros1: bool, on_scan: ScanPrep | None = None,
+                 params: Mapping[str, Any] | None = None) -> None:
+        self.path, self.topic, self.msgtype = path, topic, msgtype
+        self.kind = kinds.get(kind)
+        self.params: Mapping[str, Any] = params or {}
         self.reader, self.ros1 = reader, ros1
         self.raws: list[bytes] = []
         self.times = array("q")
@@ -130,13 +162,15 @@ class _Stream:
             kept["ranges"] = np.array(kept["ranges"])
 
     def _process(self, raws: Sequence[bytes], first: int) -> None:
+        kind = self.kind
         try:
-            out = decode.FAST[self.kind](raws, self.ros1)
+            out = kind.fast(raws, self.ros1)
         except decode.FastPathError as err:
-            if self.kind == "scan" and "beam count" in str(err):
+            if kind.state is not None and kind.state.widths is not None and "beam count" in str(err):
                 self._beam_error(raws, first)
             out = self._slow(raws, first)
-        if self.kind == "scan":
+        if kind.state is not None:
+            out = kind.state.rows(out, self.params)
             beams = out["ranges"].shape[1]
             if self.beams is None:
                 self.beams = beams
@@ -149,10 +183,12 @@ class _Stream:
         self.chunks.append(out)
 
     def _beam_error(self, raws: Sequence[bytes], first: int) -> None:
+        state = self.kind.state
+        assert state is not None and state.widths is not None and state.width_of is not None
         try:
-            n = decode.beam_counts(raws, self.ros1)
+            n = state.widths(raws, self.ros1)
         except decode.FastPathError:
-            n = np.array([len(self.reader.deserialize(r, self.msgtype).ranges) for r in raws])
+            n = np.array([state.width_of(self.reader.deserialize(r, self.msgtype)) for r in raws])
         self._check_declared(raws, first, n)
         ref = self.beams if self.beams is not None else int(n[0])
         bad = int(np.flatnonzero(n != ref)[0])
@@ -176,11 +212,12 @@ class _Stream:
             try:
                 msgs.append(self.reader.deserialize(raw, self.msgtype))
             except Exception as err:  # rosbags raises assorted errors on damaged bytes
-                if self.kind == "scan":
+                widths = self.kind.state.widths if self.kind.state is not None else None
+                if widths is not None:
                     with contextlib.suppress(decode.FastPathError):
-                        self._check_declared([raw], first + i, decode.beam_counts([raw], self.ros1))
+                        self._check_declared([raw], first + i, widths([raw], self.ros1))
                 raise LogError(f"{self.path}: {self.topic}: message {first + i} cannot be decoded ({type(err).__name__}: {err})") from err
-        return decode.from_objects(self.kind, msgs)
+        return self.kind.objects(msgs)
 
     def result(self) -> dict[str, np.ndarray]:
         self.flush()
@@ -207,8 +244,12 @@ class _Stream:
         return out
 
 
-def collect_topics(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None) -> dict[str, dict[str, np.ndarray]]:
-    """Read the messages of ``wanted`` {topic: kind} in one pass; decoded arrays per topic.
+def collect_topics(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any = None,
+                   state_params: Mapping[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """Read the messages of ``wanted`` {topic: kind name (:mod:`revtool.logs.kinds`)} in one
+    pass; decoded arrays per topic. A state kind's rows go through ``on_scan`` (a
+    :class:`ScanPrep`); ``state_params`` (the run info's ``state`` object) reach its
+    :class:`revtool.logs.kinds.StateSource`.
 
     An indexed MCAP log goes through the fast path (:mod:`revtool.logs.mcap_fast`); where
     that does not cover the file, or anything about it is unusual (an error included),
@@ -216,25 +257,27 @@ def collect_topics(reader: Any, path: Path, wanted: dict[str, str], on_progress:
     """
     multi = _shared_topics(reader, wanted)
     if multi:  # rare: a topic on several connections is read (and checked) by rosbags
-        return _collect_rosbags(reader, path, wanted, on_progress, on_scan, multi)
+        return _collect_rosbags(reader, path, wanted, on_progress, on_scan, multi, state_params)
     file = mcap_fast.storage_file(reader, path, wanted) if wanted else None
     if file is not None:
         try:
-            return _collect_fast(reader, path, file, wanted, on_progress, on_scan)
+            return _collect_fast(reader, path, file, wanted, on_progress, on_scan, state_params)
         except Exception:  # rosbags gives the authoritative answer or error
             if on_scan is not None:
                 on_scan.reset()
-    return _collect_rosbags(reader, path, wanted, on_progress, on_scan)
+    return _collect_rosbags(reader, path, wanted, on_progress, on_scan, None, state_params)
 
 
-def _streams(reader: Any, path: Path, wanted: dict[str, str], on_scan: Any) -> dict[str, _Stream]:
+def _streams(reader: Any, path: Path, wanted: dict[str, str], on_scan: Any, params: Mapping[str, Any] | None) -> dict[str, _Stream]:
     types = topic_types(reader)
     ros1 = not reader.is2
-    return {t: _Stream(path, t, types[t], k, reader, ros1, on_scan if k == "scan" else None) for t, k in wanted.items()}
+    return {t: _Stream(path, t, types[t], k, reader, ros1, on_scan if kinds.get(k).state is not None else None, params)
+            for t, k in wanted.items()}
 
 
-def _collect_fast(reader: Any, path: Path, file: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any) -> dict[str, dict[str, np.ndarray]]:
-    streams = _streams(reader, path, wanted, on_scan)
+def _collect_fast(reader: Any, path: Path, file: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any,
+                  params: Mapping[str, Any] | None) -> dict[str, dict[str, np.ndarray]]:
+    streams = _streams(reader, path, wanted, on_scan, params)
     if on_scan is not None:
         on_scan.threaded = False  # the fast path's margin must not rest on a helper thread
     mcap_fast.read_topics(file, {t: s.msgtype for t, s in streams.items()}, {t: s.feed for t, s in streams.items()}, on_progress,
@@ -267,8 +310,8 @@ def _check_shared(path: Path, topic: str, spans: dict[int, list[int]]) -> None:
 
 
 def _collect_rosbags(reader: Any, path: Path, wanted: dict[str, str], on_progress: ProgressFn | None, on_scan: Any,
-                     multi: set[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
-    streams = _streams(reader, path, wanted, on_scan)
+                     multi: set[str] | None = None, params: Mapping[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:
+    streams = _streams(reader, path, wanted, on_scan, params)
     conns = [c for c in reader.connections if c.topic in streams]
     total = sum(c.msgcount for c in conns)
     if multi:

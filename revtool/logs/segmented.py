@@ -32,21 +32,23 @@ from typing import Any
 import numpy as np
 
 from revtool.errors import StepTableError, TopicError
+from revtool.logs import kinds
 from revtool.logs import labels as lab
 from revtool.logs.messages import (
     ACTION_TOPIC,
     T_ODOM,
-    T_SCAN,
     T_TWIST,
     ProgressFn,
     ScanPrep,
     collect_topics,
     drop_nan_steps,
     find_topic,
+    no_state_topic,
     norm_topic,
     run_scale,
     set_states,
     stamp_warning,
+    state_topic,
     topic_listing,
 )
 from revtool.logs.segment import (
@@ -61,8 +63,8 @@ from revtool.logs.segment import (
 from revtool.logs.topicmap import TopicMap
 from revtool.steptable import ActionSet, StepTable
 
-T_HAZARD = "irobot_create_msgs/msg/HazardDetectionVector"
-T_BOOL = "std_msgs/msg/Bool"
+T_HAZARD = kinds.get("hazard").types[0]
+T_BOOL = kinds.get("bool").types[0]
 
 
 def _pick(types: dict[str, str], accept: tuple[str, ...], prefer: str) -> tuple[str | None, str]:
@@ -107,7 +109,7 @@ def motion_topics(types: dict[str, str], tm: TopicMap, path: Path) -> tuple[str 
 
 # Topics whose conventional name says what they hold: one of another type is not used (the
 # steps or labels then come from elsewhere), and the reading says so in a warning.
-CONVENTIONAL = (("/scan", (T_SCAN,), "state"), ("/cmd_vel", T_TWIST, "velocity commands"),
+CONVENTIONAL = (("/scan", kinds.get("scan").types, "state"), ("/cmd_vel", T_TWIST, "velocity commands"),
                 ("/odom", (T_ODOM,), "odometry"), ("/hazard_detection", (T_HAZARD,), "bumper"))  # fmt: skip
 
 
@@ -129,9 +131,11 @@ def misnamed_topics(types: dict[str, str], tm: TopicMap) -> list[tuple[str, str,
 def bumper_topic(types: dict[str, str], tm: TopicMap, path: Path) -> tuple[str, str] | None:
     """``(topic, decoder kind)`` of the bumper/hazard topic, or None."""
     if tm.bumper_topic:
-        topic = find_topic(types, tm.bumper_topic, (T_HAZARD, T_BOOL), "bumper", path, "bumper_topic")
+        topic = find_topic(types, tm.bumper_topic, kinds.types_of("bumper"), "bumper", path, "bumper_topic")
         assert topic is not None
-        return topic, "hazard" if types[topic] == T_HAZARD else "bool"
+        kind = kinds.of_type(types[topic])
+        assert kind is not None
+        return topic, kind.name
     hz = sorted(t for t, ty in types.items() if ty == T_HAZARD)
     if len(hz) > 1:
         raise TopicError(f"{path}: several hazard topics ({', '.join(hz)}); choose one with bumper_topic in the topic map")
@@ -161,17 +165,18 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
     state_obj = (run or {}).get("state")
     run_state: dict[str, Any] = state_obj if isinstance(state_obj, dict) else {}
     scan_name = tm.scan_topic or run_state.get("topic")
-    scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
-    if scan is None:
-        raise TopicError(f"{path}: no sensor_msgs/LaserScan topic for the state; topics: {topic_listing(types)}")
+    found = state_topic(types, scan_name, path)
+    if found is None:
+        raise no_state_topic(types, path)
+    scan, state_kind = found
     cmd, odom, kind, notes = motion_topics(types, tm, path)
     bump = bumper_topic(types, tm, path) if tm.collision_labels in ("auto", "bumper") else None
     scale = tm.scale if tm.scale is not None else run_scale(run_state, path)
     prep = ScanPrep(path, scan, tm.channels)
-    wanted = {scan: "scan", **({cmd: "twist"} if cmd else {}), **({odom: "odom"} if odom else {})}
+    wanted = {scan: state_kind.name, **({cmd: "twist"} if cmd else {}), **({odom: "odom"} if odom else {})}
     if bump is not None:
         wanted[bump[0]] = bump[1]
-    data = collect_topics(reader, path, wanted, on_progress, prep)
+    data = collect_topics(reader, path, wanted, on_progress, prep, run_state)
     sc = data[scan]
     if "ranges" not in sc:
         raise StepTableError(f"{path}: {scan} has no messages")

@@ -51,7 +51,6 @@ from revtool.logs.messages import (
     T_ACTION,
     T_ODOM,
     T_POINT,
-    T_SCAN,
     T_STRING,
     TREATMENTS,
     ProgressFn,
@@ -59,11 +58,13 @@ from revtool.logs.messages import (
     collect_topics,
     drop_nan_steps,
     find_topic,
+    no_state_topic,
     norm_topic,
     read_run_info,
     run_scale,
     set_states,
     stamp_warning,
+    state_topic,
     topic_types,
 )
 from revtool.logs.reader import open_log
@@ -137,15 +138,18 @@ def _read_revtool(reader: Any, path: Path, types: dict[str, str], run: dict[str,
         raise LogError(f"{path}: {RUN_TOPIC}: run info lacks or mangles a field ({type(err).__name__}: {err})") from err
     except StepTableError as err:
         raise LogError(f"{path}: {RUN_TOPIC}: {err}") from err
-    scan = find_topic(types, scan_name, (T_SCAN,), "LaserScan", path, "--scan-topic")
+    found = state_topic(types, scan_name, path)
+    if found is None:
+        raise no_state_topic(types, path)
+    scan, state_kind = found
     action_topic = next(t for t in types if norm_topic(t) == ACTION_TOPIC)
-    assert scan is not None
     prep = ScanPrep(path, scan, tm.channels)
     # Simulator ground truth at the step boundaries, for world-model learning (revtool.rmm):
     # the robot pose (/ground_truth) and, in the coverage room, the object (/revtool/object).
     extra = {t: k for t in types for want, k, typ in ((GROUND_TRUTH_TOPIC, "odom", T_ODOM), (OBJECT_TOPIC, "point", T_POINT))
              if norm_topic(t) == want and types[t] == typ}  # fmt: skip
-    data = collect_topics(reader, path, {scan: "scan", action_topic: "action", **extra}, on_progress, prep)
+    data = collect_topics(reader, path, {scan: state_kind.name, action_topic: "action", **extra}, on_progress, prep,
+                          state if isinstance(state, dict) else None)
     sc, ac = data[scan], data[action_topic]
     if "action_id" not in ac or len(ac["action_id"]) == 0:
         raise StepTableError(f"{path}: {action_topic} has no steps")

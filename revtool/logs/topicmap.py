@@ -3,7 +3,7 @@
 Built from command-line flags or from a TOML file (``TopicMap.from_toml``)::
 
     # topics.toml
-    scan_topic = "/front_scan"       # LaserScan holding the state (auto when exactly one)
+    state_topic = "/front_scan"      # LaserScan or PointCloud2 holding the state (auto when exactly one; alias scan_topic)
     odom_topic = "/odom"             # segment steps from odometry ...
     # cmd_vel_topic = "/cmd_vel"     # ... or from velocity commands
     channels = "0:726:6"             # beam indices "0,90,180", ranges "a:b:step", or "deg:-90,0,90"
@@ -131,6 +131,11 @@ class TopicMap:
         f = check(topic_map_schema(), data, str(path), LogError)
         kwargs: dict[str, Any] = {k: getattr(f, k) for k in ("scan_topic", "odom_topic", "cmd_vel_topic", "channels",
                                                               "scale", "ros_distro", "bumper_topic", "collision_labels")}
+        if f.state_topic is not None:
+            if f.scan_topic is not None and f.scan_topic != f.state_topic:
+                raise LogError(f"{path}: state_topic = {f.state_topic!r} and scan_topic = {f.scan_topic!r}: give one "
+                               "(scan_topic is another name for state_topic)")
+            kwargs["scan_topic"] = f.state_topic
         if f.segmentation is not None:
             kwargs.update(f.segmentation.model_dump())
         try:
@@ -181,7 +186,8 @@ def topic_map_schema() -> Any:
             return handler(value)
 
     class TopicMapFile(Table):
-        scan_topic: str | None = None
+        state_topic: str | None = None
+        scan_topic: str | None = None  # the same key, by its older name
         odom_topic: str | None = None
         cmd_vel_topic: str | None = None
         channels: str | None = None
