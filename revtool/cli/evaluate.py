@@ -107,7 +107,10 @@ def command(
     at 10 % false alarms from its score, with a warning for every method that
     does not beat the trivial reference on balanced accuracy. The
     reversibility methods never see the collision flag; Q-learning uses it as
-    its reward. Methods: see --methods and docs/evaluate.md. A method that
+    its reward. Methods: see --methods and docs/evaluate.md. The recommended
+    assessor is per-action-robust (docs/evaluate.md "Recommended assessor"):
+    --methods per-action-thresholds --unimodal robust here, deployed with
+    revtool learn --predictor per-action-robust. A method that
     cannot learn from the log is reported with its error; the others run.
 
     Examples:
