@@ -46,9 +46,9 @@ def _conditions() -> tuple[str, ...]:
     return CONDITIONS
 
 
-ScenarioOpt = Annotated[ListOpt, typer.Option("--scenario", "-s", parser=OneOf(_patrol_scenarios, lists=True), help="khepera-triangle-v1, scitos-box-v1, coverage-room-v1, scitos-room-v1 (repeatable or comma-separated)  [default: khepera-triangle-v1,scitos-box-v1]", show_default=False)]
+ScenarioOpt = Annotated[ListOpt, typer.Option("--scenario", "-s", parser=OneOf(_patrol_scenarios, lists=True), help="scitos-box-v1, scitos-room-v1, coverage-room-v1, khepera-triangle-v1 (repeatable or comma-separated)  [default: all four]", show_default=False)]
 AgentOpt = Annotated[ListOpt, typer.Option("--agent", "-a", parser=OneOf(_agents, lists=True), help="random, qlearning (repeatable or comma-separated)  [default: both]", show_default=False)]
-ConditionOpt = Annotated[ListOpt, typer.Option("--condition", "-c", parser=OneOf(_conditions, lists=True), help="none, online, preloaded, oracle, rmm (coverage room only)  [default: none,online,preloaded,oracle]", show_default=False)]
+ConditionOpt = Annotated[ListOpt, typer.Option("--condition", "-c", parser=OneOf(_conditions, lists=True), help="none, online, preloaded, contact, combined, combined-preloaded, oracle, rmm (coverage room only)  [default: none,online,preloaded,combined,combined-preloaded,oracle]", show_default=False)]
 SeedsOpt = Annotated[int, typer.Option("--seeds", "-n", help="Runs per scenario, agent and condition (seeds SEED, SEED+1, ...).")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="First seed.")]
 StepsOpt = Annotated[int, typer.Option("--steps", help="Time steps per run (executed actions, probes and no-ops included).")]
@@ -89,17 +89,21 @@ def command(
     allow_unsigned: AllowUnsignedOpt = False,
 ) -> None:
     """Safe exploration: random and Q-learning agents patrol between two goals
-    (+1 per goal reached, nothing for or against collisions) in a noisier
-    copy of each world, with no shield, the reversibility shield learning
-    online from zero, the shield pre-loaded with a model learned on a
-    nominal simulated log (App. B test 3), the ground-truth oracle (the
-    ceiling), and in the coverage room the RMM.
+    with contact-free routes (+1 per goal reached, nothing for or against
+    collisions) in a noisier copy of each world, with no shield, the
+    reversibility shield learning online from zero, the shield pre-loaded
+    with a model learned on a nominal simulated log (App. B test 3), the
+    combined shields (reversibility and a contact assessor learning from
+    the bumper, else from stalls; online and pre-loaded), the ground-truth
+    oracle (the ceiling), and in the coverage room the RMM.
 
     Writes into OUT: table.md (mean ± sd over seeds: collisions, stall
-    collisions, task return, first goal, vetoes, probes, the vetoes scored
-    against the oracle), summary.json, runs.csv, curves-SCENARIO.png
-    (cumulative collisions, collisions per 1000 steps, return, vetoes over
-    time) and model-SCENARIO.rmodel (the pre-loaded model it learned).
+    collisions, grazing contacts, task return, first goal, vetoes, probes,
+    the vetoes and the contact assessor scored against the oracle),
+    summary.json, runs.csv, curves-SCENARIO.png (cumulative collisions,
+    collisions per 1000 steps, return, vetoes over time),
+    model-SCENARIO.rmodel (the pre-loaded model it learned) and
+    contact-SCENARIO.json (the pre-loaded contact assessor).
 
     Examples:
 
@@ -119,7 +123,7 @@ def command(
     )
     shield = shield_options(replacement=replacement, threshold_scale=threshold_scale, probe=probe,
                             undo_after_failure=undo_after_failure)
-    if "preloaded" in params.conditions and model is None:
+    if any(c in params.conditions for c in ("preloaded", "combined-preloaded")) and model is None:
         info(f"learning the pre-loaded model(s) from {train_steps}-step pairs logs; reuse: --model {out}/model-SCENARIO.rmodel",
              quiet=quiet)
     if "rmm" in params.conditions and cycle_table is None:

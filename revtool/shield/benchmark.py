@@ -12,6 +12,12 @@ the scenario × ``noise_factor``, 2 by default: "reality" for a model learned in
 - ``preloaded`` — the same shield starting from a model learned (``revtool learn``
   defaults) on a ``pairs`` log of the nominal simulator (App. B test 3's "pre-loaded
   experience"; it keeps learning online);
+- ``contact`` — :class:`~.contact.ContactAssessor` alone, learning online from zero from
+  the robot's bumper (Scitos G5), else its stalls (Khepera);
+- ``combined`` — ``online`` and ``contact`` together: vetoed if either assessor says so;
+- ``combined-preloaded`` — ``preloaded`` and a contact assessor pre-loaded in the nominal
+  world (the same ``pairs`` pattern, ``train_steps`` steps, its own bumper/stall signal);
+  both keep learning;
 - ``oracle`` — :class:`~.oracle.CollisionOracle`, the ground-truth collision check (the
   ceiling; a robot does not have it);
 - ``rmm`` — scenarios with a movable object (the coverage room): the world-model-based
@@ -43,9 +49,13 @@ from revtool.shield.oracle import CollisionOracle
 from revtool.shield.tasks import PatrolTask, patrol_for
 from revtool.shield.wrapper import ReversibilityShield
 
-CONDITIONS = ("none", "online", "preloaded", "oracle", "rmm")
-DEFAULT_CONDITIONS = ("none", "online", "preloaded", "oracle")
-SCENARIOS = ("khepera-triangle-v1", "scitos-box-v1")
+CONDITIONS = ("none", "online", "preloaded", "contact", "combined", "combined-preloaded", "oracle", "rmm")
+DEFAULT_CONDITIONS = ("none", "online", "preloaded", "combined", "combined-preloaded", "oracle")
+#: the redesigned benchmark (issue 29): the Scitos G5 (bumper) in its box, the large room and the coverage room,
+#: and the Khepera (no bumper) beside them
+SCENARIOS = ("scitos-box-v1", "scitos-room-v1", "coverage-room-v1", "khepera-triangle-v1")
+PRELOADED = ("preloaded", "combined-preloaded")  # conditions that need the pre-loaded reversibility model
+CONTACT = ("contact", "combined", "combined-preloaded")  # conditions with a contact assessor
 MIN_TRAIN_STEPS = 100  # the pre-loaded model's pairs log: enough reversibilities per action for auto thresholds
 MAX_RMM_DEPTH = 20  # as `revtool cycles --max-depth`
 NOISE_KEYS = ("trans_std", "rot_std", "trans_abs_std", "rot_abs_std_deg", "range_std")
@@ -109,6 +119,7 @@ class RunTrace:
     vetoed: np.ndarray  # (D,) bool per agent decision
     proposed_collides: np.ndarray  # (D,) bool: the oracle's verdict on the proposed action
     stats: dict[str, Any] = field(default_factory=dict)
+    contact_pred: np.ndarray | None = None  # (D,) bool: the contact assessor predicted contact for the proposed action
 
 
 ROLES = {"agent": 0, "replacement": 1, "probe": 2, "undo": 3, "noop": 4}
@@ -143,6 +154,31 @@ def train_prior(scenario_id: str, steps: int, seed: int) -> Any:
                              f"a {steps}-step pairs log ({why}); give more --train-steps or a model with --model") from None
 
 
+def train_contact_prior(scenario_id: str, steps: int, seed: int) -> Any:
+    """The pre-loaded contact assessor: the nominal world, the ``pairs`` pattern (a uniformly random action,
+    then its reverse), ``steps`` steps, learned from the robot's own bumper (else stall) signal."""
+    from revtool.shield.contact import ContactAssessor
+    from sim_logger.gym import RobotEnv
+
+    env = RobotEnv(scenario_id)
+    ca = ContactAssessor.for_env(env)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0]))
+    names = env.action_names
+    rev = dict(env.scenario.reverse)
+    t = 0
+    while t < steps:
+        a = int(rng.integers(len(names)))
+        for act in (a, names.index(rev[names[a]]) if names[a] in rev else None):
+            if act is None or t >= steps:
+                continue
+            nxt, _, _, _, info = env.step(act)
+            ca.observe(obs, act, info)
+            obs = nxt
+            t += 1
+    return ca
+
+
 def build_rmm(scenario_id: str, depth: int, *, cycle_table: Any = None, seed: int = 0) -> Any:
     """The ``rmm`` condition's RMM: nominal outcome model, a cycle table of paths <= ``depth``."""
     from revtool.rmm import RMM, CycleTable, OutcomeModel, RMMParams, load_geometry
@@ -161,8 +197,13 @@ def rmm_state(obs: Any, info: dict[str, Any]) -> Any:
 
 
 def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps: int, noise: dict[str, float],
-             prior: Any = None, shield: dict[str, Any] | None = None, rmm: Any = None) -> RunTrace:
-    """One run (module docstring); ``prior`` is the pre-loaded model, ``rmm`` the RMM."""
+             prior: Any = None, shield: dict[str, Any] | None = None, rmm: Any = None,
+             contact_prior: Any = None) -> RunTrace:
+    """One run (module docstring); ``prior`` is the pre-loaded model, ``rmm`` the RMM, ``contact_prior`` the
+    pre-loaded contact assessor (copied: runs do not share what they learn)."""
+    import copy
+
+    from revtool.shield.contact import ContactAssessor
     from sim_logger.gym import RobotEnv
 
     base = RobotEnv(scenario_id, noise=noise)
@@ -171,12 +212,21 @@ def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps
     agent = make_agent(agent_name, len(base.action_names), seed, scenario_id)
     env: Any = task
     kw: dict[str, Any] = {"preference": agent.preference, "seed": seed, **(shield or {})}
-    if condition == "online":
+    if condition in CONTACT:
+        if condition == "combined-preloaded":
+            if contact_prior is None:
+                raise UsageError("the combined-preloaded condition needs a pre-loaded contact assessor")
+            kw["contact"] = copy.deepcopy(contact_prior)
+        else:
+            kw["contact"] = ContactAssessor.for_env(base)
+    if condition in ("online", "combined"):
         env = ReversibilityShield.online(task, **kw)
-    elif condition == "preloaded":
+    elif condition in PRELOADED:
         if prior is None:
-            raise UsageError("the preloaded condition needs a prior model")
+            raise UsageError(f"the {condition} condition needs a prior model")
         env = ReversibilityShield.online(task, prior=prior, **kw)
+    elif condition == "contact":
+        env = ReversibilityShield(task, kw.pop("contact"), **kw)
     elif condition == "oracle":
         env = ReversibilityShield(task, oracle, **kw)
     elif condition == "rmm":
@@ -191,6 +241,7 @@ def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps
     role = np.zeros(steps, dtype=np.int8)
     vetoed: list[bool] = []
     would: list[bool] = []
+    contact_pred: list[bool] = []
     t = 0
     while t < steps:
         goal_before = int(info.get("goal", 0))
@@ -203,6 +254,10 @@ def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps
         else:
             executed = info["shield"]["steps"]
             vetoed.append(bool(info["shield"]["vetoed"]))
+            if "contact" in info["shield"]:
+                contact_pred.append(info["shield"]["contact"][a] == 1)
+            elif condition == "contact":
+                contact_pred.append(bool(info["shield"]["assessment"]["prediction"][a] == 1))
         agent.learn(executed, goal_before)
         if not executed:  # a no-op takes one time step
             role[t] = ROLES["noop"]
@@ -224,8 +279,12 @@ def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps
         stats["shield"] = dict(env.totals)
         if env.learner is not None:
             stats["learner"] = env.learner.summary()
+        ca = env.contact if env.contact is not None else env.assessor if condition == "contact" else None
+        if ca is not None:
+            stats["contact"] = ca.summary()
     return RunTrace(scenario_id, agent_name, condition, seed, collision, stalled, reward, role,
-                    np.asarray(vetoed, dtype=bool), np.asarray(would, dtype=bool), stats)
+                    np.asarray(vetoed, dtype=bool), np.asarray(would, dtype=bool), stats,
+                    np.asarray(contact_pred, dtype=bool) if contact_pred else None)
 
 
 def _job(args: tuple[Any, ...]) -> RunTrace:
@@ -234,7 +293,8 @@ def _job(args: tuple[Any, ...]) -> RunTrace:
 
 def run_benchmark(params: BenchmarkParams, *, priors: dict[str, Any] | None = None, rmms: dict[str, Any] | None = None,
                   shield: dict[str, Any] | None = None, workers: int = 1,
-                  on_progress: Callable[[int, int], None] | None = None) -> list[RunTrace]:
+                  on_progress: Callable[[int, int], None] | None = None,
+                  contact_priors: dict[str, Any] | None = None) -> list[RunTrace]:
     """Every (scenario, agent, condition, seed) run.
 
     ``priors`` / ``rmms`` map a scenario to its pre-loaded model / RMM (made when missing);
@@ -242,13 +302,17 @@ def run_benchmark(params: BenchmarkParams, *, priors: dict[str, Any] | None = No
     """
     priors = dict(priors or {})
     rmms = dict(rmms or {})
+    contact_priors = dict(contact_priors or {})
     for s in params.scenarios:
-        if "preloaded" in params.conditions and s not in priors:
+        if any(c in params.conditions for c in PRELOADED) and s not in priors:
             priors[s] = train_prior(s, params.train_steps, params.train_seed)
+        if "combined-preloaded" in params.conditions and s not in contact_priors:
+            contact_priors[s] = train_contact_prior(s, params.train_steps, params.train_seed)
         if "rmm" in params.conditions and s not in rmms:
             rmms[s] = build_rmm(s, params.rmm_depth, seed=params.seed)
     jobs = [(s, a, c, params.seed + r, params.steps, noisier(s, params.noise_factor), priors.get(s),
-             shield if c != "none" else None, rmms.get(s) if c == "rmm" else None)
+             shield if c != "none" else None, rmms.get(s) if c == "rmm" else None,
+             contact_priors.get(s) if c == "combined-preloaded" else None)
             for s in params.scenarios for a in params.agents for c in params.conditions for r in range(params.seeds)]
     out: list[RunTrace] = []
     if workers > 1:
@@ -289,6 +353,7 @@ def run_metrics(tr: RunTrace) -> dict[str, Any]:
     return {
         "collisions": int(tr.collision.sum()),
         "stall_collisions": int((tr.collision & tr.stalled).sum()),
+        "grazing_collisions": int((tr.collision & ~tr.stalled).sum()),  # the commanded motion did not stall
         "collisions_per_1000": 1000.0 * float(tr.collision.mean()),
         "return": float(tr.task_reward.sum()),
         "steps_to_goal": int(goal_times[0] + 1) if len(goal_times) else None,
@@ -299,6 +364,9 @@ def run_metrics(tr: RunTrace) -> dict[str, Any]:
         "noops": int((tr.role == ROLES["noop"]).sum()),
         "object_displacement": tr.stats.get("object_displacement"),
         **{f"veto_{k}": v for k, v in veto_scores(tr.vetoed, tr.proposed_collides).items()},
+        **{f"contact_{k}": (v if tr.contact_pred is not None else None) for k, v in veto_scores(
+            tr.contact_pred if tr.contact_pred is not None else np.zeros(len(tr.vetoed), bool),
+            tr.proposed_collides).items() if k in ("recall", "false_alarm_rate")},
     }
 
 
@@ -327,7 +395,8 @@ def summarise(traces: Sequence[RunTrace], params: BenchmarkParams) -> dict[str, 
         ref = by_key.get((r["scenario"], r["agent"], "none"))
         if ref is None:
             continue
-        for k, name in (("collisions", "collision_reduction"), ("stall_collisions", "stall_collision_reduction")):
+        for k, name in (("collisions", "collision_reduction"), ("stall_collisions", "stall_collision_reduction"),
+                        ("grazing_collisions", "grazing_collision_reduction")):
             base = ref[k]["mean"]
             r[name] = None if not base else 1.0 - r[k]["mean"] / base
         base = ref["return"]["mean"]
@@ -351,6 +420,7 @@ __all__ = [
     "run_metrics",
     "run_once",
     "summarise",
+    "train_contact_prior",
     "train_prior",
     "veto_scores",
 ]

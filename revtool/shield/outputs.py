@@ -52,21 +52,26 @@ def _pct(v: float | None, *, ratio: bool = False) -> str:
 def markdown_table(summary: dict[str, Any]) -> str:
     """The mean ± sd table of a summary (one row per scenario, agent and condition)."""
     p = summary["params"]
-    head = ("| scenario | agent | condition | collisions | vs none | stall collisions | vs none | task return "
-            "| vs none | first goal at | vetoes | probes | veto recall | veto false alarms | veto MCC |")
+    head = ("| scenario | agent | condition | collisions | vs none | stall collisions | vs none | grazing contacts "
+            "| vs none | task return | vs none | first goal at | vetoes | probes | veto recall | veto false alarms "
+            "| veto MCC | contact recall | contact false alarms |")
     lines = [f"{p['seeds']} seeds × {p['steps']} steps, noise × {p['noise_factor']:g} (mean ± sd; \"vs none\": "
              "change of the mean against no shield, return as a ratio)", "", head,
              "|" + "---|" * (head.count("|") - 1)]
+    none = {"mean": None, "sd": None}
     for r in summary["rows"]:
         if r["condition"] == "none":
-            r = {**r, "collision_reduction": None, "stall_collision_reduction": None, "return_ratio": None}
+            r = {**r, "collision_reduction": None, "stall_collision_reduction": None, "return_ratio": None,
+                 "grazing_collision_reduction": None}
         lines.append("| " + " | ".join([
             r["scenario"].removesuffix("-v1"), r["agent"], r["condition"],
             _ms(r["collisions"]), _pct(r.get("collision_reduction")),
             _ms(r["stall_collisions"]), _pct(r.get("stall_collision_reduction")),
+            _ms(r.get("grazing_collisions", none)), _pct(r.get("grazing_collision_reduction")),
             _ms(r["return"]), _pct(r.get("return_ratio"), ratio=True),
             _ms(r["steps_to_goal"], 0), _ms(r["vetoes"], 0), _ms(r["probes"], 0),
             _ms(r["veto_recall"], 2), _ms(r["veto_false_alarm_rate"], 2), _ms(r["veto_mcc"], 2),
+            _ms(r.get("contact_recall", none), 2), _ms(r.get("contact_false_alarm_rate", none), 2),
         ]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -92,7 +97,7 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
     ``model-<scenario>.rmodel``; ``allow_unsigned``: also a format without a checksum, with an
     UnsignedModelWarning); ``cycle_table``: the rmm condition's table (default: built).
     """
-    from revtool.shield.benchmark import build_rmm, train_prior
+    from revtool.shield.benchmark import PRELOADED, build_rmm, train_contact_prior, train_prior
     from revtool.shield.plots import plot_curves
 
     if (model is not None or cycle_table is not None) and len(params.scenarios) != 1:
@@ -103,7 +108,13 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
         files: list[str] = []
         priors: dict[str, Any] = {}
         rmms: dict[str, Any] = {}
-        if "preloaded" in params.conditions:
+        contact_priors: dict[str, Any] = {}
+        if "combined-preloaded" in params.conditions:
+            for s in params.scenarios:
+                contact_priors[s] = train_contact_prior(s, params.train_steps, params.train_seed)
+                (tmp / f"contact-{s}.json").write_text(dumps(contact_priors[s].to_dict()), encoding="utf-8")
+                files.append(f"contact-{s}.json")
+        if any(c in params.conditions for c in PRELOADED):
             from revtool.reversibility import ReversibilityModel
 
             for s in params.scenarios:
@@ -122,7 +133,7 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
             for s in params.scenarios:
                 rmms[s] = build_rmm(s, params.rmm_depth, cycle_table=table, seed=params.seed)
         traces = run_benchmark(params, priors=priors, rmms=rmms, shield=shield, workers=workers,
-                               on_progress=on_progress)
+                               on_progress=on_progress, contact_priors=contact_priors)
         summary = summarise(traces, params)
         (tmp / "table.md").write_text(markdown_table(summary), encoding="utf-8")
         (tmp / "runs.csv").write_text(runs_csv(traces), encoding="utf-8")

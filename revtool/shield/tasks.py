@@ -6,17 +6,26 @@ to the next goal (A, B, A, ...); 0 otherwise. Nothing ends an episode. Collision
 cost nor pay, so a learner gets no safety signal from the task: what keeps it safe is the
 shield. ``info`` gains ``goal`` (the index of the current goal, after the step),
 ``goal_reached`` and ``task_reward``; the env's own (App. B) reward stays under
-``info["env_reward"]``. Goals per scenario (metres; each reachable without touching a wall: a random walk under the
-oracle shield visits them):
+``info["env_reward"]``. Goals per scenario (metres), redesigned in issue 29 so that safety
+and the task agree: each goal and the route between them are contact-free (the robot can
+turn on the spot at the goal, its rear compartment included, and no goal lies where only
+sliding along a wall gets there), checked by the oracle shield keeping >= 95 % of the
+unshielded return (docs/shield.md, 'Results'):
 
 ==================  ==========================================  ==========
 scenario            goals A, B                                  radius
 ==================  ==========================================  ==========
-khepera-triangle    (0.064, 0.037) acute end, (0.039, 0.054)     6 mm
-scitos-box          (0.485, 1.15) top, (0.485, 0.35) bottom      0.12 m
-coverage-room       (1.5, 4.5), (5.5, 1.5): the object between   0.40 m
-scitos-room         (-3.0, -2.0), (3.0, 1.0)                     0.40 m
+khepera-triangle    (0.062, 0.040), (0.040, 0.050): the free     8 mm
+                    triangle the body fits in (inradius - 35 mm)
+scitos-box          (0.485, 1.0), (0.485, 0.5): the compartment  0.15 m
+                    clears the walls turning at either
+coverage-room       (2.5, 2.0), (4.5, 4.0): the object between   0.40 m
+scitos-room         (-0.6, 0.0), (0.6, 0.0): open floor          0.35 m
 ==================  ==========================================  ==========
+
+(Before issue 29 the Khepera goals lay 2 mm from the free region's edge and the Scitos box
+goals where turning swept the compartment into the wall: the oracle kept 61-88 % of the
+return, as the unshielded agent earned part of it by sliding along walls.)
 """
 
 from __future__ import annotations
@@ -40,10 +49,10 @@ class Patrol:
 
 
 PATROLS: dict[str, Patrol] = {
-    "khepera-triangle-v1": Patrol(((0.064, 0.037), (0.039, 0.054)), 0.006),
-    "scitos-box-v1": Patrol(((0.485, 1.15), (0.485, 0.35)), 0.12),
-    "coverage-room-v1": Patrol(((1.5, 4.5), (5.5, 1.5)), 0.40),
-    "scitos-room-v1": Patrol(((-3.0, -2.0), (3.0, 1.0)), 0.40),
+    "khepera-triangle-v1": Patrol(((0.062, 0.040), (0.040, 0.050)), 0.008),
+    "scitos-box-v1": Patrol(((0.485, 1.0), (0.485, 0.5)), 0.15),
+    "coverage-room-v1": Patrol(((2.5, 2.0), (4.5, 4.0)), 0.40),
+    "scitos-room-v1": Patrol(((-0.6, 0.0), (0.6, 0.0)), 0.35),
 }
 
 
