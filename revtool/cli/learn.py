@@ -104,6 +104,9 @@ def command(
          f"({', '.join(f'{k} {v}' for k, v in per.items())})")
     result(f"eps_orig {model.eps_orig:.6g} ({summary['thresholds']['eps_orig']['method']}), "
          f"eps_rev {model.eps_rev:.6g} ({summary['thresholds']['eps_rev']['method']}), distance {model.dist.name}")
+    if "per_action" in summary["thresholds"]:  # the per-action predictors: what each action uses
+        result("per action (eps_orig / eps_rev): " + ", ".join(
+            f"{a} {t['eps_orig']['value']:.6g} / {t['eps_rev']['value']:.6g}" for a, t in summary["thresholds"]["per_action"].items()))
     on = summary["online"]
     result(f"online over the log: {on['predictions']} predictions, {on['predicted_irreversible']} irreversible"
          + (f", success rate {on['success_rate']:.3f}" if on.get("success_rate") is not None else "")
