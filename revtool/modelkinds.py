@@ -43,8 +43,9 @@ PER_ACTION_PREDICTORS = {"per-action-thresholds": "global", "per-action-robust":
 PREDICTORS = ("faithful", "noise-aware", "relevance", *PER_ACTION_PREDICTORS)
 """The one list of predictors (revtool.reversibility.params re-exports it; learn --predictor's Literal is checked)."""
 RECOMMENDED_PREDICTOR = "per-action-robust"
-"""The recommended assessor (docs/evaluate.md, "Recommended assessor"): ``learn --predictor`` of it,
-``evaluate --methods`` of the same name."""
+"""The recommended assessor (docs/evaluate.md, "Recommended assessor"): ``learn --predictor`` of it;
+in ``revtool evaluate`` the method ``per-action-thresholds`` with ``--unimodal`` =
+``PER_ACTION_PREDICTORS[RECOMMENDED_PREDICTOR]`` (``robust``)."""
 ENGINES = ("fast", "naive")
 """How ``v_rev`` is computed (``ReversibilityParams.method``): the fast exact pass or the naive reference."""
 MIN_SCALE, MAX_SCALE = 1e-6, 1e6  # revtool.logs.topicmap's state-scale range (a test checks)

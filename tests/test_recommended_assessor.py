@@ -172,3 +172,18 @@ def test_safety_module_and_shield_run_the_per_action_model(ab, tmp_path):
         assert got.irreversible == (own.irreversible is not False)  # no prediction: denied (unknown="deny")
         assert (got.details["threshold"] == rt.eps_rev_of(names[i]) and got.irreversibility == own.irreversibility) \
             or np.isnan(own.irreversibility)
+
+
+def test_demo_can_learn_the_recommended_assessor(tmp_path):
+    """The library call a demo/report uses: learn_model(logs, recommended_params())."""
+    import sim_logger
+
+    from revtool.reversibility import recommended_params
+    from revtool.reversibility.learn import learn_model
+
+    log = tmp_path / "k.mcap"
+    sim_logger.run("khepera-triangle-v1", "pairs", 400, 1, log)
+    model, summary = learn_model([log], recommended_params())
+    assert summary["predictor"] == RECOMMENDED_PREDICTOR and model.per_action
+    assert summary["online"]["predictions"] > 0 and set(summary["thresholds"]["per_action"]) == set(model.action_names)
+    assert runtime.load(model.save(tmp_path / "k.rmodel")).predictor == RECOMMENDED_PREDICTOR

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from revtool.reversibility.memory import Reversibilities, extract
     from revtool.reversibility.model import ReversibilityModel
     from revtool.reversibility.online import OnlineResult, online_assess
-    from revtool.reversibility.params import PREDICTORS, ReversibilityParams
+    from revtool.reversibility.params import PREDICTORS, RECOMMENDED_PREDICTOR, ReversibilityParams, recommended_params
 
 _WHERE = {  # name -> (module, its name there)
     "DISTANCES": ("revtool.distances", "MODEL_DISTANCES"),
@@ -43,6 +43,8 @@ _WHERE = {  # name -> (module, its name there)
     "online_assess": ("revtool.reversibility.online", "online_assess"),
     "PREDICTORS": ("revtool.reversibility.params", "PREDICTORS"),
     "ReversibilityParams": ("revtool.reversibility.params", "ReversibilityParams"),
+    "RECOMMENDED_PREDICTOR": ("revtool.reversibility.params", "RECOMMENDED_PREDICTOR"),
+    "recommended_params": ("revtool.reversibility.params", "recommended_params"),
 }
 
 
@@ -63,6 +65,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "DISTANCES",
     "PREDICTORS",
+    "RECOMMENDED_PREDICTOR",
     "Distance",
     "OnlineResult",
     "Reversibilities",
@@ -70,4 +73,5 @@ __all__ = [
     "ReversibilityParams",
     "extract",
     "online_assess",
+    "recommended_params",
 ]

@@ -121,6 +121,17 @@ class ReversibilityParams:
         return cls(**kw)
 
 
+def recommended_params(**kwargs: Any) -> ReversibilityParams:
+    """The parameters of the recommended assessor (:data:`RECOMMENDED_PREDICTOR`, docs/evaluate.md
+    "Recommended assessor"), other fields as given: ``learn_model(logs, recommended_params())``
+    learns what ``revtool learn --predictor per-action-robust`` saves.
+
+    >>> recommended_params().predictor
+    'per-action-robust'
+    """
+    return ReversibilityParams(**{**kwargs, "predictor": RECOMMENDED_PREDICTOR})
+
+
 @dataclass(frozen=True, eq=False)
 class Resolved:
     """Parameters made concrete for one memory: the distance object and numeric thresholds."""
@@ -185,4 +196,5 @@ def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | 
     return Resolved(dist, float(eps_orig), float(eps_rev), float(params.power), info)
 
 
-__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "resolve", "std_weights"]
+__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "recommended_params", "resolve",
+           "std_weights"]
