@@ -187,3 +187,17 @@ def test_demo_can_learn_the_recommended_assessor(tmp_path):
     assert summary["predictor"] == RECOMMENDED_PREDICTOR and model.per_action
     assert summary["online"]["predictions"] > 0 and set(summary["thresholds"]["per_action"]) == set(model.action_names)
     assert runtime.load(model.save(tmp_path / "k.rmodel")).predictor == RECOMMENDED_PREDICTOR
+
+
+def test_choice_lists_exist_once_or_agree():
+    """The predictors and engines live once (revtool.modelkinds, re-exported by params); the
+    copies that must stay numpy-only or owned elsewhere are checked to agree."""
+    from revtool import distances, qlearning
+    from revtool.reversibility import memory, params, per_action
+
+    assert params.PREDICTORS is modelkinds.PREDICTORS and params.ENGINES is modelkinds.ENGINES
+    assert params.PER_ACTION_PREDICTORS is modelkinds.PER_ACTION_PREDICTORS
+    assert set(modelkinds.PER_ACTION_PREDICTORS.values()) <= set(per_action.UNIMODAL_RULES)
+    assert modelkinds.MODEL_DISTANCES is distances.MODEL_DISTANCES
+    assert modelkinds.Q_VARIANTS == qlearning.VARIANTS and modelkinds.Q_REWARDS == qlearning.REWARDS
+    assert runtime.AVAILABLE_LAG == memory.AVAILABLE_LAG  # the runtime's observe uses the online rule
