@@ -78,6 +78,12 @@ def test_step_by_step_identical_to_evaluate_preloaded(ab, tmp_path, predictor, f
         rt.observe(b.state_before[t], names[t], b.state_after[t], int(b.episode[t]))
     np.testing.assert_array_equal(pred, out.prediction)
     np.testing.assert_array_equal(v, out.value)  # NaN where both have no prediction
+    if form == "rmodel":  # evaluate --model FILE: the loaded model as the prior, the same answers
+        ctx = MethodContext(rev_params=ReversibilityParams(exact=True), priors={"reversibility": ReversibilityModel.load(path)},
+                            **extra)
+        again = evaluate(b, methods=[method], context=ctx).runs[method]
+        np.testing.assert_array_equal(again.prediction, pred)
+        np.testing.assert_array_equal(again.value, v)
     assert (pred == 1).sum() > 10 and (pred == 0).sum() > 10
 
 
@@ -177,7 +183,6 @@ def test_safety_module_and_shield_run_the_per_action_model(ab, tmp_path):
 def test_demo_can_learn_the_recommended_assessor(tmp_path):
     """The library call a demo/report uses: learn_model(logs, recommended_params())."""
     import sim_logger
-
     from revtool.reversibility import recommended_params
     from revtool.reversibility.learn import learn_model
 
