@@ -12,10 +12,10 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
-import sim_logger.gym  # noqa: E402,F401  registers the ids
-from revtool.shield import CollisionOracle, ReversibilityShield  # noqa: E402
-from revtool.shield.contact import ContactAssessor  # noqa: E402
-from revtool.shield.rl import make_ppo  # noqa: E402
+import sim_logger.gym  # noqa: F401  registers the ids
+from revtool.shield import CollisionOracle, ReversibilityShield
+from revtool.shield.contact import ContactAssessor
+from revtool.shield.rl import make_ppo
 
 
 def _envs(env_id):
