@@ -99,3 +99,24 @@ def test_continuous_shield_assesses_the_nearest_action_and_runs_the_command():
     assert shield.command_of(2) == pytest.approx([0.0, 0.7330382858376184 / 1.57])
     with pytest.raises(ValueError, match="invalid"):
         shield.step(np.array([2.0, 0.0]))
+
+
+def test_evaluation_method_is_online_and_predicts_contacts(tmp_path):
+    import dataclasses
+
+    from revtool.evaluation.methods import contact as method
+    from revtool.evaluation.registry import MethodContext
+    from revtool.logs import read_steps
+    from sim_logger import run
+
+    path = tmp_path / "box.mcap"
+    run("scitos-box-v1", "random", 800, seed=0, out_path=path)
+    table = read_steps([path])
+    out = method.run(table, MethodContext())
+    assert method.METHOD.uses_labels and not method.METHOD.default
+    hit = out.prediction == 1
+    assert hit.any() and table.collision[hit].mean() > table.collision.mean()  # better than the base rate
+    later = np.asarray(table.collision).copy()
+    later[400:] = ~later[400:]
+    scrambled = method.run(dataclasses.replace(table, collision=later), MethodContext())
+    assert (scrambled.prediction[:401] == out.prediction[:401]).all()  # step t uses labels before t only
