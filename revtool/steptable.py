@@ -137,7 +137,7 @@ class FileDigest:
         return tuple(out)
 
     def __call__(self) -> str:
-        from revtool.modelfile import sha256_file
+        from revtool.digests import sha256_file
 
         try:
             digest = sha256_file(self.path)
