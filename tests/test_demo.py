@@ -121,6 +121,21 @@ def test_html_report_renders_every_image_in_chromium(demo_dir: Path, tmp_path: P
            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert f'data-loaded="{n_images}/{n_images}"' in proc.stdout, proc.stderr[-2000:]
+    # the real demo's report: no overflow at 800 and 1280 px, every image loads, every link resolves
+    from test_report import check_in_chromium
+
+    check_in_chromium(demo_dir / "report.html", tmp_path)
+
+
+def test_the_demo_writes_scenario_pictures_and_the_foxglove_layout(demo_dir: Path):
+    from sim_logger.foxglove import layout_bytes
+
+    assert (demo_dir / "logs" / "foxglove-layout.json").read_bytes() == layout_bytes()
+    pictures = sorted(p.name for p in (demo_dir / "scenarios").glob("*.png"))
+    assert pictures == ["coverage-room-v1.png", "khepera-triangle-v1.png", "scitos-box-v1.png", "scitos-room-v1.png"]
+    assert all(_nontrivial_png(demo_dir / "scenarios" / p) for p in pictures)
+    md = (demo_dir / "report.md").read_text()
+    assert md.index("## Summary") < md.index("## What ran") and "## Plots" not in md
 
 
 def test_demo_refuses_non_empty_folder(cli, tmp_path: Path):

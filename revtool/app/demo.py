@@ -168,17 +168,34 @@ def export_stage(model: Path, out: Path) -> dict[str, Any]:
     return export_model(model, "json", out)
 
 
+def recommended_assessor() -> str | None:
+    """The recommended assessor's evaluate method (``revtool.modelkinds.RECOMMENDED_PREDICTOR``),
+    when this revtool has one registered; the report shows it beside the faithful model."""
+    from revtool import modelkinds
+    from revtool.evaluation import names
+
+    name = getattr(modelkinds, "RECOMMENDED_PREDICTOR", None)
+    return name if name in names() else None
+
+
+def evaluate_methods() -> tuple[str, ...]:
+    """evaluate's default methods and the recommended assessor."""
+    rec = recommended_assessor()
+    return ("default", rec) if rec else ("default",)
+
+
 def evaluate_stage(logs: Sequence[Path], plots: Path, *, title: str, train: Sequence[Path] = (),
                    predictions: Path | None = None) -> dict[str, Any]:
-    """``revtool evaluate LOG... [--train LOG...] --plots DIR [--predictions CSV] --title T``.
+    """``revtool evaluate LOG... [--train LOG...] --methods default,REC --plots DIR [--predictions CSV] --title T``.
 
-    The default methods and parameters of ``revtool evaluate`` (its library call,
-    :func:`revtool.evaluation.evaluate_logs`) and its summary.
+    The default methods and parameters of ``revtool evaluate`` plus the recommended
+    assessor (its library call, :func:`revtool.evaluation.evaluate_logs`) and its summary.
     """
     from revtool import evaluation as ev
     from revtool.outputs import Outputs
 
-    opts = ev.EvaluateOptions(logs=tuple(logs), train=tuple(train), plots=plots, predictions=predictions, title=title)
+    opts = ev.EvaluateOptions(logs=tuple(logs), train=tuple(train), plots=plots, predictions=predictions, title=title,
+                              methods=evaluate_methods())
     summary, _ = ev.evaluate_logs(opts, Outputs("evaluate", files=opts.output_files(), inputs=opts.input_files()))
     return summary
 
@@ -221,6 +238,7 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
     k_plots, s_plots, p_plots = out / "plots" / "khepera", out / "plots" / "scitos-box", out / "plots" / "preloaded"
     k_pred = k_plots / "predictions.csv"
     rmodel, cycles = models / "khepera.rmodel", models / "cycles.rvt"
+    methods = ("--methods", ",".join(evaluate_methods()))
 
     def collect_pairs(scenario: str, folder: Path) -> Callable[[], dict[str, Any]]:
         return lambda: collect_stage(folder, scenario=scenario, pattern="pairs", steps=steps, seed=1, runs=n,
@@ -250,20 +268,20 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
               ("export", str(rmodel), "--format", "json", "-o", str(models / "khepera.json")),
               lambda: export_stage(rmodel, models / "khepera.json")),
         Stage("evaluate-khepera", "evaluate against Q-learning, Khepera (Fig. 4.4)",
-              ("evaluate", str(k_logs[0]), "--plots", str(k_plots), "--predictions", str(k_pred),
+              ("evaluate", str(k_logs[0]), *methods, "--plots", str(k_plots), "--predictions", str(k_pred),
                "--title", "Khepera II, pairs"),
               lambda: evaluate_stage([k_logs[0]], k_plots, predictions=k_pred, title="Khepera II, pairs")),
         Stage("evaluate-scitos", "evaluate against Q-learning, Scitos G5 (Fig. 4.5)",
-              ("evaluate", str(s_logs[0]), "--plots", str(s_plots), "--title", "Scitos G5 box, pairs"),
+              ("evaluate", str(s_logs[0]), *methods, "--plots", str(s_plots), "--title", "Scitos G5 box, pairs"),
               lambda: evaluate_stage([s_logs[0]], s_plots, title="Scitos G5 box, pairs")),
         Stage("evaluate-preloaded", "pre-loaded experience: train on one run, test on another (App. B test 3)",
-              ("evaluate", str(k_logs[-1]), "--train", str(k_logs[0]), "--plots", str(p_plots),
+              ("evaluate", str(k_logs[-1]), "--train", str(k_logs[0]), *methods, "--plots", str(p_plots),
                "--title", "Khepera II, pre-loaded"),
               lambda: evaluate_stage([k_logs[-1]], p_plots, train=[k_logs[0]], title="Khepera II, pre-loaded")),
         Stage("cycles", "undo-cycle table of the coverage room (§4.2)",
               ("cycles", "--max-depth", str(sizes.cycle_depth), "--workers", j, "-o", str(cycles)),
               lambda: cycles_stage(cycles, max_depth=sizes.cycle_depth, workers=workers)),
-        Stage("coverage", "area-coverage benchmark, all governors (Fig. 4.12)",
+        Stage("coverage", "area-coverage benchmark, the thesis' three governors (Fig. 4.12)",
               ("coverage", "--governor", "all", "--runs", str(sizes.coverage_runs), "--workers", j,
                "--cycle-table", str(cycles), "-o", str(out / "coverage")),
               lambda: coverage_stage(out / "coverage", runs=sizes.coverage_runs, workers=workers, cycle_table=cycles)),
@@ -274,19 +292,48 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
     ]
 
 
-__all__ = ["FULL", "QUICK", "DemoResult", "Sizes", "Stage", "StageResult", "build_report", "plan", "run_demo",
-           "run_stage", "versions", "write_report"]
+__all__ = ["FULL", "QUICK", "SCENARIOS", "DemoResult", "Sizes", "Stage", "StageResult", "build_report", "doubtful",
+           "evaluate_methods", "plan", "recommended_assessor", "run_demo", "run_stage", "scenario_pictures", "versions",
+           "write_report"]
+
+
+SCENARIOS = ("khepera-triangle-v1", "scitos-box-v1", "scitos-room-v1", "coverage-room-v1")
+"""The simulator's scenarios the demo uses (pictures in the report's "Scenarios")."""
 
 
 def write_report(result: DemoResult) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into the demo folder; return their paths."""
+    """Write ``report.md`` and ``report.html`` into the demo folder; return their paths.
+
+    First the pictures of the scenarios (``scenarios/NAME.png``, the simulator's own render)
+    and the Foxglove layout beside the logs (``logs/foxglove-layout.json``), which the
+    report shows and links.
+    """
     from revtool.app import report as rp
     from revtool.atomic import write_text
+    from sim_logger.foxglove import LAYOUT_NAME, layout_bytes
 
+    out = result.out_dir
+    if (out / "logs").is_dir():
+        (out / "logs" / LAYOUT_NAME).write_bytes(layout_bytes())
+    scenario_pictures(out / "scenarios")
     blocks = build_report(result)
-    md = write_text(result.out_dir / "report.md", rp.to_markdown(blocks, result.out_dir), force=True)
-    html = write_text(result.out_dir / "report.html", rp.to_html(blocks, "revtool demo report"), force=True)
+    md = write_text(out / "report.md", rp.to_markdown(blocks, out), force=True)
+    html = write_text(out / "report.html", rp.to_html(blocks, "revtool demo report"), force=True)
     return md, html
+
+
+def scenario_pictures(folder: Path, names: Sequence[str] = SCENARIOS) -> list[Path]:
+    """``folder/NAME.png``: each scenario from above at its start (sim_logger.render, seed 0, one scan)."""
+    from revtool.app.report import write_png
+    from sim_logger import World, load_scenario
+    from sim_logger.render import render_rgb
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name in names:
+        world = World(load_scenario(name), seed=0)
+        out.append(write_png(folder / f"{name}.png", render_rgb(world, world.scan(noise=False))))
+    return out
 
 
 def _num(x: Any) -> str:
@@ -297,15 +344,29 @@ def _pct(x: Any) -> str:
     return "–" if x is None else f"{100 * float(x):.0f} %"
 
 
-def _mean_sd(stat: dict[str, Any] | None, fmt: str = "{:.2f}") -> str:
-    if not stat:
-        return "–"
-    return f"{fmt.format(stat['mean'])} ± {fmt.format(stat['sd'])}"
+def doubtful(stat: dict[str, Any] | None, runs: int | None = None) -> bool:
+    """A mean to doubt: its sd above a third of the mean's size, or fewer than 3 runs behind it."""
+    if not stat or stat.get("mean") is None:
+        return False
+    n = stat.get("n", runs)
+    sd = stat.get("sd") or 0.0
+    return (n is not None and n < 3) or abs(sd) > abs(float(stat["mean"])) / 3
 
+
+def _mean_sd(stat: dict[str, Any] | None, fmt: str = "{:.2f}", runs: int | None = None) -> str:
+    if not stat or stat.get("mean") is None:
+        return "–"
+    text = f"{fmt.format(stat['mean'])} ± {fmt.format(stat.get('sd') or 0.0)}"
+    return f"{text} {FLAG}" if doubtful(stat, runs) else text
+
+
+FLAG = "⚠"
+FLAG_NOTE = (f"{FLAG}: a number to doubt — its spread is large (sd above a third of the mean) or fewer than 3 runs "
+             "are behind the mean; run `revtool demo --full` (5 runs) before reading much into it.")
 
 THESIS_PREDICTION = {
-    "evaluate-khepera": "both 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈10 points higher",
-    "evaluate-scitos": "both 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈5 points higher",
+    "evaluate-khepera": "both methods 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈10 points higher",
+    "evaluate-scitos": "both methods 20–40 % at the start, 70–90 % after ~3900 steps; Q-learning ends ≈5 points higher",
     "evaluate-preloaded": "65–70 % from the start, ~80 % after 900 steps",
 }
 THESIS_COVERAGE = {
@@ -314,20 +375,178 @@ THESIS_COVERAGE = {
     "reversibility": "80/80 cells; object back near its start; 3–10 % slower",
     "model-free": "(beyond the thesis)",
 }
+RUN_TITLES = {
+    "evaluate-khepera": "Khepera II, pairs (Fig. 4.4)",
+    "evaluate-scitos": "Scitos G5 box, pairs (Fig. 4.5)",
+    "evaluate-preloaded": "Khepera II, pre-loaded experience (App. B test 3)",
+}
+CAPTIONS = {
+    "success_rate.png": "Success rate per window of 100 predictions, one curve per method: look for the reversibility "
+                        "curves rising to 70–90 % and ending above the trivial reference's line (no prediction counts "
+                        "as wrong).",
+    "confusion.png": "Confusion matrices per method (true collision / no collision against predicted collision / no "
+                     "collision / none): the off-diagonal cells are missed collisions and false alarms.",
+    "roc_pr.png": "ROC and precision–recall curves from each method's score: a curve above the diagonal (AUROC above "
+                  "0.5) tells collisions from free steps better than chance.",
+    "fig4.7_single_actions.png": "d_rev after one action against the action's size, translations and rotations apart "
+                                 "(Fig. 4.7): it grows with the motion — no action undoes itself.",
+    "fig4.8_TT.png": "A translation p followed by a translation q (Fig. 4.8): the band of small d_rev along q = −p is "
+                     "the reverse pair.",
+    "fig4.9_RR.png": "A rotation p followed by a rotation q (Fig. 4.9): a band of small d_rev along q = −p is the "
+                     "reverse pair.",
+    "fig4.10_RT-TR.png": "A rotation and a translation in either order (Fig. 4.10): no band of small d_rev — the two "
+                         "kinds do not undo each other.",
+    "metrics.png": "Per metric one bar per governor (mean ± sd, the runs as dots), like Fig. 4.12: compare the cells "
+                   "covered, how far the object moved and the time.",
+}
+
+
+def caption(png: Path) -> str:
+    """What to look at in a plot the demo's commands wrote."""
+    name = png.name
+    if name in CAPTIONS:
+        return CAPTIONS[name]
+    if name.startswith("trajectory-"):
+        gov = name.removeprefix("trajectory-").removesuffix(".png")
+        return (f"Run 0 of the {gov} governor: covered and skipped cells, the robot's path, the object's start, path "
+                "and end — did it cover the area, and where did the object end up?")
+    if name.startswith("curves-"):
+        return ("Collisions and task return over the run, per agent and condition: the shielded curves should stay "
+                "below \"none\" in collisions without losing the return.")
+    return name
+
+
+def _link(out: Path, path: Path | str, text: str | None = None) -> str:
+    from urllib.parse import quote
+
+    rel = Path(path).relative_to(out).as_posix() if Path(path).is_absolute() else Path(path).as_posix()
+    return f"[{text or rel}]({quote(rel)})"
+
+
+def _figures(out: Path, folder: Path) -> list[Any]:
+    from revtool.app import report as rp
+
+    return [rp.Image(png, f"{caption(png)} ({_link(out, png)})", f"{png.relative_to(out).as_posix()}: {caption(png)}")
+            for png in sorted(folder.glob("*.png"))] if folder.is_dir() else []
+
+
+def _best(methods: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
+    scored = [(n, m) for n, m in methods.items() if n != "trivial" and m.get("balanced_accuracy") is not None]
+    return max(scored, key=lambda nm: nm[1]["balanced_accuracy"]) if scored else None
+
+
+def _verdict_evaluate(key: str, summ: dict[str, Any], recommended: str | None) -> str:
+    methods = summ.get("methods", {})
+    rev, q, triv = methods.get("reversibility", {}), methods.get("qlearning", {}), methods.get("trivial", {})
+    title = RUN_TITLES[key]
+    if key == "evaluate-preloaded":
+        first = rev.get("first_window_rate")
+        ok = first is not None and first >= 0.60
+        head = (f"✓ reproduces: first window {_pct(first)}" if ok else f"differs: first window {_pct(first)}") + \
+            " (thesis 65–70 % from the start)"
+    else:
+        final = rev.get("final_window_rate")
+        ok = final is not None and 0.70 <= final <= 0.90
+        head = (f"✓ reproduces: final window {_pct(final)}" if ok else f"differs: final window {_pct(final)}") + \
+            " (thesis 70–90 %)"
+        if q.get("final_window_rate") is not None and final is not None:
+            d = 100 * (q["final_window_rate"] - final)
+            thesis = "≈10" if key == "evaluate-khepera" else "≈5"
+            head += (f"; {'✓' if d > 0 else 'differs:'} Q-learning ends {abs(d):.0f} points "
+                     f"{'higher' if d >= 0 else 'lower'} (thesis: {thesis} points higher)")
+    if recommended and recommended in methods:
+        r = methods[recommended]
+        tail = f"recommended assessor `{recommended}`"
+    else:
+        best = _best(methods)
+        if best is None:
+            return f"**{title}**: {head}."
+        recommended_name, r = best
+        tail = f"best of evaluate's comparison, `{recommended_name}` (no recommended assessor registered)"
+    return (f"**{title}**: {head}. The {tail}: balanced accuracy {_num(r.get('balanced_accuracy'))} against the trivial "
+            f"reference's {_num(triv.get('balanced_accuracy'))}, final window {_pct(r.get('final_window_rate'))} against "
+            f"{_pct(triv.get('final_window_rate'))}.")
+
+
+def _verdict_coverage(cov: dict[str, Any]) -> str:
+    parts = []
+    for gov, st in cov.get("summary", {}).items():
+        cells = (st.get("cells_covered") or {}).get("mean")
+        moved = (st.get("object_displacement_m") or {}).get("mean")
+        if cells is None:
+            continue
+        if gov == "no-safety":
+            ok = cells >= 79.5
+        elif gov == "obstacle-avoidance":
+            ok = cells >= 76 and (moved or 0) <= 0.05
+        elif gov == "reversibility":
+            ok = cells >= 79.5 and (moved or 0) <= 0.10
+        else:
+            parts.append(f"{gov} {cells:.1f} cells (beyond the thesis)")
+            continue
+        parts.append(f"{gov} {'✓' if ok else 'differs:'} {cells:.1f} cells, object moved {moved:.2f} m")
+    runs = (cov.get("config") or {}).get("runs")
+    few = f" — {runs} run(s) per governor {FLAG}" if runs is not None and runs < 3 else ""
+    return "**Area coverage (Fig. 4.12)**: " + "; ".join(parts) + " (thesis: 80, 76–79 and 80 cells; moved 1.5–1.9 m, " \
+        f"not moved, back near its start){few}."
+
+
+def _verdict_pairs(pairs: dict[str, Any]) -> str:
+    sets = pairs.get("sets", {})
+    tt, rr, mixed = sets.get("TT", {}), sets.get("RR", {}), sets.get("RT-TR", {})
+    bits = []
+    for name, st, want in (("translations", tt, True), ("rotations", rr, True), ("rotation/translation", mixed, False)):
+        has_rule = bool(st) and st.get("rule_text") not in (None, "", "no rule")
+        mark = "✓" if has_rule == want else "differs:"
+        bits.append(f"{name} {mark} {st.get('rule_text') or 'no rule'}" + ("" if has_rule or not st.get("reason") else
+                                                                          f" ({st['reason']})"))
+    return ("**Reverse-action pairs (Figs. 4.7–4.10)**: " + "; ".join(bits)
+            + " (thesis: a translation undoes a translation, a rotation a rotation, never across).")
+
+
+def _verdict_shield(sh: dict[str, Any]) -> str | None:
+    rows = [r for r in sh.get("rows", []) if r.get("condition") == "preloaded"]
+    if not rows:
+        return None
+    bits = [f"{r['agent']} {_pct(r.get('collision_reduction'))} fewer collisions, return {_pct(r.get('return_ratio'))} "
+            "of the unshielded" for r in rows]
+    return "**Safe exploration (beyond the thesis)**: the pre-loaded shield: " + "; ".join(bits) + "."
 
 
 def build_report(result: DemoResult) -> list[Any]:
-    """The report's blocks: what ran, the headline tables, the commands, the plots."""
+    """The report's blocks: verdict first, contents, then per part its table, plots and files."""
     from revtool.app import report as rp
+    from sim_logger.foxglove import LAYOUT_NAME
 
     out = result.out_dir
     s = result.sizes
+    recommended = recommended_assessor()
     blocks: list[Any] = [rp.Heading("revtool demo report", 1)]
+    wall = sum(r.seconds for r in result.results)
     blocks.append(rp.Paragraph(
-        "Collected on the embedded simulator, learned, analysed and benchmarked by revtool; "
-        "every number below was printed by the commands listed under *Commands*."
-    ))
-    blocks.append(rp.Paragraph(f"Versions: {', '.join(f'{k} {v}' for k, v in versions().items())}."))
+        f"The method of Gavšin's thesis end to end on revtool's embedded simulator: {len(result.results)} revtool "
+        f"commands in {wall:.0f} s ({s.seeds} seeds × {s.pairs_steps} steps per pairs scenario"
+        f"{', the thesis sizes' if s == FULL else '; `revtool demo --full` for the thesis sizes'}). Every number below "
+        f"was printed by the commands under [Commands](#commands); every file is under [Files](#files)."))
+
+    blocks.append(rp.Heading("Summary", 2))
+    verdicts = [_verdict_evaluate(k, result.summary(k), recommended)
+                for k in ("evaluate-khepera", "evaluate-scitos", "evaluate-preloaded") if result.summary(k)]
+    if result.summary("identify-pairs"):
+        verdicts.append(_verdict_pairs(result.summary("identify-pairs")))
+    if result.summary("coverage"):
+        verdicts.append(_verdict_coverage(result.summary("coverage")))
+    shield_line = _verdict_shield(result.summary("shield"))
+    if shield_line:
+        verdicts.append(shield_line)
+    blocks.append(rp.Bullets(tuple(verdicts)))
+    if s.pairs_steps < 3900:
+        blocks.append(rp.Paragraph(
+            f"The pairs runs have {s.pairs_steps} steps, fewer than the ~3900 after which the thesis reads its 70–90 %: "
+            "the final windows here are earlier in learning than the thesis' (`--full`: 5200 steps)."))
+    blocks.append(rp.Paragraph(FLAG_NOTE))
+    blocks.append(rp.Contents(2))
+
     blocks.append(rp.Heading("What ran", 2))
     blocks.append(rp.Table(("part", "size"), (
         ("pairs-pattern runs per scenario (khepera-triangle-v1, scitos-box-v1)", f"{s.seeds} seeds (1..{s.seeds}) × {s.pairs_steps} steps"),
@@ -336,40 +555,54 @@ def build_report(result: DemoResult) -> list[Any]:
         ("coverage runs per governor", str(s.coverage_runs)),
         ("safe-exploration runs (khepera-triangle-v1, noise x 2)",
          f"{s.seeds} seeds × {s.shield_steps} steps per agent and condition"),
-        ("wall time", f"{sum(r.seconds for r in result.results):.0f} s in {len(result.results)} commands"),
+        ("wall time", f"{wall:.0f} s in {len(result.results)} commands"),
     )))
+    blocks.append(rp.Paragraph(f"Versions: {', '.join(f'{k} {v}' for k, v in versions().items())}."))
+
+    pictures = out / "scenarios"
+    if pictures.is_dir():
+        blocks.append(rp.Heading("Scenarios", 2))
+        for png in sorted(pictures.glob("*.png")):
+            name = png.stem
+            blocks.append(rp.Image(png, f"`{name}` from above at its start (the simulator's own render, seed 0): walls, "
+                                        "the robot and its heading, the range beams of one scan"
+                                        f"{', the coverage area and the movable object' if name.startswith('coverage') else ''}"
+                                        f" ({_link(out, png)}).", f"{name}: the scenario from above", small=True))
 
     blocks.append(rp.Heading("Collision prediction: reversibility model vs Q-learning", 2))
-    rows = []
+    blocks.append(rp.Paragraph(
+        "Each run is replayed online: at every step each method predicts whether the step collides, then learns from "
+        "it. Success rate per window of 100 predictions; \"no prediction\" counts as wrong (thesis §4.1.1). Safety "
+        "metrics over every step (revtool.evaluation.metrics): \"no prediction\" counts as \"no collision\"; the trivial "
+        "reference \"always no collision\" has balanced accuracy 0.50, MCC 0 and AUROC 0.50 — a method is worth "
+        "something only above it."
+        + (f" The recommended assessor is `{recommended}` (docs/evaluate.md, \"Recommended assessor\")." if recommended
+           else " No recommended assessor is registered in this revtool's evaluate methods: the summary names the best "
+                "of evaluate's comparison instead.")))
+    plot_dirs = {"evaluate-khepera": out / "plots" / "khepera", "evaluate-scitos": out / "plots" / "scitos-box",
+                 "evaluate-preloaded": out / "plots" / "preloaded"}
     for key in ("evaluate-khepera", "evaluate-scitos", "evaluate-preloaded"):
         summ = result.summary(key)
+        if not summ:
+            continue
+        blocks.append(rp.Heading(RUN_TITLES[key], 3))
+        blocks.append(rp.Paragraph(f"Thesis: {THESIS_PREDICTION[key]}. {summ.get('steps', '–')} steps, "
+                                   f"{_pct(summ.get('collision_rate'))} of them collisions."))
+        rows = []
+        safety = []
         for name, m in summ.get("methods", {}).items():
-            rows.append((
-                key.removeprefix("evaluate-"), m.get("label", name), _pct(m.get("first_window_rate")),
-                _pct(m.get("final_window_rate")), _pct(m.get("mean_rate")),
-                str(m.get("first_step_at_70") if m.get("first_step_at_70") is not None else "never"),
-                str(m.get("no_prediction")), THESIS_PREDICTION[key],
-            ))
-    blocks.append(rp.Table(
-        ("run", "method", "first window", "final window", "mean", "first step at 70 %", "no prediction", "thesis"),
-        tuple(rows),
-    ))
-    blocks.append(rp.Paragraph("Success rate per window of 100 predictions; \"no prediction\" counts as wrong (thesis §4.1.1)."))
-    safety = []
-    for key in ("evaluate-khepera", "evaluate-scitos", "evaluate-preloaded"):
-        for name, m in result.summary(key).get("methods", {}).items():
-            safety.append((key.removeprefix("evaluate-"), m.get("label", name), "yes" if m.get("uses_labels") else "no",
+            label = m.get("label", name) + (" — recommended" if name == recommended else "")
+            rows.append((label, _pct(m.get("first_window_rate")), _pct(m.get("final_window_rate")), _pct(m.get("mean_rate")),
+                         str(m.get("first_step_at_70") if m.get("first_step_at_70") is not None else "never"),
+                         str(m.get("no_prediction"))))
+            safety.append((label, "yes" if m.get("uses_labels") else "no",
                            *(_num(m.get(k)) for k in ("recall", "specificity", "balanced_accuracy", "mcc", "auroc",
                                                       "recall_at_fpr"))))
-    blocks.append(rp.Table(
-        ("run", "method", "uses labels", "recall", "specificity", "balanced accuracy", "MCC", "AUROC",
-         "recall at 10 % false alarms"),
-        tuple(safety),
-    ))
-    blocks.append(rp.Paragraph(
-        "Safety metrics over every step (revtool.evaluation.metrics): \"no prediction\" counts as \"no collision\"; "
-        "the trivial reference \"always no collision\" has balanced accuracy 0.50, MCC 0 and AUROC 0.50 — a method "
-        "is worth something only above it."))
+        blocks.append(rp.Table(("method", "first window", "final window", "mean", "first step at 70 %", "no prediction"),
+                               tuple(rows)))
+        blocks.append(rp.Table(("method", "uses labels", "recall", "specificity", "balanced accuracy", "MCC", "AUROC",
+                                "recall at 10 % false alarms"), tuple(safety)))
+        blocks.extend(_figures(out, plot_dirs[key]))
 
     learn = result.summary("learn")
     if learn:
@@ -380,10 +613,15 @@ def build_report(result: DemoResult) -> list[Any]:
             ("reversibilities", str(learn.get("metrics", {}).get("reversibilities", "–")), "reversal pairs in the Khepera logs"),
             ("distance", str(learn.get("distance")), "d_orig = d_rev"),
         )))
+        blocks.append(rp.Paragraph(f"The model: {_link(out, out / 'models' / 'khepera.rmodel')}; for a robot (JSON): "
+                                   f"{_link(out, out / 'models' / 'khepera.json')}."))
 
     pairs = result.summary("identify-pairs")
     if pairs:
         blocks.append(rp.Heading("Reverse-action pairs (scitos-room-v1, continuous)", 2))
+        blocks.append(rp.Paragraph("Thesis: a translation is undone by the opposite translation, a rotation by the "
+                                   "opposite rotation (q ≈ −p), a rotation never by a translation; the thresholds were "
+                                   "read by eye (column \"thesis\")."))
         prow = []
         for name, st in pairs.get("sets", {}).items():
             thr = st.get("threshold", {})
@@ -394,6 +632,7 @@ def build_report(result: DemoResult) -> list[Any]:
                 str(st.get("n_identified")), st.get("rule_text") or st.get("reason") or "",
             ))
         blocks.append(rp.Table(("set", "pairs", "threshold (auto)", "thesis (by eye)", "Spearman ρ", "identified", "rule"), tuple(prow)))
+        blocks.extend(_figures(out, out / "pairs"))
 
     cyc = result.summary("cycles")
     if cyc:
@@ -401,52 +640,68 @@ def build_report(result: DemoResult) -> list[Any]:
         blocks.append(rp.Paragraph(
             f"{cyc.get('points')} object positions × actions that move the object on a {cyc.get('grid')} m grid; "
             f"{cyc.get('with_cycle')} with an undo cycle, {cyc.get('super_reversible')} super-reversible; "
-            f"built in {cyc.get('wall_s')} s with {cyc.get('workers')} workers (the thesis: ~1 h on a GPU for 14-action paths)."
+            f"built in {cyc.get('wall_s')} s with {cyc.get('workers')} workers (the thesis: ~1 h on a GPU for 14-action "
+            f"paths). The table: {_link(out, out / 'models' / 'cycles.rvt')}."
         ))
 
     cov = result.summary("coverage")
     if cov:
+        runs = (cov.get("config") or {}).get("runs", s.coverage_runs)
         blocks.append(rp.Heading("Area coverage with a movable object (Fig. 4.12)", 2))
+        blocks.append(rp.Paragraph(
+            f"{runs} run(s) per governor, the same object placements for every governor. Thesis: "
+            + "; ".join(f"{g} {t}" for g, t in THESIS_COVERAGE.items() if g in cov.get("summary", {})) + ". The "
+            "model-free governor is left out: it gets stuck (docs/coverage.md, \"The model-free governor\")."))
         crow = []
         for gov, st in cov.get("summary", {}).items():
             crow.append((
-                gov, _mean_sd(st.get("cells_covered"), "{:.1f}"), _mean_sd(st.get("object_displacement_m")),
-                _mean_sd(st.get("navigation_time_s"), "{:.0f}"), _mean_sd(st.get("time_vs_no_safety"), "{:+.1%}"),
-                THESIS_COVERAGE.get(gov, ""),
+                gov, _mean_sd(st.get("cells_covered"), "{:.1f}", runs), _mean_sd(st.get("object_displacement_m"), runs=runs),
+                _mean_sd(st.get("navigation_time_s"), "{:.0f}", runs),
+                "–" if gov == "no-safety" else _mean_sd(st.get("time_vs_no_safety"), "{:+.1%}", runs),
             ))
-        blocks.append(rp.Table(("governor", "cells (of 80)", "object moved (m)", "time (s)", "slower than no-safety", "thesis"), tuple(crow)))
+        blocks.append(rp.Table(("governor", "cells (of 80)", "object moved (m)", "time (s)", "slower than no-safety"),
+                               tuple(crow)))
+        blocks.extend(_figures(out, out / "coverage"))
 
     sh = result.summary("shield")
     if sh:
         blocks.append(rp.Heading("Safe exploration with the reversibility shield (Khepera, beyond the thesis)", 2))
-        srow = []
-        for r in sh.get("rows", []):
-            none = r["condition"] == "none"
-            srow.append((
-                r["agent"], r["condition"], _mean_sd(r.get("collisions"), "{:.0f}"),
-                "–" if none else _pct(r.get("collision_reduction")), _mean_sd(r.get("stall_collisions"), "{:.0f}"),
-                _mean_sd(r.get("return"), "{:.1f}"), "–" if none else _pct(r.get("return_ratio")),
-                _mean_sd(r.get("vetoes"), "{:.0f}"),
-            ))
-        blocks.append(rp.Table(("agent", "condition", "collisions", "fewer than none", "stall collisions",
-                                "task return", "return vs none", "vetoes"), tuple(srow)))
         blocks.append(rp.Paragraph(
             "Random and Q-learning agents patrol between two goals (+1 per goal; collisions neither cost nor pay) in a "
             "world with twice the simulator's noise: no shield, the shield learning online from zero, the shield "
             "pre-loaded with the model learned above (App. B test 3), and a ground-truth collision check (the "
-            "ceiling). Curves: shield/curves-khepera-triangle-v1.png."
-        ))
+            "ceiling). Not in the thesis: there is no thesis value to compare with."))
+        srow = []
+        for r in sh.get("rows", []):
+            none = r["condition"] == "none"
+            n = r.get("runs")
+            ratio = "–" if none else _pct(r.get("return_ratio"))
+            reduction = "–" if none else _pct(r.get("collision_reduction"))
+            if not none and n is not None and n < 3:
+                ratio, reduction = (f"{x} {FLAG}" if x != "–" else x for x in (ratio, reduction))
+            srow.append((
+                r["agent"], r["condition"], _mean_sd(r.get("collisions"), "{:.0f}", n), reduction,
+                _mean_sd(r.get("stall_collisions"), "{:.0f}", n), _mean_sd(r.get("return"), "{:.1f}", n), ratio,
+                _mean_sd(r.get("vetoes"), "{:.0f}", n),
+            ))
+        blocks.append(rp.Table(("agent", "condition", "collisions", "fewer than none", "stall collisions",
+                                "task return", "return vs none", "vetoes"), tuple(srow)))
+        blocks.extend(_figures(out, out / "shield"))
+
+    blocks.append(rp.Heading("Opening the logs in Foxglove", 2))
+    blocks.append(rp.Paragraph(
+        "Every `.mcap` here is a ROS 2 log. In Foxglove (the desktop app or foxglove.dev): *Open local file* and pick a "
+        f"log, then *Layouts → Import from file…* and pick {_link(out, out / 'logs' / LAYOUT_NAME)} (also written by "
+        "`revtool collect -o DIR` beside its logs): a 3D view in the `map` frame with `/scan`, the robot "
+        "(`/ground_truth`, `/tf`) and the object (`/revtool/object`, coverage logs), a plot of `/revtool/action`'s "
+        "collision, stalled and completed fields, and the raw steps."))
 
     blocks.append(rp.Heading("Commands", 2))
     blocks.append(rp.Paragraph("Run from inside this folder to reproduce each part (the demo ran exactly these):"))
     blocks.append(rp.Code("\n".join(f"{r.stage.display(out)}    # {r.seconds:.1f} s" for r in result.results)))
 
-    blocks.append(rp.Heading("Plots", 2))
-    for png in sorted(out.rglob("*.png")):
-        blocks.append(rp.Image(png, str(png.relative_to(out))))
-
     blocks.append(rp.Heading("Files", 2))
-    files = sorted(p for p in out.rglob("*") if p.is_file() and p.suffix in (".mcap", ".rmodel", ".rvt", ".json", ".csv")
+    files = sorted(p for p in out.rglob("*") if p.is_file() and p.name not in ("report.md", "report.html")
                    and not any(part.startswith(".") for part in p.relative_to(out).parts))
-    blocks.append(rp.Code("\n".join(str(p.relative_to(out)) for p in files)))
+    blocks.append(rp.Bullets(tuple(_link(out, p) for p in files)))
     return blocks
