@@ -49,6 +49,7 @@ class Job:
     model: str | None = None
     style: str = "revtool"
     bumper: bool = True
+    state_type: str = "laserscan"  # the state's message (sim_logger.mcap_log.STATE_TYPES)
 
 
 def recipe_dirs() -> list[Path]:
@@ -108,6 +109,7 @@ def plan_jobs(
     style: str = "revtool",
     bumper: bool | None = None,
     size_limit: int | None = None,
+    state_type: str = "laserscan",
 ) -> list[Job]:
     """The runs to make and their output paths (see the command's help for the naming).
 
@@ -125,6 +127,10 @@ def plan_jobs(
         raise UsageError(f"--style: choose {' or '.join(STYLES)}, got {style!r}")
     if bumper is not None and style != "robot":
         raise UsageError("--bumper/--no-bumper is for --style robot (revtool logs have no bumper topic)")
+    from sim_logger.mcap_log import STATE_TYPES
+
+    if state_type not in STATE_TYPES:
+        raise UsageError(f"--state-type: choose {' or '.join(STATE_TYPES)}, got {state_type!r}")
     if runs is not None and runs < 1:
         raise UsageError(f"--runs: must be >= 1, got {runs}")
     if steps is not None and steps < 1:
@@ -173,6 +179,10 @@ def plan_jobs(
             path = output if single else output / f"{sc.id}-{pattern}-s{s0 + r}.mcap"
             jobs.append(Job(scenario, pattern, steps, s0 + r, path, {}, str(model) if model is not None else None,
                             style, bumper is not False))
+    if state_type != "laserscan":
+        from dataclasses import replace
+
+        jobs = [replace(j, state_type=state_type) for j in jobs]
     if any(j.pattern == "model-pairs" and j.model is None for j in jobs):
         raise UsageError("--pattern model-pairs needs --model FILE (a revtool reversibility model)")
     paths = [j.path for j in jobs]
@@ -267,12 +277,13 @@ def _no_progress(k: int, job: Job) -> AbstractContextManager[ProgressCallback]:
 
 
 def _style_kwargs(j: Job) -> dict[str, Any]:
-    """The recording style of a job, as :func:`sim_logger.run.run` takes it."""
+    """The recording style (and the state's message type) of a job, as :func:`sim_logger.run.run` takes it."""
+    kw: dict[str, Any] = {"state_type": j.state_type} if j.state_type != "laserscan" else {}
     if j.style != "robot":
-        return {}
+        return kw
     from sim_logger.robot_style import RobotStyle
 
-    return {"style": "robot", "robot_style": RobotStyle(bumper=j.bumper)}
+    return {**kw, "style": "robot", "robot_style": RobotStyle(bumper=j.bumper)}
 
 
 def _summary(s: Any, final: dict[str, Path]) -> dict[str, Any]:

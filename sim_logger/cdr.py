@@ -237,6 +237,41 @@ class ActionStepEncoder:
                     collision, stalled, completed, reward)
 
 
+POINT_FIELD_FLOAT32 = 7  # sensor_msgs/PointField datatype
+
+
+def point_cloud2(sec: int, nanosec: int, frame_id: str, xyz: np.ndarray) -> bytes:
+    """A ``sensor_msgs/PointCloud2`` of (N, 3) points: one row (height 1, width N), fields
+    ``x``, ``y``, ``z`` FLOAT32 at offsets 0, 4, 8, point_step 12, dense, little endian."""
+    pts = np.ascontiguousarray(np.asarray(xyz, "<f4").reshape(-1, 3))
+    out = bytearray(ENCAPSULATION)
+
+    def align(size: int) -> None:
+        out.extend(b"\x00" * ((-(len(out) - 4)) % size))
+
+    def string(text: str) -> None:
+        raw = text.encode("utf-8") + b"\x00"
+        align(4)
+        out.extend(struct.pack("<I", len(raw)) + raw)
+
+    out.extend(struct.pack("<iI", sec, nanosec))
+    string(frame_id)
+    align(4)
+    out.extend(struct.pack("<III", 1, len(pts), 3))
+    for i, name in enumerate("xyz"):
+        string(name)
+        align(4)
+        out.extend(struct.pack("<IB", 4 * i, POINT_FIELD_FLOAT32))
+        align(4)
+        out.extend(struct.pack("<I", 1))
+    out.append(0)  # is_bigendian
+    align(4)
+    data = pts.tobytes()
+    out.extend(struct.pack("<III", 12, 12 * len(pts), len(data)) + data)
+    out.append(1)  # is_dense
+    return bytes(out)
+
+
 __all__ = [
     "ENCAPSULATION",
     "TWIST_FORMAT",
@@ -247,6 +282,7 @@ __all__ = [
     "laser_scan_layout",
     "odometry",
     "odometry_layout",
+    "point_cloud2",
     "point_stamped",
     "point_stamped_layout",
     "tf_message",

@@ -78,6 +78,13 @@ T_ODOM = "nav_msgs/msg/Odometry"
 T_TWIST = "geometry_msgs/msg/Twist"
 T_TF = "tf2_msgs/msg/TFMessage"
 T_POINT = "geometry_msgs/msg/PointStamped"
+T_POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
+# The state's message types a run can log (``sim_logger.run(state_type=...)``, ``collect --state-type``)
+# and their topics; a PointCloud2 renders each scan as a ring of points (RunLogWriter.scan).
+STATE_TYPES = {"laserscan": (T_SCAN, "/scan"), "pointcloud2": (T_POINTCLOUD2, "/points")}
+CLOUD_Z_BAND = (-0.1, 0.1)  # the height band a reader keeps (run info state z_min, z_max)
+CLOUD_DECOYS = 3  # points per cloud above and below the band, closer than any return
+CLOUD_CONTACT = 1e-7  # m: a zero reading's point (a reader reads a point nearer than 1e-6 m as 0)
 
 WORLD_FRAME = "map"  # REP 105's world-fixed frame (RViz's default fixed frame)
 ODOM_FRAME = "odom"
@@ -385,6 +392,11 @@ class RunLogWriter:
         self._types: dict[str, str] = {}  # topic -> message type
         self._scan_frame = scan_frame
         self._closed = False
+        state = info.get("state")
+        self._cloud: tuple[str, np.ndarray | None] | None = None
+        if isinstance(state, Mapping) and state.get("type") == T_POINTCLOUD2:
+            deg = state.get("angles_deg")
+            self._cloud = (str(state.get("topic", "/points")), np.radians(np.asarray(deg, np.float64)) if deg else None)
         odom_fmt, self._odom_frames = cdr.odometry_layout(ODOM_FRAME, BASE_FRAME)
         truth_fmt, self._truth_frames = cdr.odometry_layout(WORLD_FRAME, BASE_FRAME)
         tf_fmt, self._tf_frames = cdr.tf_message_layout(ODOM_FRAME, BASE_FRAME)
@@ -491,8 +503,12 @@ class RunLogWriter:
         *,
         topic: str = "/scan",
     ) -> None:
-        """A ``sensor_msgs/msg/LaserScan`` (REP 117: +inf = no return, NaN = invalid)."""
+        """A ``sensor_msgs/msg/LaserScan`` (REP 117: +inf = no return, NaN = invalid); with a
+        PointCloud2 state (run info ``state.type``), that cloud instead (:meth:`cloud`)."""
         rng = np.asarray(ranges, dtype="<f4").reshape(-1)
+        if self._cloud is not None:
+            self.cloud(t_ns, rng, angle_min, angle_increment, range_min)
+            return
         n = rng.shape[0]
         rec, frame = self._scan_record(n)
         t = int(t_ns) + TIME_OFFSET_NS
@@ -501,6 +517,28 @@ class RunLogWriter:
         angle_max = angle_min + angle_increment * max(n - 1, 0)
         self._add(st, rec, 5, rec.lengths[0], st[0], st[1], t, t, cdr.ENCAPSULATION, sec, nsec, frame, angle_min, angle_max,
                   angle_increment, range_min, range_max, n, rng.tobytes())  # fmt: skip
+
+    def cloud(self, t_ns: int, ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float) -> None:
+        """The scan ``ranges`` as a ``sensor_msgs/msg/PointCloud2`` on the run info's state topic:
+        a ring of points at z = 0, one per beam at the run info's ``angles_deg`` (else
+        ``angle_min + i * angle_increment``) and its range; no point for +inf (no return), one
+        at ``range_min / 2`` for -inf (too close), at :data:`CLOUD_CONTACT` for 0 (a direction); plus :data:`CLOUD_DECOYS` points above and
+        below :data:`CLOUD_Z_BAND`, nearer than any return, that a reader's band must drop."""
+        assert self._cloud is not None
+        topic, angles = self._cloud
+        rng = np.asarray(ranges, np.float64)
+        n = len(rng)
+        a = angles if angles is not None and len(angles) == n else angle_min + angle_increment * np.arange(n)
+        r = np.where(np.isneginf(rng), 0.5 * range_min, rng)
+        r = np.where(r == 0, CLOUD_CONTACT, r)
+        ring = np.isfinite(r)
+        pts = np.column_stack([r[ring] * np.cos(a[ring]), r[ring] * np.sin(a[ring]), np.zeros(int(ring.sum()))])
+        k = min(CLOUD_DECOYS, n)
+        lo, hi = CLOUD_Z_BAND
+        decoys = np.column_stack([0.01 * np.cos(a[:k]), 0.01 * np.sin(a[:k]), np.where(np.arange(k) % 2, lo - 0.4, hi + 0.4)])
+        t = int(t_ns) + TIME_OFFSET_NS
+        sec, nsec = divmod(t, 1_000_000_000)
+        self.write(topic, T_POINTCLOUD2, t_ns, cdr.point_cloud2(sec, nsec, self._scan_frame, np.concatenate([pts, decoys])))
 
     def action(
         self, start_ns: int, end_ns: int, episode: int = 0, step: int = 0, action: str = "", action_id: int = -1,
@@ -610,7 +648,7 @@ class RunLogWriter:
         rng = ranges.astype(_F4) if type(ranges) is np.ndarray and ranges.ndim == 1 else np.asarray(ranges, _F4).reshape(-1)
         n = rng.shape[0]
         known = self._rec_boundary.get((n, object_xy is not None))
-        if known is None or self._closed or chunk.count + known[0].before_last > self._chunk_size:
+        if known is None or self._cloud is not None or self._closed or chunk.count + known[0].before_last > self._chunk_size:
             # First use (channels are registered in this order) or a chunk ends inside.
             self.scan(t_ns, rng, angle_min, angle_increment, range_min, range_max)
             self.odom(t_ns, *odom_pose)
@@ -618,7 +656,7 @@ class RunLogWriter:
             self.tf(t_ns, *odom_pose)
             if object_xy is not None:
                 self.object(t_ns, *object_xy)
-            if known is None:
+            if known is None and self._cloud is None:  # clouds: no packed records, one message after the other
                 formats = [cdr.laser_scan_layout(self._scan_frame, n)[0], cdr.odometry_layout(ODOM_FRAME, BASE_FRAME)[0],
                            cdr.odometry_layout(WORLD_FRAME, BASE_FRAME)[0], cdr.tf_message_layout(ODOM_FRAME, BASE_FRAME)[0]]
                 topics = ["/scan", "/odom", GROUND_TRUTH_TOPIC, "/tf"]

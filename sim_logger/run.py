@@ -125,8 +125,13 @@ class _ScanStats:
         self.max = max(self.max, float(np.where(fin, b, -math.inf).max()))
 
 
-def run_info(scenario: Scenario, pattern: str, steps: int, seed: int, model: Any = None) -> dict[str, Any]:
-    """The run info JSON of docs/logs.md for a run."""
+def run_info(scenario: Scenario, pattern: str, steps: int, seed: int, model: Any = None, state_type: str = "laserscan") -> dict[str, Any]:
+    """The run info JSON of docs/logs.md for a run (``state_type``: a key of
+    :data:`sim_logger.mcap_log.STATE_TYPES`, the message the state is logged as)."""
+    from sim_logger.mcap_log import CLOUD_Z_BAND, STATE_TYPES
+
+    if state_type not in STATE_TYPES:
+        raise SimError(f"state_type: must be one of {', '.join(STATE_TYPES)}, got {state_type!r}")
     sc = scenario
     se = sc.sensors
     info: dict[str, Any] = {
@@ -159,6 +164,9 @@ def run_info(scenario: Scenario, pattern: str, steps: int, seed: int, model: Any
         "physics": {"engine": "pymunk", "dt": sc.physics.dt, "stall_fraction": sc.physics.stall_fraction,
                     "timeout_factor": sc.physics.timeout_factor},
     }
+    if state_type != "laserscan":
+        info["state"].update(type=STATE_TYPES[state_type][0], topic=STATE_TYPES[state_type][1],
+                             z_min=CLOUD_Z_BAND[0], z_max=CLOUD_Z_BAND[1])
     if sc.object is not None:
         info["object"] = {"topic": "/revtool/object", "radius": sc.object.radius, "mass": sc.object.mass,
                           "friction_coefficient": sc.object.friction_coefficient}
@@ -196,6 +204,7 @@ def run(
     style: str = "revtool",
     robot_style: Any = None,
     reference: str | Path | IO[bytes] | None = None,
+    state_type: str = "laserscan",
 ) -> RunSummary:
     """Simulate ``steps`` actions of ``pattern`` and write one MCAP log to ``out_path``.
 
@@ -205,6 +214,8 @@ def run(
     scenario's ``[noise]`` table). ``model`` feeds ``model-pairs``.
     ``style="robot"`` records the run the way a ROS robot logs it (:mod:`sim_logger.robot_style`,
     parameters ``robot_style``; ``reference``: the same run also as a revtool log there).
+    ``state_type="pointcloud2"`` logs each scan as a ``sensor_msgs/PointCloud2`` on ``/points``
+    (:meth:`sim_logger.mcap_log.RunLogWriter.cloud`) instead of a LaserScan on ``/scan``.
     """
     if style not in STYLES:
         raise SimError(f"style: must be one of {', '.join(STYLES)}, got {style!r}")
@@ -216,7 +227,7 @@ def run(
     world = World(sc, seed=int(seed))
     pattern_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed)).spawn(1)[0]))
     pat = make_pattern(pattern, sc, pattern_rng, model=model, own_rng=True) if style == "revtool" else None
-    info = run_info(sc, pattern, int(steps), int(seed), model)
+    info = run_info(sc, pattern, int(steps), int(seed), model, state_type)
 
     final: Path | None = None
     if isinstance(out_path, str | Path):

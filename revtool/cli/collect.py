@@ -38,6 +38,7 @@ def command(
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address, e.g. tcp://host:8786.", show_default=False)] = None,
     yes: Annotated[bool, typer.Option("--yes", help="Write logs even when they would take over 2 GB (about 330 + 3.7 x beams bytes per step).")] = False,
     style: Annotated[Style, typer.Option("--style", help="revtool (ActionStep per step, scans at step boundaries) or robot (what a ROS robot's bag holds: /cmd_vel at 20 Hz from a velocity controller, /odom 50 Hz with drift, /scan 10 Hz, /hazard_detection bumper, /ground_truth for scoring; no /revtool/action).")] = "revtool",
+    state_type: Annotated[Literal["laserscan", "pointcloud2"], typer.Option("--state-type", help="The state's message: laserscan (sensor_msgs/LaserScan on /scan) or pointcloud2 (sensor_msgs/PointCloud2 on /points: each scan as a ring of points; docs/logs.md).")] = "laserscan",
     bumper: Annotated[bool | None, typer.Option("--bumper/--no-bumper", help="--style robot: record the /hazard_detection bumper topic. [default: --bumper]", show_default=False)] = None,
     force: ForceOpt = False,
     quiet: QuietOpt = False,
@@ -69,7 +70,7 @@ def command(
 
     check_executor(executor, scheduler, workers)
     jobs = plan_jobs(output, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=recipe,
-                     model=model, style=style, bumper=bumper, size_limit=None if yes else SIZE_LIMIT)
+                     model=model, style=style, bumper=bumper, size_limit=None if yes else SIZE_LIMIT, state_type=state_type)
     inputs = [*(j.scenario for j in jobs), resolve_recipe(recipe) if recipe else None]
     into = None if [j.path for j in jobs] == [output] else output  # run files named into the folder -o
     limit = None if yes else SIZE_LIMIT
