@@ -154,7 +154,9 @@ def test_cli_collect_learn_evaluate_pointcloud2(cli, tmp_path):
     assert code == 0, err
     code, out, err = cli("evaluate", str(log), "--model", str(model), "--json", "-q")
     assert code == 0, err
-    code, out, err = cli("evaluate", str(log), "--state-topic", "/points", "--json", "-q")
+    code, out, err = cli("evaluate", str(log), "--scan-topic", "/points", "--json", "-q")  # the alias names a cloud too
+    assert code == 0, err
+    code, _, err = cli("learn", str(log), "--state-topic", "/points", "-o", str(model), "--force", "-q")
     assert code == 0, err
     code, _, err = cli("learn", str(log), "--state-topic", "/odom", "-o", str(tmp_path / "x.rmodel"), "-q")
     assert code != 0 and "not a sensor_msgs/LaserScan or sensor_msgs/PointCloud2" in err
