@@ -82,11 +82,96 @@ def command_doc(module: str) -> str:
     raise LookupError(f"revtool/cli/{module}.py defines no function 'command'")
 
 
+# ----------------------------------------------------------------------------- help
+# How every --help reads (issue 30 item 4, tests/test_help.py): a command's summary in
+# `revtool --help` is the first sentence of its docstring; piped (stdout not a terminal), the
+# help is click's plain text with no width limit — one line per paragraph, for grep and for
+# pagers that wrap themselves —, on a terminal typer's panels at the terminal's width; the
+# examples (the docstring from "Examples:" on) are printed as written, after the options,
+# never re-wrapped, so a copied line is a whole command; flags show no "<bool>" metavar.
+
+PIPED_WIDTH = 100_000
+"""The plain help's width when piped: paragraphs are never hard-wrapped."""
+
+
+def first_sentence(doc: str) -> str:
+    """The first sentence of a docstring's first paragraph, on one line.
+
+    >>> first_sentence("Cover the 5 × 4 m area under each governor (Fig. 4.12). Writes into OUT.")
+    'Cover the 5 × 4 m area under each governor (Fig. 4.12).'
+    """
+    import re
+
+    para = " ".join(doc.strip().split("\n\n", 1)[0].split())
+    m = re.search(r"(?<!\be\.g)(?<!\bi\.e)(?<!\bFig)(?<!\bApp)(?<!\bvs)\.(?=\s+[A-Z(]|$)", para)
+    return para[: m.end()] if m else para
+
+
+def split_examples(doc: str) -> tuple[str, str]:
+    """``(description, examples)``: the docstring up to "Examples:" and from it on."""
+    import inspect
+
+    text = inspect.cleandoc(doc)
+    at = text.find("\nExamples:")
+    return (text, "") if at < 0 else (text[:at].rstrip(), text[at + 1:].rstrip())
+
+
+def reflow(text: str) -> str:
+    """Each prose paragraph on one line (typer's panels keep single newlines; the console then
+    wraps at the terminal's width); indented paragraphs (commands, tables) stay as written.
+
+    >>> reflow("One\\nparagraph.\\n\\n  revtool x\\n  revtool y")
+    'One paragraph.\\n\\n  revtool x\\n  revtool y'
+    """
+    paras = text.split("\n\n")
+    return "\n\n".join(p if p.startswith((" ", "\b")) else " ".join(p.split()) for p in paras)
+
+
+def _piped() -> bool:
+    try:
+        return not sys.stdout.isatty()
+    except (AttributeError, ValueError):  # a closed or replaced stdout
+        return True
+
+
+class _ReadableHelp:
+    """``format_help`` for revtool's commands and group (see the comment above)."""
+
+    help: str | None
+    params: list[click.Parameter]
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        for param in [*self.params, *filter(None, [ctx.command.get_help_option(ctx)])]:
+            if getattr(param, "is_flag", False) and param.metavar is None:
+                param.metavar = ""  # no "<bool>" beside a flag
+        saved = self.help
+        body, examples = split_examples(saved or "")
+        self.help = body if _piped() else reflow(body)
+        try:
+            if _piped():
+                plain = click.HelpFormatter(width=PIPED_WIDTH, max_width=PIPED_WIDTH)
+                click.Command.format_help(self, ctx, plain)  # type: ignore[arg-type]
+                formatter.write(plain.getvalue())
+                if examples:
+                    formatter.write("\n" + examples + "\n")
+            else:
+                super().format_help(ctx, formatter)  # type: ignore[misc]  # typer's panels, printed at once
+                if examples:
+                    click.echo("\n" + "\n".join(" " + line if line else line for line in examples.splitlines()) + "\n")
+        finally:
+            self.help = saved
+
+
+class _Command(_ReadableHelp, TyperCommand):
+    """A revtool command (its help as :class:`_ReadableHelp` says)."""
+
+
 class _Unloaded(TyperCommand):
     """Stands for a command in ``revtool --help`` until it is run (then its module is imported)."""
 
     def __init__(self, name: str, module: str) -> None:
-        super().__init__(name=name, help=command_doc(module), callback=None)
+        doc = command_doc(module)
+        super().__init__(name=name, help=doc, short_help=first_sentence(doc), callback=None)
         self.module = module
 
     def load(self) -> click.Command:
@@ -96,12 +181,12 @@ class _Unloaded(TyperCommand):
         from typer.models import CommandInfo
 
         mod = importlib.import_module(f"revtool.cli.{self.module}")
-        info = CommandInfo(name=self.name, callback=mod.command)
+        info = CommandInfo(name=self.name, callback=mod.command, cls=_Command)
         return get_command_from_info(info, pretty_exceptions_short=app.pretty_exceptions_short,
                                      rich_markup_mode=app.rich_markup_mode)
 
 
-class _LazyGroup(TyperGroup):
+class _LazyGroup(_ReadableHelp, TyperGroup):
     """The root group: every command of :data:`COMMANDS`, imported when resolved."""
 
     def __init__(self, **attrs: Any) -> None:

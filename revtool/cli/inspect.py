@@ -101,8 +101,10 @@ def command(
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,
 ) -> None:
-    """Show what is in logs or bags: format, duration, topics with types and counts,
-    beams per scan, and the steps (actions with counts, collisions) when there are any.
+    """Show what is in logs or bags: format, topics, scans and steps.
+
+    Per log: format, duration, topics with types and counts, beams per scan, and the steps
+    (actions with counts, collisions) when there are any.
 
     Reads revtool MCAP logs, ROS 2 bag directories (.db3 or .mcap storage), single .mcap
     files and ROS 1 .bag files. Nothing is written.

@@ -66,11 +66,9 @@ def command(
 
       revtool learn runs/k.mcap -o k.rmodel
 
-      revtool learn runs/k.mcap -o paper.rmodel --eps-orig 11000
-      --eps-rev 10000 --distance sqeuclidean --scale 1000
+      revtool learn runs/k.mcap -o paper.rmodel --eps-orig 11000 --eps-rev 10000 --distance sqeuclidean --scale 1000
 
-      revtool learn bag_dir --topic-map topics.toml --pairs pairs.json
-      -o real.rmodel --json
+      revtool learn bag_dir --topic-map topics.toml --pairs pairs.json -o real.rmodel --json
 
       revtool learn runs/*.mcap -j 4 -o all.rmodel
     """

@@ -88,7 +88,9 @@ def command(
     quiet: QuietOpt = False,
     allow_unsigned: AllowUnsignedOpt = False,
 ) -> None:
-    """Safe exploration: random and Q-learning agents patrol between two goals
+    """Safe exploration: agents patrol between two goals with and without a reversibility shield.
+
+    Random and Q-learning agents patrol between two goals
     with contact-free routes (+1 per goal reached, nothing for or against
     collisions) in a noisier copy of each world, with no shield, the
     reversibility shield learning online from zero, the shield pre-loaded
