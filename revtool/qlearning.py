@@ -38,7 +38,7 @@ the hashes into dense cell ids, and the online pass is one sequential loop over 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -476,6 +476,87 @@ def fit_qtable(table: StepTable, params: QParams | None = None, *, prior: QTable
     return online_qlearning(table, params, prior=prior).table
 
 
+AUTO_DIVISORS = (1, 2, 4, 8, 16, 32)  # --tile auto's grid: the readings' median span / these, and the thesis' tile
+AUTO_FOLDS = 3
+
+
+def tile_grid(table: StepTable, base: float = 168.0) -> tuple[float, ...]:
+    """``--tile auto``'s candidates, largest first: ``base`` (the thesis' 168) and the median
+    channel span of ``table``'s finite readings divided by :data:`AUTO_DIVISORS` (3 significant digits).
+
+    >>> from revtool.reversibility.synthetic import khepera_like
+    >>> tile_grid(khepera_like(300, seed=1))
+    (168.0, 93.9, 47.0, 23.5, 11.7, 5.87, 2.94)
+    """
+    x = np.asarray(table.state_before, np.float64)
+    spans = [float(np.ptp(c[np.isfinite(c)])) for c in x.T if np.isfinite(c).any()]
+    spans = [s for s in spans if s > 0]
+    grid = {float(base)}
+    if spans:
+        span = float(np.median(spans))
+        grid |= {float(f"{span / k:.3g}") for k in AUTO_DIVISORS}
+    return tuple(sorted((g for g in grid if g > 0), reverse=True))
+
+
+def _balanced_accuracy(prediction: np.ndarray, collision: np.ndarray, known: np.ndarray) -> float:
+    """(recall + specificity) / 2 with "no prediction" as "no collision" (the evaluation's rule); NaN: one class only."""
+    hit = np.asarray(prediction)[known] == 1
+    y = np.asarray(collision, bool)[known]
+    if not y.any() or y.all():
+        return float("nan")
+    return float((hit[y].mean() + (~hit[~y]).mean()) / 2)
+
+
+def choose_tile(train: StepTable, params: QParams | None = None, *, grid: Sequence[float] | None = None,
+                folds: int = AUTO_FOLDS) -> tuple[float, dict[str, Any]]:
+    """``--tile auto``: the tile of ``grid`` (default :func:`tile_grid`) with the best mean
+    balanced accuracy over ``folds`` contiguous folds of ``train`` — each fold scored online
+    (predict, then learn) with a Q table pre-loaded from the other folds, as ``evaluate
+    --train`` scores a log. Only ``train`` is read. Ties: the larger tile. A tile too small
+    for the readings (:func:`check_tiling`) is skipped; folds with one class only are left
+    out of the mean. Returns ``(tile, report)``; the report goes into ``--json``.
+
+    >>> from revtool.reversibility.synthetic import khepera_like
+    >>> tile, report = choose_tile(khepera_like(900, seed=2))
+    >>> tile in report["grid"], report["grid"][0], report["folds"]
+    (True, 168.0, 3)
+    """
+    params = params or QParams()
+    grid = tuple(grid) if grid is not None else tile_grid(train, 168.0)
+    n = len(train)
+    if n < 2 * folds:
+        raise EvaluationError(f"--tile auto: {n} training steps, fewer than 2 per fold ({folds} folds)")
+    edges = np.linspace(0, n, folds + 1).round().astype(int)
+    known = np.asarray(train.collision_known, bool)
+    scores: list[float | None] = []
+    for tile in grid:
+        p = replace(params, tile=float(tile))
+        try:
+            check_tiling(p, train)
+        except EvaluationError:
+            scores.append(None)
+            continue
+        per_fold = []
+        for k in range(folds):
+            val = np.arange(edges[k], edges[k + 1])
+            rest = np.r_[np.arange(0, edges[k]), np.arange(edges[k + 1], n)]
+            prior = fit_qtable(train.select(rest), p)
+            res = online_qlearning(train.select(val), p, prior=prior)
+            per_fold.append(_balanced_accuracy(res.prediction, train.collision[val], known[val]))
+        finite = [s for s in per_fold if not np.isnan(s)]
+        scores.append(float(np.mean(finite)) if finite else None)
+    usable = [(s, t) for s, t in zip(scores, grid, strict=True) if s is not None]
+    if not usable:
+        chosen, best = float(params.tile_sizes(1)[0]), None
+    else:
+        best = max(s for s, _ in usable)
+        chosen = max(t for s, t in usable if s >= best - 1e-12)
+    report = {"grid": [float(t) for t in grid], "scores": scores, "folds": folds, "metric": "balanced_accuracy",
+              "chosen": float(chosen), "chosen_score": best if best is not None else float("nan"),
+              "training_steps": n}
+    return float(chosen), report
+
+
 def reference_qlearning(table: StepTable, params: QParams) -> np.ndarray:
     """Naive per-step reference (dict of tuples); for tests and benchmarks only.
 
@@ -511,12 +592,14 @@ __all__ = [
     "action_keys",
     "check_compatible",
     "check_tiling",
+    "choose_tile",
     "fit_qtable",
     "online_q",
     "online_qlearning",
     "reference_qlearning",
     "rewards",
     "sign_prediction",
+    "tile_grid",
     "tiles",
     "unique_rows",
 ]

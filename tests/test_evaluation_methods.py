@@ -83,10 +83,16 @@ def test_channel_relevance_learns_export_runs_in_the_runtime(tmp_path):
 
 
 def test_channel_relevance_and_per_action_thresholds_in_evaluate(table):
-    e = ev.evaluate(table, methods=["reversibility", "channel-relevance", "per-action-thresholds"])
+    """The relevance weights (the former channel-relevance method: reversibility-improved --channel-weights
+    relevance) and per-action-thresholds in evaluate."""
+    e = ev.evaluate(table, methods=["reversibility", "per-action-thresholds"])
     s = e.summary()["methods"]
-    for name in ("channel-relevance", "per-action-thresholds"):
-        assert s[name]["uses_labels"] is False and s[name]["balanced_accuracy"] > 0.6
+    rel = ev.evaluate(table, methods=["reversibility-improved"], context=MethodContext(options={"channel_weights": "relevance"}))
+    relevance = rel.summary()["methods"]["reversibility-improved"]
+    noise = ev.run_method("reversibility-improved", table, MethodContext())
+    assert rel.runs["reversibility-improved"].info != noise.info  # another predictor: other weights
+    for m in (relevance, s["per-action-thresholds"]):
+        assert m["uses_labels"] is False and m["balanced_accuracy"] > 0.6
     per = s["per-action-thresholds"]["info"]["thresholds"]["per_action"]
     assert set(per) == {"F", "B", "L", "R"} and per["F"]["eps_rev"]["value"] != per["L"]["eps_rev"]["value"]
     assert "global" in per["L"]["eps_rev"]["method"]  # rotations: one mode of d_rev, the global ε_rev
@@ -95,15 +101,17 @@ def test_channel_relevance_and_per_action_thresholds_in_evaluate(table):
 
 
 def test_per_action_robust_cuts_one_mode_actions_above_their_noise(table):
-    """per-action-robust: a one-mode action (the rotations here) gets max(global ε_rev, median + 3 robust sd
-    of its own d_rev); a two-mode action keeps its own Otsu cut; per-action-thresholds is unchanged by it."""
+    """per-action-thresholds --unimodal robust (the former per-action-robust method): a one-mode action (the
+    rotations here) gets max(global ε_rev, median + 3 robust sd of its own d_rev); a two-mode action keeps its
+    own Otsu cut; the default (--unimodal global) is unchanged by it."""
     from revtool.reversibility.per_action import robust_noise_cut
 
-    e = ev.evaluate(table, methods=["per-action-thresholds", "per-action-robust"])
-    s = e.summary()["methods"]
-    old = s["per-action-thresholds"]["info"]["thresholds"]["per_action"]
-    new = s["per-action-robust"]["info"]["thresholds"]["per_action"]
-    assert s["per-action-robust"]["uses_labels"] is False
+    e = ev.evaluate(table, methods=["per-action-thresholds"])
+    r = ev.evaluate(table, methods=["per-action-thresholds"], context=MethodContext(options={"unimodal": "robust"}))
+    old = e.summary()["methods"]["per-action-thresholds"]["info"]["thresholds"]["per_action"]
+    robust = r.summary()["methods"]["per-action-thresholds"]
+    new = robust["info"]["thresholds"]["per_action"]
+    assert robust["uses_labels"] is False and robust["info"]["unimodal"] == "robust"
     for a in ("L", "R"):  # one mode: the robust rule
         t = new[a]["eps_rev"]
         assert t["method"].startswith("robust noise cut") and t["value"] == max(t["global"], t["cut"])
@@ -136,11 +144,14 @@ def test_no_self_supervised_method_reads_the_collision_labels(table, small_block
                         collision_known=np.zeros(len(table), bool))
     scrambled = replace(scrambled, collision=~scrambled.collision)  # not even the rate survives
     unlabelled = [n for n in ev.names() if not ev.get(n).uses_labels]
-    assert {"reversibility", "channel-relevance", "per-action-thresholds", "per-action-robust",
-            "reversibility-classifier"} <= set(unlabelled)
-    for name in unlabelled:
-        a = ev.run_method(name, table, MethodContext())
-        b = ev.run_method(name, scrambled, MethodContext())
+    assert {"reversibility", "reversibility-improved", "per-action-thresholds", "reversibility-classifier"} <= set(unlabelled)
+    # every method with every choice of its declared options (the folded variants: --unimodal robust, ...)
+    runs = [(n, {}) for n in unlabelled] + [(n, {o.name: c}) for n in unlabelled for o in ev.get(n).options
+                                            for c in o.choices if c != o.default]
+    assert ("per-action-thresholds", {"unimodal": "robust"}) in runs
+    for name, options in runs:
+        a = ev.run_method(name, table, MethodContext(options=options))
+        b = ev.run_method(name, scrambled, MethodContext(options=options))
         for field in ("prediction", "value", "score"):
-            assert np.array_equal(getattr(a, field), getattr(b, field), equal_nan=True), (name, field)
-        assert a.info == b.info, name
+            assert np.array_equal(getattr(a, field), getattr(b, field), equal_nan=True), (name, options, field)
+        assert a.info == b.info, (name, options)

@@ -1,7 +1,15 @@
-"""`revtool evaluate`: collision-prediction quality of the registered methods on logs (parse -> one library call -> render)."""
+"""`revtool evaluate`: collision-prediction quality of the registered methods on logs (parse -> one library call -> render).
+
+The methods' own options (``--tile``, ``--q-variant``, ``--reward``, ``--alpha`` of Q-learning,
+``--unimodal``, ``--channel-weights``, ...) are not listed here: each method declares them
+(:class:`revtool.evaluation.MethodOption`) and :func:`with_method_options` adds them to the
+command, so a new method's options appear in ``evaluate --help`` without an edit here.
+"""
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -22,7 +30,6 @@ from revtool.cli.common import (
     QuietOpt,
     RosDistroOpt,
     ScaleOpt,
-    ScanTopicOpt,
     SchedulerOpt,
     TopicMapOpt,
     emit_json,
@@ -46,10 +53,6 @@ PlotsOpt = Annotated[Path | None, typer.Option("--plots", help="Write success_ra
 SaveQOpt = Annotated[Path | None, typer.Option("--save-qtable", help="Save the final Q table (with its tiling) for `revtool export` or a later --qtable.", show_default=False)]
 WindowOpt = Annotated[int, typer.Option("--window", min=1, help="Success rate per window of this many predictions.")]
 MethodsOpt = Annotated[list[str] | None, typer.Option("--methods", parser=OneOf(ev.names, extra=("all", "default"), lists=True), help=f"Methods to run, comma-separated or repeated: {', '.join(ev.names())}, or all (default: {'all' if ev.names(default_only=True) == ev.names() else ', '.join(ev.names(default_only=True))}).", show_default=False)]
-TileOpt = Annotated[str | None, typer.Option("--tile", help="Q-learning tile size on the log's readings (×scale), or one per channel '100,168,...' (default 168: the thesis, on mm)", show_default=False)]
-QVariantOpt = Annotated[QVariant | None, typer.Option("--q-variant", help="Q update: appB  Q <- Q + a(r - Q), a=0.01;  appA  Q <- a r + Q, a=0.1 (default appB)", show_default=False)]
-RewardOpt = Annotated[QReward | None, typer.Option("--reward", help="Q-learning reward: appB (completed motion / unfinished part), appA ((|w1|+|w2|)/100 or -5), logged (default appB)", show_default=False)]
-AlphaOpt = Annotated[float | None, typer.Option("--alpha", help="Q-learning rate (default: 0.01 appB, 0.1 appA).", show_default=False)]
 EpsOrigOpt = Annotated[str | None, typer.Option("--eps-orig", help="ε_orig: a number (the thesis: 11000) or 'auto' (default: learn's default).", show_default=False)]
 EpsRevOpt = Annotated[str | None, typer.Option("--eps-rev", help="ε_rev: a number (the thesis: 10000) or 'auto' (default: learn's default).", show_default=False)]
 DistanceOpt = Annotated[ModelDistance | None, typer.Option("--distance", help="Hemimetric for d_orig and d_rev (as in `revtool learn`).", show_default=False)]
@@ -60,6 +63,34 @@ TitleOpt = Annotated[str | None, typer.Option("--title", help="Plot title.", sho
 ExactOpt = Annotated[bool, typer.Option("--exact", help="Exact v_rev values in --predictions (slower); otherwise a v_rev may lie within a certified bound (column <method>_v_rev_exact = 0), the decisions are exact anyway.")]
 
 
+METHOD_PANEL = "Method options (declared by the methods)"
+
+
+def method_option_parameters() -> list[inspect.Parameter]:
+    """One keyword parameter ``opt_NAME`` per declared method option (:func:`revtool.evaluation.registry.options`):
+    the flag ``--NAME``, the method's help, its choices, its default and the methods declaring it in ``--help``."""
+    out = []
+    for name, (opt, owners) in ev.registry.options().items():
+        default = "" if opt.default is None else f" Default: {opt.default:g}." if isinstance(opt.default, float) else \
+            f" Default: {opt.default}."
+        help_text = f"{opt.help}{default} (Option of {', '.join(owners)}.)"
+        # a fixed choice is a Literal (typer: a usage error listing the values, and [a|b] in --help)
+        kind: Any = Literal[opt.choices] if opt.choices else opt.type if opt.type in (int, float) else str
+        info = typer.Option(opt.flag, help=help_text, show_default=False, metavar=opt.metavar, rich_help_panel=METHOD_PANEL)
+        out.append(inspect.Parameter(f"opt_{name}", inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[kind | None, info]))
+    return out
+
+
+def with_method_options(func: Callable[..., None]) -> Callable[..., None]:
+    """``func``'s signature with the method options in place of its ``**method_options`` (typer reads the signature)."""
+    sig = inspect.signature(func)
+    params = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    func.__signature__ = sig.replace(parameters=[*params, *method_option_parameters()])  # type: ignore[attr-defined]
+    return func
+
+
+@with_method_options
 def command(
     logs: LogsArg,
     model: ModelOpt = None,
@@ -70,10 +101,6 @@ def command(
     save_qtable: SaveQOpt = None,
     window: WindowOpt = 100,
     methods: MethodsOpt = None,
-    tile: TileOpt = None,
-    q_variant: QVariantOpt = None,
-    reward: RewardOpt = None,
-    alpha: AlphaOpt = None,
     eps_orig: EpsOrigOpt = None,
     eps_rev: EpsRevOpt = None,
     distance: DistanceOpt = None,
@@ -86,7 +113,7 @@ def command(
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,
     topic_map: TopicMapOpt = None,
-    scan_topic: ScanTopicOpt = None,
+    scan_topic: Annotated[str | None, typer.Option("--state-topic", "--scan-topic", help="Topic holding the state: a LaserScan or a PointCloud2 (--scan-topic: its older name).", show_default=False)] = None,
     odom_topic: OdomTopicOpt = None,
     cmd_vel_topic: CmdVelTopicOpt = None,
     channels: ChannelsOpt = None,
@@ -94,6 +121,7 @@ def command(
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
+    **method_options: Any,
 ) -> None:
     """Score collision predictions of the reversibility model and Q-learning on logs.
 
@@ -110,7 +138,8 @@ def command(
     its reward. Methods: see --methods and docs/evaluate.md. The recommended
     assessor is per-action-robust (docs/evaluate.md "Recommended assessor"):
     --methods per-action-thresholds --unimodal robust here, deployed with
-    revtool learn --predictor per-action-robust. A method that
+    revtool learn --predictor per-action-robust. Each method's own options
+    are listed under "Method options". A method that
     cannot learn from the log is reported with its error; the others run.
 
     Examples:
@@ -123,13 +152,15 @@ def command(
 
       revtool evaluate runs/noisy.mcap --train runs/clean.mcap
 
+      revtool evaluate runs/k.mcap --train runs/k-train.mcap --tile auto
+
       revtool evaluate bag_dir --topic-map t.toml --model k.rmodel --predictions p.csv
 
       revtool evaluate runs/k-s*.mcap -j 2
     """
     opts = ev.EvaluateOptions(
         logs=tuple(logs), model=model, train=tuple(train or ()), qtable=qtable, pairs=pairs, methods=tuple(methods or ()) or None,
-        window=window, tile=tile, q_variant=q_variant, reward=reward, alpha=alpha, eps_orig=eps_orig, eps_rev=eps_rev,
+        window=window, options={k.removeprefix("opt_"): v for k, v in method_options.items()}, eps_orig=eps_orig, eps_rev=eps_rev,
         distance=distance, exact=exact, topic_map_file=topic_map, workers=workers, executor=executor, scheduler=scheduler,
         predictions=predictions, plots=plots, save_qtable=save_qtable, bands=bands, title=title)
     ev.check_options(opts)

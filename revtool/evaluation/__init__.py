@@ -34,10 +34,12 @@ from revtool.evaluation.outputs import (
 from revtool.evaluation.registry import (
     Method,
     MethodContext,
+    MethodOption,
     MethodOutput,
     check_methods,
     get,
     names,
+    parse_options,
     register,
 )
 from revtool.evaluation.runner import (
@@ -64,6 +66,7 @@ __all__ = [
     "Evaluation",
     "Method",
     "MethodContext",
+    "MethodOption",
     "MethodOutput",
     "check_methods",
     "check_options",
@@ -78,6 +81,7 @@ __all__ = [
     "metrics",
     "names",
     "no_ground_truth",
+    "parse_options",
     "plot_confusion",
     "plot_paths",
     "plot_rates",

@@ -6,13 +6,20 @@ reads the logs, merges the parameters (flags over the defaults, or over a pre-lo
 file's), runs :func:`~revtool.evaluation.runner.evaluate` — or, for logs without ground
 truth, the predict-only mode — writes the predictions CSV, the plots and the Q table
 through the caller's :class:`~revtool.outputs.Outputs`, and returns the ``--json`` summary.
+
+Nothing here names a method: the methods' own settings (the Q-learning tile, update,
+reward, rate; per-action-thresholds' one-mode rule, ...) are the options they declare
+(:class:`~revtool.evaluation.registry.MethodOption`), given in ``EvaluateOptions.options``
+and passed on in ``MethodContext.options``; their checks (``Method.prepare``), artefacts
+(``--save-qtable``: a method whose ``artefacts`` hold ``"qtable"``), notes and warnings
+(``MethodOutput.notes`` / ``warnings``) go through the registry's contract.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,18 +29,17 @@ from revtool.errors import EvaluationError, UsageError
 from revtool.evaluation import registry
 from revtool.evaluation.outputs import THESIS_BANDS, plot_confusion, plot_paths, plot_rates, plot_roc, write_predictions
 from revtool.evaluation.registry import MethodContext
-from revtool.evaluation.runner import Evaluation, check_same_channels, evaluate, no_ground_truth, run_methods
+from revtool.evaluation.runner import check_same_channels, evaluate, no_ground_truth, run_methods
 from revtool.reversibility.params import parse_eps
 
 if TYPE_CHECKING:
     from revtool.logs import TopicMap
     from revtool.outputs import Outputs
-    from revtool.qlearning import QParams, QTable
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
     from revtool.steptable import StepTable
 
 BANDS = ("auto", "none", *THESIS_BANDS)
-Q_VARIANTS = ("appA", "appB")
+Q_VARIANTS = ("appA", "appB")  # the Q-learning options' choices (declared in methods/qlearning.py), for the CLI's checks
 Q_REWARDS = ("appA", "appB", "logged")
 
 
@@ -48,10 +54,7 @@ class EvaluateOptions:
     pairs: Path | None = None
     methods: tuple[str, ...] | None = None  # None: the registry's default set
     window: int = 100
-    tile: str | None = None
-    q_variant: str | None = None
-    reward: str | None = None
-    alpha: float | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)  # method options by name (registry.options()); None: not given
     eps_orig: str | None = None
     eps_rev: str | None = None
     distance: str | None = None
@@ -79,41 +82,6 @@ class EvaluateOptions:
     def input_files(self) -> list[Path | None]:
         """Every file the command reads (never an output)."""
         return [*self.logs, *self.train, self.model, self.qtable, self.pairs, self.topic_map_file]
-
-
-def parse_tile(text: str) -> float | tuple[float, ...]:
-    """``--tile``: one size or one per channel, comma-separated.
-
-    >>> parse_tile("168"), parse_tile("100,168")
-    (168.0, (100.0, 168.0))
-    """
-    try:
-        vals = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise UsageError(f"--tile: expected a number or comma-separated numbers, got {text!r}") from None
-    if not vals:
-        raise UsageError(f"--tile: expected a number, got {text!r}")
-    return vals[0] if len(vals) == 1 else vals
-
-
-def q_params(prior: QTable | None, path: Path | None, tile: str | None = None, variant: str | None = None,
-             reward: str | None = None, alpha: float | None = None) -> QParams:
-    """The baseline's parameters: flags over the defaults; a loaded ``--qtable`` brings its own
-    tiling, update and reward (a different ``--tile`` is an error: its cells would not match).
-
-    >>> q_params(None, None, tile="42", variant="appA").tile, q_params(None, None).variant
-    (42.0, 'appB')
-    """
-    from revtool.qlearning import QParams
-
-    given: dict[str, Any] = {k: v for k, v in (("tile", None if tile is None else parse_tile(tile)), ("variant", variant),
-                                               ("reward", reward), ("alpha", alpha)) if v is not None}
-    if prior is None:
-        return QParams(**given)
-    base = prior.params
-    if "tile" in given and QParams(tile=given["tile"]).tile != base.tile:
-        raise EvaluationError(f"{path}: --tile {tile} differs from the Q table's tiling ({base.tile}); its cells would not match")
-    return replace(base, **{k: v for k, v in given.items() if k != "tile"})
 
 
 def rev_params(model: ReversibilityModel | None, eps_orig: str | None = None, eps_rev: str | None = None,
@@ -148,16 +116,12 @@ def check_options(opts: EvaluateOptions) -> tuple[str, ...]:
         raise UsageError("give --qtable or --train, not both (--train pre-loads the Q table from logs)")
     if opts.bands not in BANDS:
         raise UsageError(f"--bands: choose {', '.join(BANDS)}; got {opts.bands!r}")
-    if opts.q_variant not in (None, *Q_VARIANTS):
-        raise UsageError(f"--q-variant: choose {' or '.join(Q_VARIANTS)}, got {opts.q_variant!r}")
-    if opts.reward not in (None, *Q_REWARDS):
-        raise UsageError(f"--reward: choose {', '.join(Q_REWARDS)}, got {opts.reward!r}")
-    if opts.save_qtable is not None and "qlearning" not in names:
-        raise UsageError("--save-qtable needs the qlearning method")
+    if opts.save_qtable is not None and not any("qtable" in registry.get(n).artefacts for n in names):
+        makers = [n for n in registry.names() if "qtable" in registry.get(n).artefacts]
+        raise UsageError(f"--save-qtable needs a method that leaves a Q table ({', '.join(makers)})")
     if opts.window < 1:
         raise UsageError(f"--window must be >= 1, got {opts.window}")
-    if opts.alpha is not None and not 0.0 < opts.alpha <= 1.0:  # NaN fails too; a rate above 1 diverges (appB)
-        raise UsageError(f"--alpha: expected a learning rate in (0, 1], got {opts.alpha!r}")
+    registry.parse_options(opts.options)  # every given method option parses and passes its check
     return names
 
 
@@ -172,26 +136,6 @@ def provenance(paths: Sequence[Path]) -> list[dict[str, str]]:
     from revtool.modelfile import sha256_file
 
     return [{"path": str(p), "sha256": sha256_file(p)} for p in paths]
-
-
-def tile_warning(table: StepTable, result: Evaluation) -> str | None:
-    """A tile larger than the readings' span in every channel starves the baseline (one cell per action).
-
-    >>> from revtool.reversibility.synthetic import khepera_like
-    >>> t = khepera_like(300, seed=1)
-    >>> tile_warning(t, evaluate(t, methods=["qlearning"]))[:40]
-    'the readings span less than one Q-learni'
-    """
-    if "qlearning" not in result.runs or result.q_table is None:
-        return None
-    x = table.state_before[np.isfinite(table.state_before).all(axis=1)]
-    if not len(x):
-        return None
-    tiles_per_channel = (x.max(axis=0) - x.min(axis=0)) / result.q_table.params.tile_sizes(table.n_channels)
-    if np.all(tiles_per_channel < 1.0):
-        return (f"the readings span less than one Q-learning tile in every channel (span/tile max {tiles_per_channel.max():.2f}); "
-                f"Q-learning sees only {result.runs['qlearning'].info.get('cells', '?')} cells — try a smaller --tile")
-    return None
 
 
 def same_log_warnings(train: StepTable, test: StepTable) -> list[str]:
@@ -235,11 +179,11 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     (0.5, True)
     """
     from revtool.logs import TopicMap, read_steps
-    from revtool.qlearning import QTable, check_tiling
+    from revtool.qlearning import QTable
 
     names = check_options(opts)
+    method_options = registry.parse_options(opts.options)
     prior_q = QTable.load(opts.qtable) if opts.qtable is not None else None
-    qp = q_params(prior_q, opts.qtable, opts.tile, opts.q_variant, opts.reward, opts.alpha)
     rev_model = None
     if opts.model is not None:
         from revtool.reversibility import ReversibilityModel
@@ -266,12 +210,10 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
 
         reverse_ids = reverse_ids_from_pairs(table, opts.pairs)
     priors = {k: v for k, v in (("reversibility", rev_model), ("qtable", prior_q)) if v is not None}
-    context = MethodContext(rev_params=rp, q_params=qp, priors=priors, reverse_ids=reverse_ids)
+    context = MethodContext(rev_params=rp, priors=priors, reverse_ids=reverse_ids, options=method_options)
     if not table.has_ground_truth:
         return _predict_only(table, names, context, opts, source, outs)
 
-    if "qlearning" in names:
-        check_tiling(qp, table)  # up front: a tile too small for the readings is bad input
     notes = [f"{len(opts.logs)} log(s): {len(table)} steps, {table.n_channels} channels"]
     same: list[str] = []
     if opts.train:
@@ -280,10 +222,12 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
         same = same_log_warnings(train_table, table)
         context = replace(context, train=train_table)  # each method fits its own prior from it
         notes.append(f"pre-loaded with {len(train_table)} steps of {len(opts.train)} --train log(s)")
+    _prepare(names, table, context)
     result = evaluate(table, methods=names, context=context, window=opts.window, source=source,
                       workers=opts.workers or min(len(names), os.cpu_count() or 1), on_progress=on_progress)
     summary = result.summary()
-    warnings = same + [w for w in (tile_warning(table, result),) if w] + list(summary.pop("warnings", []))
+    notes += [n for r in result.runs.values() for n in r.notes]
+    warnings = same + [w for r in result.runs.values() for w in r.warnings] + list(summary.pop("warnings", []))
     summary.update(collision_labels=table.meta.get("collision_labels"), logs=[str(p) for p in opts.logs],
                    train=[str(p) for p in opts.train], model=str(opts.model) if opts.model is not None else None)
     if warnings:
@@ -302,10 +246,19 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
             plot_confusion(result, outs.file(files["confusion"]))
             plot_roc(result, outs.file(files["roc"]), title=title)
             summary["plots"] = {k: str(v) for k, v in files.items()}
-        if opts.save_qtable is not None and result.q_table is not None:
-            result.q_table.save(outs.file(opts.save_qtable), provenance=provenance([*opts.train, *opts.logs]))
+        q_table = result.artefact("qtable")
+        if opts.save_qtable is not None and q_table is not None:
+            q_table.save(outs.file(opts.save_qtable), provenance=provenance([*opts.train, *opts.logs]))
             summary["qtable"] = str(opts.save_qtable)
     return summary, notes
+
+
+def _prepare(names: Sequence[str], table: StepTable, context: MethodContext) -> None:
+    """Each method's own checks before any work (``Method.prepare``: bad options or inputs)."""
+    for name in names:
+        check = registry.get(name).prepare
+        if check is not None:
+            check(table, context)
 
 
 def _predict_only(table: StepTable, names: tuple[str, ...], context: MethodContext, opts: EvaluateOptions, source: str,
@@ -317,6 +270,7 @@ def _predict_only(table: StepTable, names: tuple[str, ...], context: MethodConte
     if not usable:
         free = [n for n in registry.names() if not registry.get(n).needs_ground_truth]
         raise EvaluationError(f"{source}: no ground truth, and {', '.join(names)} need it; choose from {', '.join(free)}")
+    _prepare(usable, table, context)
     runs, failed = run_methods(usable, table, context)
     if not runs:
         raise EvaluationError("; ".join(f"{name}: {msg}" for name, msg in failed.items()))
@@ -331,5 +285,4 @@ def _predict_only(table: StepTable, names: tuple[str, ...], context: MethodConte
     return summary, notes
 
 
-__all__ = ["EvaluateOptions", "check_options", "evaluate_logs", "parse_tile", "provenance", "q_params", "rev_params",
-           "tile_warning"]
+__all__ = ["EvaluateOptions", "check_options", "evaluate_logs", "provenance", "rev_params"]

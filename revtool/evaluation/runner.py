@@ -65,10 +65,14 @@ class Evaluation:
     def ends(self) -> np.ndarray:
         return window_ends(self.steps, self.window)
 
+    def artefact(self, kind: str) -> Any:
+        """The artefact of kind ``kind`` a method left (``"qtable"``: ``--save-qtable``), else None."""
+        return next((r.artefacts[kind] for r in self.runs.values() if kind in r.artefacts), None)
+
     @property
     def q_table(self) -> Any:
         """The Q table a method left as its ``qtable`` artefact (``--save-qtable``), else None."""
-        return next((r.artefacts["qtable"] for r in self.runs.values() if "qtable" in r.artefacts), None)
+        return self.artefact("qtable")
 
     def hits(self, name: str) -> np.ndarray:
         return correct(self.runs[name].prediction, self.collision)
@@ -89,7 +93,7 @@ class Evaluation:
         """One line per method that does not beat the trivial reference on balanced accuracy."""
         out = []
         for name in self.runs:
-            if name == "trivial":
+            if registry.get(name).reference:  # the reference itself (trivial)
                 continue
             ba = self.metrics(name)["balanced_accuracy"]
             if metrics.beats_reference(ba) is False:

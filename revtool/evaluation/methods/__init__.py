@@ -12,9 +12,7 @@ from revtool.evaluation.methods import reversibility_improved  # noqa: F401  noi
 from revtool.evaluation.methods import qlearning  # noqa: F401  the baseline
 from revtool.evaluation.methods import trivial  # noqa: F401  always "no collision"
 from revtool.evaluation.methods import supervised  # noqa: F401  the ceiling: trained on the collision labels
-from revtool.evaluation.methods import channel_relevance  # noqa: F401  relevance-weighted channels, §6.2
-from revtool.evaluation.methods import per_action_thresholds  # noqa: F401  ε_rev, ε_orig per action
-from revtool.evaluation.methods import per_action_robust  # noqa: F401  the same, robust cut for one-mode actions
+from revtool.evaluation.methods import per_action_thresholds  # noqa: F401  ε_rev, ε_orig per action (--unimodal)
 from revtool.evaluation.methods import reversibility_classifier  # noqa: F401  classifier of the log's own reversals
 from revtool.evaluation.methods import temporal  # noqa: F401  precedence estimator (Grinsztajn et al. 2021)
 # isort: on

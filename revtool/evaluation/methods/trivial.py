@@ -19,4 +19,4 @@ def run(table: StepTable, context: MethodContext) -> MethodOutput:
 
 
 METHOD = register(Method("trivial", "trivial reference: always 'no collision'", "0.35", uses_labels=False, run=run,
-                         linestyle="--"))
+                         linestyle="--", reference=True))
