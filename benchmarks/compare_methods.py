@@ -26,7 +26,12 @@ accuracy), 0-0.6 % at 3000 steps, 1.1-1.6 % at 10 000, 1.1-2.5 % at 30 000; ``co
 (``--base-rates`` prints these). Per scenario and mode a table of every
 method's success rate, balanced accuracy, MCC, recall at 10 % false alarms and AUROC,
 mean ± sd over the seeds; ``supervised`` (trained on the collision labels) is the ceiling,
-``trivial`` ("always no collision") the reference. It writes into ``--out``:
+``trivial`` ("always no collision") the reference. A method is given as its registry name
+or as ``NAME@OPTION=VALUE`` (an option the method declares, e.g. ``qlearning@tile=auto``:
+the Q-learning tile chosen on the training run by cross-validation — online, without a
+training run, it fails and is left out; ``per-action-thresholds@unimodal=robust``);
+``--methods all`` (the default) is every registered method, each followed by the settings in
+:data:`VARIANTS`. It writes into ``--out``:
 
 - ``compare.md``: the tables and the done-when check of issue 14 (best self-supervised
   method vs the trivial reference and vs the supervised ceiling);
@@ -59,12 +64,12 @@ they are used again):
   rate, the share of collisions on rotations, each method's balanced accuracy (mean ± sd
   over the seeds; trivial = 0.5), per action the collisions caught and the false-alarm rate
   (free steps predicted as collisions), and the first seed's per-action ε_rev of
-  ``per-action-robust`` (its rule, the global ε_rev and, for a one-mode action, the robust
-  cut; ``per-action-thresholds`` uses the global one there).
+  ``per-action-thresholds@unimodal=robust`` (its rule, the global ε_rev and, for a one-mode
+  action, the robust cut; ``per-action-thresholds`` uses the global one there).
 
     .venv/bin/python benchmarks/compare_methods.py --base-rates [--scenarios scitos-room-v1] [--seeds 5] [--runs ...]
     .venv/bin/python benchmarks/compare_methods.py --collision-kinds [--scenarios khepera-triangle-v1] [--seeds 5]
-        [--steps 600] [--methods reversibility,per-action-robust,...] [--first-seed 1] [--logs benchmarks/out/compare/logs]
+        [--steps 600] [--methods reversibility,per-action-thresholds@unimodal=robust,...] [--first-seed 1] [--logs benchmarks/out/compare/logs]
     .venv/bin/python benchmarks/compare_methods.py --noise-ablation [--scenarios l-arena-v1] [--seeds 5] [--lengths 600,2400]
 """
 
@@ -96,8 +101,12 @@ DEFAULT_OUT = common.BENCHMARKS / "out" / "compare"
 # the analyses: their default scenario, methods and (base rates) runs
 BASE_RATE_RUNS = ("pairs:600,pairs:3000,pairs:10000,pairs:30000,random:600,random:2000,random:5000,"
                   "continuous:600,continuous:2000")
-KINDS_METHODS = ("reversibility", "per-action-thresholds", "channel-relevance", "supervised")
-ABLATION_METHODS = ("reversibility", "per-action-thresholds", "per-action-robust", "channel-relevance", "supervised")
+ROBUST = "per-action-thresholds@unimodal=robust"  # the former per-action-robust method (issue 28)
+RELEVANCE = "reversibility-improved@channel_weights=relevance"  # the former channel-relevance method
+TILE_AUTO = "qlearning@tile=auto"  # the Q-learning baseline with its tile chosen on the training run
+VARIANTS = {"reversibility-improved": (RELEVANCE,), "qlearning": (TILE_AUTO,), "per-action-thresholds": (ROBUST,)}
+KINDS_METHODS = ("reversibility", "per-action-thresholds", RELEVANCE, "supervised")
+ABLATION_METHODS = ("reversibility", "per-action-thresholds", ROBUST, RELEVANCE, "supervised")
 ABLATION_VARIANTS: dict[str, dict[str, float] | None] = {
     "shipped noise": None,
     "rotation noise 0": {"rot_std": 0.0},
@@ -105,6 +114,56 @@ ABLATION_VARIANTS: dict[str, dict[str, float] | None] = {
 }
 ANALYSES = {"base_rates": ("scitos-room-v1", None), "collision_kinds": ("khepera-triangle-v1", KINDS_METHODS),
             "noise_ablation": ("l-arena-v1", ABLATION_METHODS)}  # fmt: skip
+
+
+def split_spec(spec: str) -> tuple[str, dict[str, str]]:
+    """A method spec ``NAME`` or ``NAME@OPTION=VALUE[@...]`` (a registered method with its declared options).
+
+    >>> split_spec("qlearning@tile=auto"), split_spec("trivial")
+    (('qlearning', {'tile': 'auto'}), ('trivial', {}))
+    """
+    name, *opts = spec.split("@")
+    return name, dict(o.split("=", 1) for o in opts)
+
+
+def method_specs(text: str) -> tuple[str, ...]:
+    """``--methods``: specs, comma-separated; ``all`` = every registered method, each followed by its
+    :data:`VARIANTS` (a folded method's other setting, and ``--tile auto``). Checked against the registry."""
+    from revtool import evaluation as ev
+
+    out: list[str] = []
+    for item in (x.strip() for x in text.split(",")):
+        if item == "all":
+            out += [v for n in ev.names() for v in (n, *VARIANTS.get(n, ()))]
+        elif item:
+            name, opts = split_spec(item)
+            ev.check_methods([name])
+            ev.parse_options(opts)
+            out.append(item)
+    return tuple(dict.fromkeys(out))
+
+
+def evaluate_specs(test: Any, specs: Sequence[str], context: Any) -> dict[str, tuple[Any, str] | str]:
+    """Every spec on ``test``: ``{spec: (its Evaluation, its method name)}`` or ``{spec: error}``. The plain
+    names run in one evaluation, each spec with options in its own (``context.options``: those options)."""
+    from dataclasses import replace
+
+    from revtool import evaluation as ev
+    from revtool.errors import EvaluationError
+
+    out: dict[str, tuple[Any, str] | str] = {}
+    plain = [sp for sp in specs if "@" not in sp]
+    groups = ([(plain, {})] if plain else []) + [([sp], split_spec(sp)[1]) for sp in specs if "@" in sp]
+    for group, opts in groups:
+        names = [split_spec(sp)[0] for sp in group]
+        try:
+            res = ev.evaluate(test, methods=names, context=replace(context, options=ev.parse_options(opts)))
+        except EvaluationError as err:  # every method of the group failed (e.g. --tile auto without training run)
+            out.update({sp: str(err) for sp in group})
+            continue
+        for sp, name in zip(group, names, strict=True):
+            out[sp] = (res, name) if name in res.runs else res.failed.get(name, "failed")
+    return {sp: out[sp] for sp in specs}
 
 
 def run_of(scenario: str) -> tuple[str, int, int]:
@@ -145,18 +204,20 @@ def one(scenario: str, seed: int, pattern: str, steps: int, train_steps: int, me
                            "modes": {}, "roc": {}, "cpu_s": {}, "errors": {}}
     for mode in MODES:
         t0 = time.process_time()
-        result = ev.evaluate(test, methods=methods, context=ev.MethodContext(train=train if mode == "preloaded" else None,
-                                                                             seed=seed))
+        results = evaluate_specs(test, methods, ev.MethodContext(train=train if mode == "preloaded" else None, seed=seed))
         out["cpu_s"][mode] = time.process_time() - t0
-        summary = result.summary()["methods"]
-        out["modes"][mode] = {name: {key: s.get(key) for key, _ in METRICS} for name, s in summary.items()
-                              if "error" not in s}
-        out["errors"][mode] = {name: s["error"] for name, s in summary.items() if "error" in s}
-        if mode == "preloaded":
-            for name in result.runs:
+        out["modes"][mode], out["errors"][mode] = {}, {}
+        for spec, got in results.items():
+            if isinstance(got, str):
+                out["errors"][mode][spec] = got
+                continue
+            result, name = got
+            s = result.summary()["methods"][name]
+            out["modes"][mode][spec] = {key: s.get(key) for key, _ in METRICS}
+            if mode == "preloaded":
                 c = result.curves(name)
                 if c is not None:
-                    out["roc"][name] = [c["fpr"].tolist(), c["tpr"].tolist()]
+                    out["roc"][spec] = [c["fpr"].tolist(), c["tpr"].tolist()]
     return out
 
 
@@ -314,12 +375,13 @@ def collision_kinds(bench: common.Bench, scenarios: tuple[str, ...], methods: tu
         for seed in seeds:
             test = read_steps(simulate(scenario, pattern, steps, seed, logs))
             train = read_steps(simulate(scenario, pattern, train_steps, seed + TRAIN_SEED_OFFSET, logs))
-            result = ev.evaluate(test, methods=list(methods), context=ev.MethodContext(train=train, seed=seed))
+            got = evaluate_specs(test, methods, ev.MethodContext(train=train, seed=seed))
             col = test.collision.astype(bool)
             graze, stall = col & (test.completed >= 0.99), col & (test.completed < 0.99)
             grazing_share.append(graze.sum() / max(col.sum(), 1))
             for m in methods:
-                p = result.runs[m].prediction
+                res, name = got[m]  # type: ignore[misc]
+                p = res.runs[name].prediction
                 hit = p == 1
                 counts[m] += [(hit & graze).sum(), graze.sum(), (hit & stall).sum(), stall.sum(), (hit & ~col).sum(),
                               (~col).sum(), ((p == -1) & col).sum()]
@@ -350,22 +412,23 @@ def noise_ablation(bench: common.Bench, scenarios: tuple[str, ...], methods: tup
                 for seed in seeds:
                     test = read_steps(simulate(scenario, "pairs", steps, seed, logs, noise))
                     train = read_steps(simulate(scenario, "pairs", steps, seed + TRAIN_SEED_OFFSET, logs, noise))
-                    result = ev.evaluate(test, methods=list(methods), context=ev.MethodContext(train=train, seed=seed))
-                    summary = result.summary()["methods"]
+                    got = evaluate_specs(test, methods, ev.MethodContext(train=train, seed=seed))
+                    summary = {m: g[0].summary()["methods"][g[1]] for m, g in got.items() if not isinstance(g, str)}
+                    preds = {m: g[0].runs[g[1]].prediction for m, g in got.items() if not isinstance(g, str)}
                     names = test.action_set.names if test.action_set else ()
                     col = test.collision.astype(bool)
                     rotation = np.abs(test.action_vec[:, 1]) > 0
                     rates.append(col.mean())
                     rot_share.append((col & rotation).sum() / max(col.sum(), 1))
-                    if seed == seeds.start and "per-action-robust" in summary:
-                        thresholds = summary["per-action-robust"]["info"]["thresholds"]["per_action"]
+                    if seed == seeds.start and ROBUST in summary:
+                        thresholds = summary[ROBUST]["info"]["thresholds"]["per_action"]
                         eps = "; ".join(f"{a} {t['eps_rev']['value']:.1f}" + (f" (global {t['eps_rev']['global']:.1f}, cut "
                                         f"{t['eps_rev']['cut']:.1f})" if "cut" in t["eps_rev"] else " (own two-mode cut)"
                                         if "separability" in t["eps_rev"] else " (global)")
                                         for a, t in thresholds.items())
                     for m in methods:
                         ba[m].append(summary[m]["balanced_accuracy"])
-                        hit = result.runs[m].prediction == 1
+                        hit = preds[m] == 1
                         rows = [[(hit & col & (test.action_id == a)).sum(), (col & (test.action_id == a)).sum(),
                                  (hit & ~col & (test.action_id == a)).sum(), (~col & (test.action_id == a)).sum()]
                                 for a in range(len(names))]
@@ -380,7 +443,7 @@ def noise_ablation(bench: common.Bench, scenarios: tuple[str, ...], methods: tup
                     print(f"  {m:22s} bal. acc. {np.mean(ba[m]):.3f} ± {sd:.3f} ({np.mean(ba[m]) - 0.5:+.3f})"
                           f"   caught / FA per action: {acts}", flush=True)
                 if eps:
-                    print(f"  seed {seeds.start}, per-action-robust eps_rev: {eps}")
+                    print(f"  seed {seeds.start}, {ROBUST} eps_rev: {eps}")
 
 
 # ----------------------------------------------------------------------------- main
@@ -431,11 +494,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     logs.mkdir(parents=True, exist_ok=True)
     if analysis is not None:
         assert default_methods is not None
-        methods = tuple(ev.check_methods([args.methods])) if args.methods else default_methods
+        methods = method_specs(args.methods) if args.methods else default_methods
         (collision_kinds if analysis == "collision_kinds" else noise_ablation)(bench, scenarios, methods, logs)
         return bench.finish()
 
-    methods = ev.check_methods([args.methods or "all"])
+    methods = method_specs(args.methods or "all")
     out.mkdir(parents=True, exist_ok=True)
     runs_of = {s: (run_of(s)[0], args.steps or run_of(s)[1], args.train_steps or run_of(s)[2]) for s in scenarios}
     seeds = range(args.first_seed, args.first_seed + args.seeds)
@@ -453,7 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         runs = [one(*j) for j in jobs]
     wall = time.time() - t0
     agg = aggregate(runs, methods)
-    info = {n: ev.get(n) for n in methods}
+    info = {n: ev.get(split_spec(n)[0]) for n in methods}
     self_supervised = tuple(n for n, m in info.items() if not m.uses_labels)
     checks = done_when(agg, self_supervised)
     settings = {"seeds": args.seeds,
@@ -466,7 +529,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     (args.out / "results.json").write_text(json.dumps({"settings": settings, "aggregate": agg, "checks": checks,
                                                         "runs": [{k: v for k, v in r.items() if k != "roc"} for r in runs]},
                                                        indent=1), encoding="utf-8")
-    plot_roc(runs, {n: m.color for n, m in info.items()}, {n: m.linestyle for n, m in info.items()}, args.out / "roc.png")
+    plot_roc(runs, {n: m.color for n, m in info.items()}, {n: "-." if "@" in n else m.linestyle for n, m in info.items()},
+             args.out / "roc.png")
     print(text)
     bench.record("checks", checks)
     return bench.finish()

@@ -59,11 +59,27 @@ def test_analyses(cm, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "khepera-triangle-v1, seeds 1-1 x 150 steps (pairs), pre-loaded: grazing contacts are" in text
     assert "recall grazing" in text and "\nsupervised " in text
-    assert cm.main(["--noise-ablation", "--seeds", "2", "--lengths", "120", "--methods", "reversibility,per-action-robust", *out]) == 0
+    assert cm.main(["--noise-ablation", "--seeds", "2", "--lengths", "120", "--methods",
+                    "reversibility,per-action-thresholds@unimodal=robust", *out]) == 0
     text = capsys.readouterr().out
     assert "== l-arena-v1, rotation noise 0 {'rot_std': 0.0}, 2 seeds x 120 steps (pre-loaded)" in text
-    assert "per-action-robust eps_rev:" in text
+    assert "per-action-thresholds@unimodal=robust eps_rev:" in text
     data = json.loads((tmp_path / "compare_methods.json").read_text())
     assert data["script"] == "benchmarks/compare_methods.py" and data["args"]["noise_ablation"]
     assert {"shipped noise", "actuation noise 0"} <= {k.split(" ", 1)[1].rsplit(" ", 1)[0] for k in data["results"]}
     assert not (tmp_path / "compare.md").exists()  # an analysis writes no comparison
+
+
+def test_method_specs_and_tile_auto(cm, tmp_path):
+    """--methods all is every registered method and its VARIANTS (the folded settings, --tile auto); a spec
+    NAME@OPTION=VALUE runs the method with that declared option; --tile auto runs pre-loaded only."""
+    specs = cm.method_specs("all")
+    assert cm.TILE_AUTO in specs and cm.ROBUST in specs and specs.index(cm.TILE_AUTO) == specs.index("qlearning") + 1
+    with pytest.raises(Exception, match="unknown method"):
+        cm.method_specs("per-action-robust")
+    assert cm.main(["--out", str(tmp_path), "--jobs", "1", "--seeds", "1", "--steps", "150", "--train-steps", "150",
+                    "--scenarios", "khepera-triangle-v1", "--methods", f"qlearning,{cm.TILE_AUTO},trivial"]) == 0
+    data = json.loads((tmp_path / "results.json").read_text())
+    (run,) = data["runs"]
+    assert cm.TILE_AUTO in run["modes"]["preloaded"] and cm.TILE_AUTO in run["errors"]["online"]
+    assert f"| {cm.TILE_AUTO} (labels) |" in (tmp_path / "compare.md").read_text()
