@@ -356,7 +356,7 @@ def doubtful(stat: dict[str, Any] | None, runs: int | None = None) -> bool:
 def _mean_sd(stat: dict[str, Any] | None, fmt: str = "{:.2f}", runs: int | None = None) -> str:
     if not stat or stat.get("mean") is None:
         return "–"
-    text = f"{fmt.format(stat['mean'])} ± {fmt.format(stat.get('sd') or 0.0)}"
+    text = f"{fmt.format(stat['mean'])} ± {fmt.replace('+', '').format(stat.get('sd') or 0.0)}"
     return f"{text} {FLAG}" if doubtful(stat, runs) else text
 
 
