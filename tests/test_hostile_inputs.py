@@ -144,7 +144,7 @@ def test_edited_manifest_fails_its_checksum(cli, model_dir, tmp_path, edit, word
         (lambda m: m.update(channels=[]), "'channels': expected a list of at least 1"),
         (lambda m: m.update(distance="chebyshev"), "'distance': expected one of euclidean"),
         (lambda m: m.update(format_version=""), "unreadable format version ''"),
-        (lambda m: m.update(model_version=2), "reversibility model version 2 is newer"),
+        (lambda m: m.update(model_version=3), "reversibility model version 3 is newer"),
         (lambda m: m["actions"]["actions"][0].update(vec=[0.1]), r"actions\.actions\[0\]\.vec': expected two finite"),
         (lambda m: m.pop("scale"), "'scale': missing"),
     ],
