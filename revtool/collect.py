@@ -131,6 +131,9 @@ def plan_jobs(
 
     if state_type not in STATE_TYPES:
         raise UsageError(f"--state-type: choose {' or '.join(STATE_TYPES)}, got {state_type!r}")
+    if state_type != "laserscan" and style == "robot":
+        raise UsageError(f"--state-type {state_type} is for --style revtool: a robot-style log has no run info topic, "
+                         "which is where a reader finds the cloud's bins")
     if runs is not None and runs < 1:
         raise UsageError(f"--runs: must be >= 1, got {runs}")
     if steps is not None and steps < 1:

@@ -184,3 +184,9 @@ def test_pointcloud2_log_takes_the_mcap_fast_path(logs, monkeypatch):
 
     monkeypatch.setattr(messages, "_collect_rosbags", refuse)
     _same_table(ref, read_steps(logs[1]))
+
+
+def test_collect_refuses_a_robot_style_cloud(cli, tmp_path):
+    code, _, err = cli("collect", "--scenario", SCENARIO, "--steps", "5", "--style", "robot", "--state-type", "pointcloud2",
+                       "-o", str(tmp_path / "r.mcap"))
+    assert code == 2 and "is for --style revtool" in err and not (tmp_path / "r.mcap").exists()
