@@ -29,9 +29,12 @@ def command(
     Stages (each an ordinary revtool command, listed in the report so it can be rerun):
     collect Khepera and Scitos pairs runs and a Scitos large-room continuous run,
     identify-pairs, learn, export, evaluate against Q-learning (plus pre-loaded
-    experience), cycles, coverage, shield (safe exploration with the reversibility
-    shield, Khepera). Writes OUT/report.md and the self-contained
-    OUT/report.html with the plots, the logs, models and tables beside them.
+    experience), cycles, coverage (the thesis' three governors), shield (safe
+    exploration with the reversibility shield, Khepera). Writes OUT/report.md and the
+    self-contained OUT/report.html — a summary with one verdict per part first, then
+    each part's table with its plots, the scenarios' pictures, the commands and links to
+    every file — with the logs (and OUT/logs/foxglove-layout.json, a Foxglove layout for
+    them), models and tables beside them.
 
     The default sizes finish in about 3 minutes on 2 cores; --full uses the thesis sizes.
 
