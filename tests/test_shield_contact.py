@@ -120,3 +120,15 @@ def test_evaluation_method_is_online_and_predicts_contacts(tmp_path):
     later[400:] = ~later[400:]
     scrambled = method.run(dataclasses.replace(table, collision=later), MethodContext())
     assert (scrambled.prediction[:401] == out.prediction[:401]).all()  # step t uses labels before t only
+
+
+def test_contact_is_a_registered_method_marked_as_using_labels(tmp_path):
+    import revtool.evaluation as ev
+    from revtool.logs import read_steps
+    from sim_logger import run
+
+    assert "contact" in ev.names() and ev.get("contact").uses_labels and "contact" not in ev.names(default_only=True)
+    path = tmp_path / "k.mcap"
+    run("khepera-triangle-v1", "random", 400, seed=1, out_path=path)
+    summary = ev.evaluate(read_steps([path]), methods=["contact", "trivial"]).summary()["methods"]["contact"]
+    assert summary["recall"] > 0

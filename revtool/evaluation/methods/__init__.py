@@ -15,4 +15,5 @@ from revtool.evaluation.methods import supervised  # noqa: F401  the ceiling: tr
 from revtool.evaluation.methods import per_action_thresholds  # noqa: F401  ε_rev, ε_orig per action (--unimodal)
 from revtool.evaluation.methods import reversibility_classifier  # noqa: F401  classifier of the log's own reversals
 from revtool.evaluation.methods import temporal  # noqa: F401  precedence estimator (Grinsztajn et al. 2021)
+from revtool.evaluation.methods import contact  # noqa: F401  contact assessor: bumper, else stall labels
 # isort: on

@@ -59,5 +59,5 @@ def run(table: StepTable, context: MethodContext) -> MethodOutput:
     return MethodOutput(pred, value, "contact", value, info)
 
 
-METHOD = register(Method("contact", "contact assessor (uses the contact labels: bumper, else stalls)", "tab:brown",
+METHOD = register(Method("contact", "contact assessor (uses the contact labels: bumper, else stalls)", "tab:cyan",
                          uses_labels=True, run=run, default=False, linestyle=":"))
