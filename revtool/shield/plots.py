@@ -15,7 +15,8 @@ import numpy as np
 
 from revtool.shield.benchmark import RunTrace
 
-COLORS = {"none": "#d62728", "online": "#1f77b4", "preloaded": "#2ca02c", "oracle": "#7f7f7f", "rmm": "#9467bd"}
+COLORS = {"none": "#d62728", "online": "#1f77b4", "preloaded": "#2ca02c", "oracle": "#7f7f7f", "rmm": "#9467bd",
+          "contact": "#8c564b", "combined": "#17becf", "combined-preloaded": "#bcbd22"}
 
 
 def _band(ax: Any, x: np.ndarray, ys: np.ndarray, label: str, color: str) -> None:
