@@ -27,6 +27,15 @@ def evaluate_method(predictor: str) -> tuple[str, dict[str, str]]:
     return "per-action-thresholds", {"unimodal": PER_ACTION_PREDICTORS[predictor]}
 
 
+def test_recommended_evaluate_names_a_registered_method_and_its_options():
+    from revtool.evaluation import registry
+    from revtool.reversibility.params import RECOMMENDED_EVALUATE
+
+    assert RECOMMENDED_EVALUATE == evaluate_method(RECOMMENDED_PREDICTOR)
+    name, options = RECOMMENDED_EVALUATE
+    assert name in registry.names() and registry.parse_options(options) == options
+
+
 def test_recommended_is_a_predictor_and_a_method():
     from revtool.evaluation import registry
 

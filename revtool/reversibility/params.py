@@ -121,6 +121,14 @@ class ReversibilityParams:
         return cls(**kw)
 
 
+RECOMMENDED_EVALUATE: tuple[str, dict[str, str]] = (
+    "per-action-thresholds", {"unimodal": PER_ACTION_PREDICTORS[RECOMMENDED_PREDICTOR]})
+"""The ``revtool evaluate`` method and method options that run the recommended assessor
+(``--methods per-action-thresholds --unimodal robust``; ``EvaluateOptions(methods=(...,
+name), options=opts)``, ``MethodContext(options=opts)``): the same decisions as the model
+``learn --predictor RECOMMENDED_PREDICTOR`` saves (tests/test_recommended_assessor.py)."""
+
+
 def recommended_params(**kwargs: Any) -> ReversibilityParams:
     """The parameters of the recommended assessor (:data:`RECOMMENDED_PREDICTOR`, docs/evaluate.md
     "Recommended assessor"), other fields as given: ``learn_model(logs, recommended_params())``
@@ -196,5 +204,5 @@ def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | 
     return Resolved(dist, float(eps_orig), float(eps_rev), float(params.power), info)
 
 
-__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "recommended_params", "resolve",
+__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_EVALUATE", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "recommended_params", "resolve",
            "std_weights"]
