@@ -321,10 +321,10 @@ def run_benchmark(
     config.validate()
     t_start = time.perf_counter()
     setup = coverage_setup(config.scenario)
-    # A file given for a governor is read first: a wrong one (a log given as --model) fails
-    # now, not after the minutes of building the other governor's cycle table or model.
-    for g in config.governors:
-        if (g == "model-free" and config.model is not None) or (g == "reversibility" and config.cycle_table is not None):
+    # A file given for a governor is read first, whichever governors run: a wrong one (a log
+    # given as --model) fails now, not after the minutes of building a cycle table or model.
+    for g, given in (("model-free", config.model), ("reversibility", config.cycle_table)):
+        if given is not None:
             make_governor(g, config, setup)
     kw: dict[str, Any] = {"log_dir": log_dir, "model_dir": model_dir, "on_progress": on_progress}
     if "reversibility" in config.governors and config.cycle_table is None:
