@@ -215,3 +215,22 @@ def test_choice_lists_exist_once_or_agree():
     assert modelkinds.MODEL_DISTANCES is distances.MODEL_DISTANCES
     assert modelkinds.Q_VARIANTS == qlearning.VARIANTS and modelkinds.Q_REWARDS == qlearning.REWARDS
     assert runtime.AVAILABLE_LAG == memory.AVAILABLE_LAG  # the runtime's observe uses the online rule
+
+
+def test_online_learner_maps_a_per_action_prior_to_its_own_action_ids(ab):
+    from revtool.reversibility.incremental import OnlineLearner
+    from revtool.steptable import ActionSet
+
+    a, b = ab
+    model = ReversibilityModel.fit(a, ReversibilityParams(predictor=RECOMMENDED_PREDICTOR))
+    aset = b.action_set
+    flipped = ActionSet(tuple(reversed(aset.actions)), dict(aset.reverse))  # the same actions, other ids
+    ol = OnlineLearner(flipped, b.n_channels, ReversibilityParams(), prior=model)
+    for name in aset.names:
+        assert ol.eps_rev_of(name) == model.resolved.eps_rev_of(aset.names.index(name))
+    rows = np.arange(0, len(b), 9)
+    names = b.action_names()
+    got = ol.assess_many(b.state_before[rows], [names[i] for i in rows])
+    want = model.assess_many(b.state_before[rows], [names[i] for i in rows], exact=True)
+    np.testing.assert_array_equal(got.prediction, want.prediction)
+    np.testing.assert_array_equal(got.irreversibility, want.irreversibility)

@@ -34,6 +34,7 @@ memory order and :func:`~.naive.weighted_vrev` give ``v_rev`` — the values
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -227,6 +228,10 @@ class OnlineLearner:
         names = self.action_set.names
         mapping = np.array([names.index(n) if n in names else -1 for n in prior.action_set.names], dtype=np.int64)
         self.resolved = prior.resolved
+        if prior.resolved.eps_rev_per_action is not None:  # a per-action prior: its thresholds by this stream's ids
+            r, where = prior.resolved, {n: i for i, n in enumerate(prior.action_set.names)}
+            self.resolved = replace(r, eps_orig_per_action=np.array([r.eps_orig_of(where.get(n, -1)) for n in names]),
+                                    eps_rev_per_action=np.array([r.eps_rev_of(where.get(n, -1)) for n in names]))
         self.memory.set_distance(prior.resolved.dist)
         if self.scale is not None:
             check_prior_scale(prior.scale, self.scale)  # states are scaled once, where they are read
