@@ -384,10 +384,10 @@ CAPTIONS = {
     "success_rate.png": "Success rate per window of 100 predictions, one curve per method: look for the reversibility "
                         "curves rising to 70–90 % and ending above the trivial reference's line (no prediction counts "
                         "as wrong).",
-    "confusion.png": "Confusion matrices per method (true collision / no collision against predicted collision / no "
-                     "collision / none): the off-diagonal cells are missed collisions and false alarms.",
     "roc_pr.png": "ROC and precision–recall curves from each method's score: a curve above the diagonal (AUROC above "
                   "0.5) tells collisions from free steps better than chance.",
+    "confusion.png": "Confusion matrices per method (true collision / no collision against predicted collision / no "
+                     "collision / none): the off-diagonal cells are missed collisions and false alarms.",
     "fig4.7_single_actions.png": "d_rev after one action against the action's size, translations and rotations apart "
                                  "(Fig. 4.7): it grows with the motion — no action undoes itself.",
     "fig4.8_TT.png": "A translation p followed by a translation q (Fig. 4.8): the band of small d_rev along q = −p is "
@@ -427,7 +427,13 @@ def _figures(out: Path, folder: Path) -> list[Any]:
     from revtool.app import report as rp
 
     return [rp.Image(png, f"{caption(png)} ({_link(out, png)})", f"{png.relative_to(out).as_posix()}: {caption(png)}")
-            for png in sorted(folder.glob("*.png"))] if folder.is_dir() else []
+            for png in sorted(folder.glob("*.png"), key=_plot_order)] if folder.is_dir() else []
+
+
+def _plot_order(png: Path) -> tuple[int, str]:
+    """The headline plot first (success rate, then ROC, then confusion; Figs. 4.7-4.10 in order)."""
+    order = list(CAPTIONS)
+    return (order.index(png.name) if png.name in order else len(order), png.name)
 
 
 def _best(methods: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
