@@ -68,6 +68,12 @@ def test_the_verdict_comes_first(report_dir: Path):
     assert all("✓" in b or "differs" in b for b in bullets[:5]), bullets
     assert all("trivial reference" in b for b in bullets[:3])  # the assessor against the trivial reference
     assert "balanced accuracy" in bullets[0]
+    from revtool.app.demo import recommended_assessor
+
+    rec = recommended_assessor()
+    if rec is not None:  # the assessor engineer's RECOMMENDED_PREDICTOR, named in every evaluate verdict
+        assert all(f"recommended assessor `{rec}`" in b for b in bullets[:3]), bullets
+        assert md.count(f"— recommended ({rec})") == 6  # its rows in both tables of the three runs
     # the contents: a link to every section
     assert all(f"(#{rp.slug(h)})" in md for h in heads)
 

@@ -169,19 +169,42 @@ def export_stage(model: Path, out: Path) -> dict[str, Any]:
 
 
 def recommended_assessor() -> str | None:
-    """The recommended assessor's evaluate method (``revtool.modelkinds.RECOMMENDED_PREDICTOR``),
-    when this revtool has one registered; the report shows it beside the faithful model."""
+    """The recommended assessor's name (``revtool.modelkinds.RECOMMENDED_PREDICTOR``), when
+    this revtool can run it in evaluate; the report shows it beside the faithful model."""
+    return _recommended()[0]
+
+
+def _recommended() -> tuple[str | None, str | None, dict[str, str]]:
+    """(assessor name, the evaluate method that runs it, that method's options) or Nones."""
     from revtool import modelkinds
     from revtool.evaluation import names
+    from revtool.reversibility import params
 
     name = getattr(modelkinds, "RECOMMENDED_PREDICTOR", None)
-    return name if name in names() else None
+    method, options = getattr(params, "RECOMMENDED_EVALUATE", (name, {}))
+    if name is None or method not in names():
+        return None, None, {}
+    return name, method, dict(options)
 
 
 def evaluate_methods() -> tuple[str, ...]:
-    """evaluate's default methods and the recommended assessor."""
-    rec = recommended_assessor()
-    return ("default", rec) if rec else ("default",)
+    """evaluate's default methods and the evaluate method of the recommended assessor."""
+    method = _recommended()[1]
+    return ("default", method) if method else ("default",)
+
+
+def evaluate_method_options() -> dict[str, str]:
+    """The recommended assessor's evaluate options (e.g. ``{"unimodal": "robust"}``)."""
+    return _recommended()[2]
+
+
+def _options_text() -> str:
+    return ", ".join(f"`--{k.replace('_', '-')} {v}`" for k, v in evaluate_method_options().items()) or "its defaults"
+
+
+def _evaluate_argv() -> tuple[str, ...]:
+    opts = [w for k, v in evaluate_method_options().items() for w in (f"--{k.replace('_', '-')}", str(v))]
+    return ("--methods", ",".join(evaluate_methods()), *opts)
 
 
 def evaluate_stage(logs: Sequence[Path], plots: Path, *, title: str, train: Sequence[Path] = (),
@@ -195,7 +218,7 @@ def evaluate_stage(logs: Sequence[Path], plots: Path, *, title: str, train: Sequ
     from revtool.outputs import Outputs
 
     opts = ev.EvaluateOptions(logs=tuple(logs), train=tuple(train), plots=plots, predictions=predictions, title=title,
-                              methods=evaluate_methods())
+                              methods=evaluate_methods(), options=evaluate_method_options())
     summary, _ = ev.evaluate_logs(opts, Outputs("evaluate", files=opts.output_files(), inputs=opts.input_files()))
     return summary
 
@@ -238,7 +261,7 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
     k_plots, s_plots, p_plots = out / "plots" / "khepera", out / "plots" / "scitos-box", out / "plots" / "preloaded"
     k_pred = k_plots / "predictions.csv"
     rmodel, cycles = models / "khepera.rmodel", models / "cycles.rvt"
-    methods = ("--methods", ",".join(evaluate_methods()))
+    methods = _evaluate_argv()
 
     def collect_pairs(scenario: str, folder: Path) -> Callable[[], dict[str, Any]]:
         return lambda: collect_stage(folder, scenario=scenario, pattern="pairs", steps=steps, seed=1, runs=n,
@@ -293,7 +316,7 @@ def plan(out: Path, sizes: Sizes, *, workers: int = 2) -> list[Stage]:
 
 
 __all__ = ["FULL", "QUICK", "SCENARIOS", "DemoResult", "Sizes", "Stage", "StageResult", "build_report", "doubtful",
-           "evaluate_methods", "plan", "recommended_assessor", "run_demo", "run_stage", "scenario_pictures", "versions",
+           "evaluate_method_options", "evaluate_methods", "plan", "recommended_assessor", "run_demo", "run_stage", "scenario_pictures", "versions",
            "write_report"]
 
 
@@ -460,9 +483,10 @@ def _verdict_evaluate(key: str, summ: dict[str, Any], recommended: str | None) -
             thesis = "≈10" if key == "evaluate-khepera" else "≈5"
             head += (f"; {'✓' if d > 0 else 'differs:'} Q-learning ends {abs(d):.0f} points "
                      f"{'higher' if d >= 0 else 'lower'} (thesis: {thesis} points higher)")
-    if recommended and recommended in methods:
-        r = methods[recommended]
-        tail = f"recommended assessor `{recommended}`"
+    rec_name, rec_method, _ = _recommended()
+    if recommended and rec_method in methods:
+        r = methods[str(rec_method)]
+        tail = f"recommended assessor `{rec_name}` (evaluate's `{rec_method}` with {_options_text()})"
     else:
         best = _best(methods)
         if best is None:
@@ -527,6 +551,7 @@ def build_report(result: DemoResult) -> list[Any]:
     out = result.out_dir
     s = result.sizes
     recommended = recommended_assessor()
+    rec_method = _recommended()[1]
     blocks: list[Any] = [rp.Heading("revtool demo report", 1)]
     wall = sum(r.seconds for r in result.results)
     blocks.append(rp.Paragraph(
@@ -582,7 +607,8 @@ def build_report(result: DemoResult) -> list[Any]:
         "metrics over every step (revtool.evaluation.metrics): \"no prediction\" counts as \"no collision\"; the trivial "
         "reference \"always no collision\" has balanced accuracy 0.50, MCC 0 and AUROC 0.50 — a method is worth "
         "something only above it."
-        + (f" The recommended assessor is `{recommended}` (docs/evaluate.md, \"Recommended assessor\")." if recommended
+        + (f" The recommended assessor is `{recommended}` (docs/evaluate.md, \"Recommended assessor\"), run as "
+           f"evaluate's `{rec_method}` with {_options_text()}: the row marked \"recommended\"." if recommended
            else " No recommended assessor is registered in this revtool's evaluate methods: the summary names the best "
                 "of evaluate's comparison instead.")))
     plot_dirs = {"evaluate-khepera": out / "plots" / "khepera", "evaluate-scitos": out / "plots" / "scitos-box",
@@ -597,7 +623,7 @@ def build_report(result: DemoResult) -> list[Any]:
         rows = []
         safety = []
         for name, m in summ.get("methods", {}).items():
-            label = m.get("label", name) + (" — recommended" if name == recommended else "")
+            label = m.get("label", name) + (f" — recommended ({recommended})" if recommended and name == rec_method else "")
             rows.append((label, _pct(m.get("first_window_rate")), _pct(m.get("final_window_rate")), _pct(m.get("mean_rate")),
                          str(m.get("first_step_at_70") if m.get("first_step_at_70") is not None else "never"),
                          str(m.get("no_prediction"))))
