@@ -102,7 +102,7 @@ def _compare(cpp_build: Path, path: Path, tmp: Path, seed: int) -> tuple[int, in
     decisions_np = [names[int(p)] for p in want.prediction]
     assert [c[2] for c in cells] == decisions_np, f"{path.name}: decisions differ"
     assert [c[3] for c in cells] == [u[0] if u else "" for u in want.undo]
-    assert [int(c[4]) for c in cells] == want.details["n_selected"].tolist()
+    assert [int(c[4]) for c in cells] == [int(n) for n in want.details["n_selected"]]
     v_np = np.asarray(want.irreversibility)
     assert np.array_equal(np.isnan(v_cpp), np.isnan(v_np))
     ok = ~np.isnan(v_np)
@@ -178,3 +178,19 @@ def test_cpp_refuses_what_numpy_refuses(cpp_build: Path, tmp_path: Path) -> None
     csv.write_text("a,b,c,d,action\n1,2,3,4,F\n")
     done = subprocess.run([str(cpp_build / "revtool_assess"), str(bad), str(csv)], capture_output=True, text=True)
     assert done.returncode == 1 and "checksum mismatch" in done.stderr and done.stdout == ""
+
+
+def test_cpp_verifies_a_qtable_export_and_refuses_to_assess_it(cpp_build: Path, khepera_log: Path, tmp_path: Path) -> None:
+    """Another kind's export passes the C++ checksum (Python's canonical JSON and array bytes),
+    then is refused as the numpy runtime refuses it: only reversibility models are assessed."""
+    qt, exported = tmp_path / "q.revtool", tmp_path / "q.json"
+    code, _, err = run_cli("evaluate", str(khepera_log), "--methods", "qlearning", "--save-qtable", str(qt), "-q")
+    assert code == 0, err
+    code, _, err = run_cli("export", str(qt), "--format", "json", "-o", str(exported))
+    assert code == 0, err
+    with pytest.raises(ModelFileError, match="expected a 'reversibility' model"):
+        runtime.load(exported)
+    csv = tmp_path / "s.csv"
+    csv.write_text("a,action\n1,F\n")
+    done = subprocess.run([str(cpp_build / "revtool_assess"), str(exported), str(csv)], capture_output=True, text=True)
+    assert done.returncode == 1 and "holds a 'qtable', expected a 'reversibility' model" in done.stderr, done.stderr
