@@ -75,7 +75,7 @@ def runtime_modules() -> dict[str, Path]:
     return seen
 
 
-class BuildPy(build_py):
+class BuildPy(build_py):  # type: ignore[misc]  # setuptools is untyped here
     def run(self) -> None:
         super().run()
         target = Path(self.build_lib) / "revtool_runtime" / "_revtool"
