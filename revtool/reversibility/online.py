@@ -8,7 +8,7 @@ k+3; a prior model's reversibilities from row 0, before the log's in memory orde
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,7 +17,8 @@ from revtool.errors import ModelError
 from revtool.reversibility import memory as mem
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory
-from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams
+from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams, resolve
+from revtool.reversibility.per_action import assess_per_action, with_per_action
 from revtool.reversibility.prepare import Prepared, check_prior_scale, prepare, resolve_prepared
 from revtool.steptable import StepTable
 
@@ -88,7 +89,7 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     thresholds; it must come from the same table and params (or the prior); ``prepared``
     (``ReversibilityModel.fit(...).prepared``) skips preparing the log again. A per-action
     predictor (``params.predictor`` in :data:`.params.PER_ACTION_PREDICTORS`) runs
-    :func:`.per_action.online_assess_per_action`.
+    :func:`online_assess_per_action`.
 
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> table = khepera_like(300, seed=1)  # a tiny Khepera-like pairs run, readings in mm
@@ -100,8 +101,6 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     """
     params = params or ReversibilityParams()
     if params.predictor in PER_ACTION_PREDICTORS:
-        from revtool.reversibility.per_action import online_assess_per_action
-
         return online_assess_per_action(table, params, prior=prior, reverse_ids=reverse_ids, on_progress=on_progress,
                                         unimodal=PER_ACTION_PREDICTORS[params.predictor], resolved=resolved,
                                         prepared=prepared)
@@ -118,4 +117,36 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     return OnlineResult(v, pred, nsel, nx, resolved.eps_orig, resolved.eps_rev, resolved.thresholds, stats)
 
 
-__all__ = ["OnlineResult", "online_assess", "online_reversibilities", "run_engine"]
+def online_assess_per_action(table: StepTable, params: ReversibilityParams | None = None, *,
+                             prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
+                             on_progress: Callable[[int, int], None] | None = None,
+                             unimodal: str = "global", resolved: Resolved | None = None,
+                             prepared: Prepared | None = None) -> OnlineResult:
+    """:func:`online_assess` with per-action thresholds (:mod:`.per_action`; ``unimodal``
+    as in :func:`.per_action.per_action_resolved`); the result's ``thresholds`` has the global ones and
+    ``per_action`` (by action name). ``resolved``/``prepared``: a per-action model's
+    (``ReversibilityModel.fit`` of the same table and params) instead of deriving them again.
+
+    >>> from revtool.reversibility.synthetic import khepera_like
+    >>> table = khepera_like(600, seed=1)  # a tiny Khepera-like pairs run, readings in mm
+    >>> res = online_assess_per_action(table)
+    >>> {a: round(t["eps_rev"]["value"], 2) for a, t in res.thresholds["per_action"].items()}
+    {'F': 4.92, 'B': 5.65, 'L': 5.65, 'R': 5.65}
+    """
+    params = replace(params or ReversibilityParams(), eps_orig="auto", eps_rev="auto")
+    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids, prepared=prepared)
+    names = prep.action_set.names
+    if resolved is None or resolved.eps_rev_per_action is None:
+        resolved = with_per_action(threshold_rev, resolve(params, threshold_rev), names, unimodal)
+    overall = resolved
+    d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
+    times = np.arange(len(table), dtype=np.int64)
+    v, pred, nsel, nx = assess_per_action(memory, prep.before, np.asarray(table.action_id, np.int64), times, overall,
+                                          params, exact=params.exact, on_progress=on_progress)
+    thresholds = overall.thresholds
+    return OnlineResult(v, pred, nsel, nx, overall.eps_orig, overall.eps_rev, thresholds,
+                        {"reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))})
+
+
+__all__ = ["OnlineResult", "online_assess", "online_assess_per_action", "online_reversibilities", "run_engine"]

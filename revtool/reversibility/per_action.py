@@ -28,20 +28,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities
-from revtool.reversibility.online import OnlineResult, online_reversibilities
-from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
-from revtool.reversibility.prepare import Prepared
+from revtool.reversibility.params import Resolved, ReversibilityParams
 from revtool.reversibility.thresholds import auto_eps_orig, auto_eps_rev
-from revtool.steptable import StepTable
-
-if TYPE_CHECKING:
-    from revtool.reversibility.model import ReversibilityModel
 
 MIN_REVERSIBILITIES = 10  # fewer reversibilities of an action: it keeps the global thresholds
 MIN_SEPARABILITY = 0.8  # an action's own ε_rev only where its d_rev has two clear modes
@@ -126,37 +119,5 @@ def assess_per_action(memory: AssessmentMemory, states: np.ndarray, actions: np.
     return v, pred, nsel, nx
 
 
-def online_assess_per_action(table: StepTable, params: ReversibilityParams | None = None, *,
-                             prior: ReversibilityModel | None = None, reverse_ids: np.ndarray | None = None,
-                             on_progress: Callable[[int, int], None] | None = None,
-                             unimodal: str = "global", resolved: Resolved | None = None,
-                             prepared: Prepared | None = None) -> OnlineResult:
-    """:func:`.online.online_assess` with per-action thresholds (module docstring; ``unimodal``
-    as in :func:`per_action_resolved`); the result's ``thresholds`` has the global ones and
-    ``per_action`` (by action name). ``resolved``/``prepared``: a per-action model's
-    (``ReversibilityModel.fit`` of the same table and params) instead of deriving them again.
-
-    >>> from revtool.reversibility.synthetic import khepera_like
-    >>> table = khepera_like(600, seed=1)  # a tiny Khepera-like pairs run, readings in mm
-    >>> res = online_assess_per_action(table)
-    >>> {a: round(t["eps_rev"]["value"], 2) for a, t in res.thresholds["per_action"].items()}
-    {'F': 4.92, 'B': 5.65, 'L': 5.65, 'R': 5.65}
-    """
-    params = replace(params or ReversibilityParams(), eps_orig="auto", eps_rev="auto")
-    prep, threshold_rev, rev = online_reversibilities(table, params, prior, reverse_ids, prepared=prepared)
-    names = prep.action_set.names
-    if resolved is None or resolved.eps_rev_per_action is None:
-        resolved = with_per_action(threshold_rev, resolve(params, threshold_rev), names, unimodal)
-    overall = resolved
-    d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
-    memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
-    times = np.arange(len(table), dtype=np.int64)
-    v, pred, nsel, nx = assess_per_action(memory, prep.before, np.asarray(table.action_id, np.int64), times, overall,
-                                          params, exact=params.exact, on_progress=on_progress)
-    thresholds = overall.thresholds
-    return OnlineResult(v, pred, nsel, nx, overall.eps_orig, overall.eps_rev, thresholds,
-                        {"reversibilities": len(rev), "prior_reversibilities": int(len(rev) - len(prep.rev))})
-
-
 __all__ = ["MIN_REVERSIBILITIES", "MIN_SEPARABILITY", "ROBUST_K", "UNIMODAL_RULES", "assess_per_action",
-           "online_assess_per_action", "per_action_resolved", "robust_noise_cut", "with_per_action"]
+           "per_action_resolved", "robust_noise_cut", "with_per_action"]
