@@ -30,7 +30,16 @@ with one ``assess_many`` call, and:
    (default): right after an executed action that had no prediction (the model knew
    nothing near this state) or that stalled (a failed reversal is the most informative
    one), ``"always"``: after every executed action (the pairs pattern), ``"never"``;
-5. **undo after failure** (``undo_after_failure=True``): after an executed action that
+5. **contact** (``contact=``, e.g. :class:`~revtool.shield.contact.ContactAssessor`): a second
+   assessor; an action is vetoed if either assessor predicts it (the combined rule: the
+   reversibility model catches what cannot be undone, the contact assessor the contacts
+   the robot felt — with a bumper, grazes too); it learns from every executed step
+   (``observe(state, action, info)``) and its verdicts are ``info["shield"]["contact"]``;
+6. **continuous envs** (a :mod:`sim_logger.gym` env with ``continuous=True``): the command
+   ``u`` is assessed as the scenario action nearest to its motion ``u * action_scale``
+   (components divided by the action set's largest magnitudes); allowed, it runs as given;
+   a replacement, probe or undo runs as that action's own motion (:meth:`command_of`);
+7. **undo after failure** (``undo_after_failure=True``): after an executed action that
    stalled (commanded vs completed motion: the motors timed out), its undo path from the
    assessment is executed (the reverse action; the RMM's path). With a learner a stall
    also triggers the probe, which is the same reverse action: it runs once.
