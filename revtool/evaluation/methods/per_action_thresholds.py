@@ -33,7 +33,7 @@ def run(table: StepTable, context: MethodContext, unimodal: str | None = None) -
     """This method's pass (``unimodal``: the one-mode rule; default the ``--unimodal`` option)."""
     unimodal = unimodal or context.option("unimodal")
     from revtool.reversibility import ReversibilityModel
-    from revtool.reversibility.per_action import online_assess_per_action
+    from revtool.reversibility.online import online_assess_per_action
 
     params = context.reversibility_params()
     info: dict[str, Any] = {}
