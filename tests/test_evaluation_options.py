@@ -15,7 +15,8 @@ from revtool.evaluation.registry import MethodContext
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERIC = ("revtool/evaluation/runner.py", "revtool/evaluation/from_logs.py", "revtool/evaluation/registry.py",
-           "revtool/cli/evaluate.py")
+           "revtool/evaluation/outputs.py", "revtool/evaluation/metrics.py", "revtool/evaluation/scoring.py",
+           "revtool/evaluation/prequential.py", "revtool/evaluation/__init__.py", "revtool/cli/evaluate.py")
 PRIOR_KINDS = {"reversibility", "qtable"}  # file kinds in MethodContext.priors (a model file's kind, not a method)
 
 
@@ -34,8 +35,8 @@ def _literal_method_names(path: Path) -> list[tuple[int, str]]:
 
 @pytest.mark.parametrize("path", GENERIC)
 def test_no_method_name_outside_its_module(path):
-    """runner, from_logs, the registry and the CLI name no method: what trivial and Q-learning need goes
-    through the registry's contract (reference, options, prepare, artefacts, notes, warnings)."""
+    """The evaluation package outside methods/ and the CLI name no method: what trivial and Q-learning need
+    goes through the registry's contract (reference, options, prepare, artefacts, notes, warnings)."""
     assert _literal_method_names(ROOT / path) == []
 
 
