@@ -618,5 +618,6 @@ def test_dask_workers_get_file_contents_and_the_worker_count_is_reported(cli, in
     summary = json.loads(stdout)
     assert summary["workers"] == 2 and summary["runs"] == 2
     names = sorted(Path(f).name for f in summary["files"])
-    assert sorted(p.name for p in (here / "runs").iterdir()) == sorted([*names, MARK])  # the runs, listed in the mark
-    assert read_mark(here / "runs")["files"] == [*names, MARK]
+    # the runs and the Foxglove layout collect writes beside them, listed in the mark
+    assert sorted(p.name for p in (here / "runs").iterdir()) == sorted([*names, "foxglove-layout.json", MARK])
+    assert sorted(read_mark(here / "runs")["files"]) == sorted([*names, "foxglove-layout.json", MARK])
