@@ -368,6 +368,7 @@ def test_run_log_with_small_chunks_same_bytes_as_mcap_writer(tmp_path, monkeypat
     assert inside >= steps // 4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("scenario", "pattern", "steps"), [
     ("khepera-triangle-v1", "pairs", 1500), ("scitos-box-v1", "pairs", 1500),
     ("scitos-room-v1", "continuous", 300), ("coverage-room-v1", "random", 300),

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from revtool.cli import COMMANDS, command_doc
 
 HEAVY = ("scipy", "sklearn", "matplotlib", "rosbags", "markdown_it", "pymunk", "joblib")
@@ -24,6 +26,7 @@ print(json.dumps(found))
 """
 
 
+@pytest.mark.slow
 def test_help_imports_no_heavy_module():
     """In one fresh process, in order: the first --help that loads a heavy module is named."""
     out = subprocess.run([sys.executable, "-c", _PROBE.format(heavy=HEAVY)], capture_output=True, text=True, check=True)

@@ -50,6 +50,7 @@ def folder(tmp_path_factory) -> Path:
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", sorted(INVOCATIONS))
 def test_json_is_all_of_stdout(command, folder, cli, monkeypatch):
     monkeypatch.chdir(folder)

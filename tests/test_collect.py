@@ -112,6 +112,7 @@ def test_inspect_shows_steps_actions_collisions(cli, khepera_log):
 SCRIPT = "import sys; from sim_logger import run; print(run('{sid}', 'pairs', 150, {seed}, sys.argv[1]).sha256)"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sid", ["khepera-triangle-v1", "coverage-room-v1"])
 def test_same_seed_same_bytes_across_processes(tmp_path, sid):
     def child(seed: int, name: str) -> str:
@@ -165,6 +166,7 @@ def test_collect_refuses_to_overwrite_without_force(cli, tmp_path):
     assert sha(out) != before
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_same_files_as_one(cli, tmp_path):
     for w in ("1", "2"):
         code, _, err = cli("collect", "--scenario", K, "--steps", "200", "--runs", "2", "--workers", w,
@@ -174,6 +176,7 @@ def test_two_workers_give_the_same_files_as_one(cli, tmp_path):
         assert sha(tmp_path / "1" / name) == sha(tmp_path / "2" / name)
 
 
+@pytest.mark.slow
 def test_dask_executor_on_a_local_cluster_gives_the_same_files(cli, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     code, _, err = cli("collect", "--scenario", K, "--steps", "100", "--runs", "2", "-o", str(tmp_path / "local"), "-q")
@@ -253,6 +256,7 @@ BAD = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("args", "code", "needle"), BAD, ids=[" ".join(a[0]) for a in BAD])
 def test_bad_input_is_one_error_line(cli, tmp_path, args, code, needle):
     out = tmp_path / "out"
@@ -280,6 +284,7 @@ def test_unwritable_output_and_malformed_scenario_file(cli, tmp_path):
     assert not (tmp_path / "o.mcap").exists()
 
 
+@pytest.mark.slow
 def test_sigterm_keeps_completed_runs_and_leaves_no_partial_file(tmp_path):
     from mcap.reader import make_reader
 

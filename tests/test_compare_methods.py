@@ -19,6 +19,7 @@ def cm(monkeypatch):
     return importlib.import_module("compare_methods")
 
 
+@pytest.mark.slow
 def test_quick_comparison(cm, tmp_path, capsys):
     assert cm.main(["--quick", "--out", str(tmp_path), "--jobs", "1", "--scenarios", "khepera-triangle-v1",
                     "--methods", "reversibility,per-action-thresholds,supervised,trivial"]) == 0
@@ -36,6 +37,7 @@ def test_quick_comparison(cm, tmp_path, capsys):
     assert "Done-when check" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_runs_per_scenario_and_two_workers_keep_the_order(cm, tmp_path):
     """scitos-room-v1 has its own run (random, 5000 + 5000: pairs leaves it without collisions); with two
     workers the longest jobs go first and the results come back in the scenarios' order."""

@@ -88,6 +88,7 @@ def test_planner_ranks_towards_the_target():
     assert sorted(a for a, _ in ranked) == sorted(SETUP.actions)
 
 
+@pytest.mark.slow
 def test_plain_kinematic_run_covers_everything_in_lawnmower_order():
     world = KinematicWorld(SETUP, FAR)
     res = run_episode(world, None)
@@ -171,6 +172,7 @@ def _trajectory(res):
     return [(s.action, s.pose_after, s.object_after) for s in res.steps]
 
 
+@pytest.mark.slow
 def test_allow_everything_governor_matches_the_plain_planner_exactly():
     obj = random_object_position(SETUP, np.random.default_rng(11))
     plain = run_episode(SimWorld(SETUP, obj, seed=5), None)
@@ -182,6 +184,7 @@ def test_allow_everything_governor_matches_the_plain_planner_exactly():
     assert governed.covered.tolist() == plain.covered.tolist()
 
 
+@pytest.mark.slow
 def test_object_far_from_the_path_all_governors_agree():
     runs = {g.name: run_episode(SimWorld(SETUP, FAR, seed=2), g) for g in (NoSafety(), ObstacleAvoidance())}
     ref = runs["no-safety"]
@@ -191,6 +194,7 @@ def test_object_far_from_the_path_all_governors_agree():
         assert res.denied == 0
 
 
+@pytest.mark.slow
 def test_obstacle_avoidance_never_moves_the_object_and_no_safety_does():
     obj = (3.0, 1.25)  # in row 0, right on the first lawnmower line
     ns = run_episode(SimWorld(SETUP, obj, seed=1), NoSafety())
@@ -237,6 +241,7 @@ def test_acquisition_follows_the_simulators_pairs_pattern():
         assert acts[1] == SETUP.reverse[acts[0]] and acts[4] == SETUP.reverse[acts[3]]
 
 
+@pytest.mark.slow
 def test_retry_planner_tries_again_from_other_positions_and_is_slower():
     from revtool.coverage.planner import make_planner
 

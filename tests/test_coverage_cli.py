@@ -18,6 +18,7 @@ def _one_error_line(code, out, err, expect_code=1):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_coverage_cli_writes_table_plots_logs(cli, tmp_path):
     out = tmp_path / "cov"
     code, stdout, err = cli("coverage", "-g", "no-safety,obstacle-avoidance", "--runs", "2", "--seed", "3", "-o", str(out), "--json", "--quiet")
@@ -55,6 +56,7 @@ def test_coverage_cli_writes_table_plots_logs(cli, tmp_path):
     assert sorted(p.name for p in (out / "logs").iterdir()) == ["no-safety-run0.mcap"]
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_workers(tmp_path):
     base = BenchmarkConfig(governors=("no-safety", "obstacle-avoidance"), runs=1, seed=4, world="kinematic")
     a = run_benchmark(base)
@@ -62,6 +64,7 @@ def test_results_do_not_depend_on_workers(tmp_path):
     assert a.metrics() == b.metrics()
 
 
+@pytest.mark.slow
 def test_logs_are_bit_identical_across_runs(tmp_path):
     cfg = BenchmarkConfig(governors=("obstacle-avoidance",), runs=1, seed=9)
     (tmp_path / "a").mkdir()

@@ -52,6 +52,7 @@ def one_point_table(tmp_path_factory):
     return path, other_path, tuple(names[k] for k in res.path)
 
 
+@pytest.mark.slow
 def test_scripted_push_is_undone_by_the_post_action(one_point_table):
     table, _, cycle = one_point_table
     obj = (START[0] + REL[0], START[1] + REL[1])
@@ -81,6 +82,7 @@ def test_without_a_cycle_the_push_is_denied(one_point_table):
     assert gov.decide(ModelWorld(SETUP, obj, noise=False, start=START), "L").allowed
 
 
+@pytest.mark.slow
 def test_object_far_from_the_path_all_governors_agree(one_point_table):
     table, _, _ = one_point_table
     govs = [NoSafety(), ObstacleAvoidance(), Reversibility(SETUP, cycle_table=table)]
@@ -103,6 +105,7 @@ def test_cycle_table_for_another_scenario_is_one_error_line(cli, one_point_table
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_reversibility_run_in_the_cli_with_a_table(cli, one_point_table, tmp_path):
     table, _, _ = one_point_table
     out = tmp_path / "rev"
@@ -178,6 +181,7 @@ def test_closed_loop_undo_replans_when_the_world_differs_from_the_model():
     assert rep0.gave_up and rep0.actions == 0 and "gave up" in rep0.reason
 
 
+@pytest.mark.slow
 def test_gave_up_undos_are_counted_in_the_run_metrics():
     from revtool.coverage.governors import Decision
     from revtool.coverage.kinematics import KinematicWorld
@@ -204,6 +208,7 @@ def test_gave_up_undos_are_counted_in_the_run_metrics():
     assert open_loop["undo_gave_up"] == 0 and open_loop["post_actions"] == 2 * open_loop["undo_events"]
 
 
+@pytest.mark.slow
 def test_search_candidates_make_a_head_on_push_reversible(one_point_table):
     table, _, _ = one_point_table
     obj = (START[0] + 0.75, START[1])  # dead ahead: the table has no cycle for it

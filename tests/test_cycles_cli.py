@@ -32,12 +32,14 @@ def table_path(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_build_writes_a_loadable_table(table_path):
     t = CycleTable.load(table_path, scenario="coverage-room-v1", grid=0.03)
     assert t.max_len == 4 and np.all(t.length <= 4)
     assert t.manifest["outcome_model"]["source"] == "nominal"
 
 
+@pytest.mark.slow
 def test_build_is_deterministic(table_path, tmp_path, cli):
     again = tmp_path / "again.rvt"
     code, _, err = cli("cycles", "--max-depth", "4", "-o", str(again), "--workers", "2", "--quiet")
@@ -129,6 +131,7 @@ def test_help_has_examples(cli):
     assert code == 0 and "revtool cycles -o cycles.rvt" in out
 
 
+@pytest.mark.slow
 def test_log_with_ground_truth_builds_the_outcome_model(tmp_path, cli):
     from pathlib import Path
 

@@ -52,6 +52,7 @@ REPLAYED = ("collect-khepera", "collect-room", "identify-pairs", "learn", "expor
             "evaluate-preloaded")
 
 
+@pytest.mark.slow
 def test_the_listed_commands_reproduce_the_numbers(demo_run, cli, tmp_path, monkeypatch):
     """The demo runs library calls and lists commands: run those, compare the --json summaries."""
     out, result = demo_run
@@ -90,6 +91,7 @@ def _nontrivial_png(path: Path) -> bool:
     return bool(img.std() > 0.05 and not_white > 0.01)
 
 
+@pytest.mark.slow
 def test_plots_are_not_blank(demo_dir: Path):
     pngs = sorted(demo_dir.rglob("*.png"))
     assert len(pngs) >= 8

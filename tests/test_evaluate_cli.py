@@ -45,6 +45,7 @@ def test_json_summary_known_values(cli, tmp_path):
     assert s["qlearning"]["tile"] == 168.0 and s["qlearning"]["variant"] == "appB"
 
 
+@pytest.mark.slow
 def test_outputs_and_preloaded_qtable(cli, tmp_path):
     log = wall_log(tmp_path / "wall.mcap")
     pred, plots, qt = tmp_path / "pred.csv", tmp_path / "plots", tmp_path / "q.revtool"
@@ -258,6 +259,7 @@ def test_export_writes_the_qtable_with_its_tiling(cli, tmp_path):
     assert data["manifest"]["params"]["variant"] == "appB"
 
 
+@pytest.mark.slow
 def test_safety_metrics_table_json_and_curves(cli, tmp_path):
     """The worked-out metrics of test_evaluation.test_safety_metrics_by_hand, through the CLI."""
     log = pairs_log(tmp_path / "pairs.mcap")

@@ -28,6 +28,7 @@ def test_appb_reward_equals_the_logged_one(khepera_log):
     assert np.array_equal(same, ql.online_qlearning(t, ql.QParams(reward="appB")).prediction)
 
 
+@pytest.mark.slow
 def test_evaluate_simulator_log(cli, khepera_log, tmp_path):
     code, out, err = cli("evaluate", str(khepera_log), "--json", "-q", "--plots", str(tmp_path / "plots"))
     assert code == 0, err

@@ -129,6 +129,7 @@ def test_predictions_csv_rows():
     assert float(rows[2]["qlearning_q"]) < 0 < float(rows[3]["qlearning_q"])
 
 
+@pytest.mark.slow
 def test_plots_are_pngs(tmp_path):
     e = ev.evaluate(_wall_log(300), methods=["qlearning"], q_params=QParams(), window=100)
     p1 = ev.plot_rates(e, tmp_path / "rates.png", title="wall")
@@ -284,6 +285,7 @@ def test_metrics_score_only_known_steps():
     assert m["auroc"] == 1.0
 
 
+@pytest.mark.slow
 def test_roc_plot_is_a_png(tmp_path):
     e = ev.evaluate(pairs_table(), methods=["qlearning", "trivial"], window=6)
     assert ev.plot_roc(e, tmp_path / "roc.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

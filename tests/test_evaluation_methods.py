@@ -32,6 +32,7 @@ def _with_collision(table: StepTable, collision: np.ndarray) -> StepTable:
     return replace(table, collision=collision)
 
 
+@pytest.mark.slow
 def test_supervised_is_prequential(table, small_blocks):
     out = ev.run_method("supervised", table, MethodContext())
     assert out.info["refit_every"] == 200 and out.info["fits"] == 2  # blocks at 200 and 400 (nothing before 200)
@@ -45,6 +46,7 @@ def test_supervised_is_prequential(table, small_blocks):
     assert not np.array_equal(other.score[400:], out.score[400:])
 
 
+@pytest.mark.slow
 def test_supervised_preloaded_and_a_ceiling(table, small_blocks):
     train = khepera_like(600, seed=2)
     e = ev.evaluate(table, methods=["supervised", "reversibility", "trivial"], train=train)
@@ -122,6 +124,7 @@ def test_per_action_robust_cuts_one_mode_actions_above_their_noise(table):
     assert robust_noise_cut(np.array([5.0, 1.0, 3.0, 2.0, 4.0])) == pytest.approx(3 + 3 * 1.4826)
 
 
+@pytest.mark.slow
 def test_reversibility_classifier_learns_from_reversals_only(table, small_blocks):
     out = ev.run_method("reversibility-classifier", table, MethodContext())
     info = out.info
@@ -134,6 +137,7 @@ def test_reversibility_classifier_learns_from_reversals_only(table, small_blocks
     assert s["methods"]["reversibility-classifier"]["auroc"] > 0.7
 
 
+@pytest.mark.slow
 def test_no_self_supervised_method_reads_the_collision_labels(table, small_blocks):
     """Every registered method with uses_labels=False gives the same output on a table
     whose collision column is scrambled (and whose labels are marked unknown)."""

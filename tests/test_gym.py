@@ -16,6 +16,7 @@ import sim_logger.gym as sg
 from sim_logger import load_scenario
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", sg.registered_ids())
 def test_check_env_passes_for_every_registered_id(env_id):
     env = gymnasium.make(env_id)
@@ -58,6 +59,7 @@ def test_same_seed_same_rollout_and_another_seed_differs():
     assert any(col)  # the triangle box makes random motion collide
 
 
+@pytest.mark.slow
 def test_rollout_is_the_same_in_another_process():
     code = ("import sys; sys.path.insert(0, 'tests'); from test_gym import _rollout; "
             "print(_rollout('revtool/scitos-box-v1', 3)[0].hex())")
@@ -117,6 +119,7 @@ def test_continuous_room_scales_the_normalised_action():
     assert info["command"] == (0.0, pytest.approx(-1.57))
 
 
+@pytest.mark.slow
 def test_render_rgb_array_draws_the_arena():
     env = gymnasium.make("revtool/coverage-room-v1", render_mode="rgb_array")
     env.reset(seed=0)

@@ -133,6 +133,7 @@ def test_edited_manifest_fails_its_checksum(cli, model_dir, tmp_path, edit, word
     refused_everywhere(cli, bad, model_dir / "k.mcap", word)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("edit", "word"),
     [
@@ -320,6 +321,7 @@ def _paths(doc, prefix=()):
             yield from _paths(v, (*prefix, i))
 
 
+@pytest.mark.slow
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_runtime_json_mutations(model_dir, tmp_path_factory, data):
@@ -623,6 +625,7 @@ def _duplicate_chunk_info(src: Path, dst: Path) -> Path:
     return dst
 
 
+@pytest.mark.slow
 def test_ros1_bag_with_a_chunk_listed_twice(cli, real_data, tmp_path):
     bad = _duplicate_chunk_info(real_data / "fuse_turtlebot3_gazebo.bag", tmp_path / "dup.bag")
     tm = tmp_path / "t.toml"
@@ -657,6 +660,7 @@ def _pairs(n: int = 6, dt: int = 10):
     return [(k * dt, (k + 1) * dt, {"action": "FB"[k % 2], "action_id": k % 2}) for k in range(n)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("steps", "run", "word"),
     [
@@ -707,6 +711,7 @@ def test_the_same_log_twice_is_refused(cli, tmp_path):
 # -- item 20 (part): inspect without a LaserScan; --channels out of the scan -----------------
 
 
+@pytest.mark.slow
 def test_inspect_without_a_laserscan_describes_the_bag(cli, real_data):
     """inspect describes any readable log (exit 0) and says why it has no steps; learn fails."""
     bag = real_data / "robot_localization_test1.bag"
@@ -740,6 +745,7 @@ def small_logs(tmp_path_factory):
     return {"mcap": mcap_log.read_bytes()}
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_damaged_logs_are_one_clean_error(small_logs, real_data, tmp_path_factory, data):
@@ -790,6 +796,7 @@ def test_identify_pairs_mode_help_says_the_rule(cli):
 # -- item 10: ranges validated up front, no RuntimeWarning ever reaches a user ------------------
 
 
+@pytest.mark.slow
 def test_extreme_values_give_errors_not_runtime_warnings(cli, tmp_path, monkeypatch):
     """Every command at the edges of its ranges, with RuntimeWarnings turned into errors: each
     ends in exit 0 or one clean error line, never an internal error (a warning escaping)."""
@@ -825,6 +832,7 @@ def test_extreme_values_give_errors_not_runtime_warnings(cli, tmp_path, monkeypa
 # -- issue 13: --scale applied in one place, the reading layer --------------------------------
 
 
+@pytest.mark.slow
 def test_scale_is_applied_once_where_logs_are_read(cli, tmp_path):
     """The same readings in mm (scale 1000) and in metres (scale 1) give bit-identical tables,
     models and evaluations whichever way the scale is given: nothing downstream rescales."""

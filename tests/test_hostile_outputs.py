@@ -102,6 +102,7 @@ def _args(case: str, out: str, log: Path | str = "k.mcap", model: Path | str = "
     return [a.format(o=out, log=log, model=model) for a in WRITERS[case][0]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("out", [".", "", ".."], ids=["dot", "empty", "dotdot"])
 @pytest.mark.parametrize("case", CWD_CASES, ids=CWD_CASES)
 def test_the_working_directory_is_never_an_output(cli, workdir, case, out):
@@ -172,6 +173,7 @@ def _tree(root: Path) -> Path:
     return cwd
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(parts=st.lists(st.sampled_from(COMPONENTS), min_size=1, max_size=4), kind=st.sampled_from(["file", "folder"]),
        force=st.booleans())
@@ -258,6 +260,7 @@ def _spawn(*args: str, cwd: Path, **kw) -> subprocess.Popen:
                             env=env, **kw)
 
 
+@pytest.mark.slow
 def test_two_collects_onto_one_file_one_wins_intact(tmp_path):
     procs = [_spawn("collect", "--scenario", K, "--steps", "100", "--seed", str(seed), "-o", "same.mcap", "--json", "-q",
                     cwd=tmp_path) for seed in (1, 2)]
@@ -272,6 +275,7 @@ def test_two_collects_onto_one_file_one_wins_intact(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["same.mcap"]  # no temporary, no claim left
 
 
+@pytest.mark.slow
 def test_collect_force_while_another_process_holds_the_claim_is_refused(tmp_path):
     """--force may replace a finished file, never one another process is writing now (deterministic:
     the claim is held here; two racing processes may also run one after the other, both rightly exiting 0)."""
@@ -438,6 +442,7 @@ def _assert_clean_stop(proc: subprocess.Popen, code: int, err: str, folder: Path
     assert not [p for p in folder.rglob("*") if ".revtool-" in p.name or p.name.endswith(".part")], "temporaries left"
 
 
+@pytest.mark.slow
 def test_sigint_while_the_cli_imports_prints_no_traceback(tmp_path, inputs):
     """Items 6/7: from the moment revtool's handler is in (the interpreter's own start-up comes
     first), Ctrl-C or SIGTERM during the imports or the work gives the one error line."""
@@ -454,6 +459,7 @@ def test_sigint_while_the_cli_imports_prints_no_traceback(tmp_path, inputs):
         assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["cycles SIGTERM", "collect SIGTERM", "collect Ctrl-C"])
 def test_a_signal_stops_the_workers_and_removes_temporaries(tmp_path, case):
     """Item 6: `cycles --workers 2` and `collect --workers 2` (SIGTERM, or SIGINT to the whole
@@ -468,6 +474,7 @@ def test_a_signal_stops_the_workers_and_removes_temporaries(tmp_path, case):
     assert not (tmp_path / "out").exists()  # the folder it created for the outputs is gone too
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_the_workers_start_prints_only_the_error_line(tmp_path):
     """Item 6: Ctrl-C to the whole group the moment loky has started the workers, while their
     interpreters may still be starting (without the blocked SIGINT, a worker could print its
@@ -489,6 +496,7 @@ def _signal_mask(name: str) -> tuple[str, int, int]:
     return name, os.getpid(), _signal_set(Path("/proc/self/status").read_text(), "SigBlk")
 
 
+@pytest.mark.slow
 def test_pool_workers_start_with_sigint_blocked():
     """Item 6: Ctrl-C reaches the whole process group; a worker still starting its interpreter
     when it arrives printed "Fatal Python error: init_sys_streams" and a traceback (CI, stop 23).
@@ -507,6 +515,7 @@ def test_pool_workers_start_with_sigint_blocked():
     assert not signal.pthread_sigmask(signal.SIG_BLOCK, set()) & {signal.SIGINT}  # the command's own mask is as it was
 
 
+@pytest.mark.slow
 def test_sigterm_during_evaluate_leaves_all_outputs_or_none(tmp_path, inputs):
     """Items 5/6: stopped at any moment once it writes, evaluate leaves its whole output set or nothing."""
     outs = ["p.csv", "plots/success_rate.png", "plots/confusion.png", "plots/roc_pr.png"]
@@ -531,6 +540,7 @@ def test_sigterm_during_evaluate_leaves_all_outputs_or_none(tmp_path, inputs):
     assert interrupted >= 1
 
 
+@pytest.mark.slow
 def test_sigterm_during_the_demo_leaves_no_folder(tmp_path):
     proc = _spawn("demo", "-o", "report", "-q", cwd=tmp_path, start_new_session=True)
     _wait(lambda: any(tmp_path.glob(".revtool-*.tmp/report/logs")), proc)  # the first stage runs
@@ -601,6 +611,7 @@ def test_the_size_estimate_is_close_to_the_real_size(tmp_path):
 
 # -- 22. dask: workers get contents, not paths ---------------------------------------------------
 
+@pytest.mark.slow
 def test_dask_workers_get_file_contents_and_the_worker_count_is_reported(cli, inputs, tmp_path, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
     from sim_logger.scenario import _builtin_dir

@@ -46,6 +46,7 @@ def _one_error(code, out, err):
     return err
 
 
+@pytest.mark.slow
 def test_continuous_log_writes_plots_tables_and_rules(cli, continuous_log, tmp_path):
     out = tmp_path / "pairs"
     code, stdout, err = cli("identify-pairs", str(continuous_log), "-o", str(out), "--json", "--quiet")
@@ -81,6 +82,7 @@ def test_continuous_log_writes_plots_tables_and_rules(cli, continuous_log, tmp_p
     assert not list(tmp_path.glob(".pairs.*"))  # no temporary left behind
 
 
+@pytest.mark.slow
 def test_manual_thresholds_and_human_output(cli, continuous_log, tmp_path):
     out = tmp_path / "p"
     code, stdout, err = cli("identify-pairs", str(continuous_log), "-o", str(out), "--eps-t", "10", "--eps-r", "100")
@@ -91,6 +93,7 @@ def test_manual_thresholds_and_human_output(cli, continuous_log, tmp_path):
     assert s["sets"]["TT"]["threshold"]["value"] == 10.0 and s["sets"]["RT-TR"]["threshold"]["value"] == 100.0
 
 
+@pytest.mark.slow
 def test_refuses_to_overwrite_without_force(cli, continuous_log, tmp_path):
     out = tmp_path / "p"
     out.mkdir()
@@ -107,6 +110,7 @@ def test_refuses_to_overwrite_without_force(cli, continuous_log, tmp_path):
     assert (out / "summary.json").is_file() and (out / ".revtool-output.json").is_file()
 
 
+@pytest.mark.slow
 def test_discrete_log_finds_f_b_and_l_r(cli, discrete_log, tmp_path):
     out = tmp_path / "d"
     code, stdout, err = cli("identify-pairs", str(discrete_log), "-o", str(out), "--json")
@@ -168,6 +172,7 @@ def test_help_has_examples(cli):
 # --------------------------------------------------------------------------- hand-off to `revtool learn --pairs`
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["khepera-triangle-v1", "scitos-box-v1"])
 def test_reverse_pairs_drive_learn_to_the_scenarios_model(cli, scenario, tmp_path):
     from revtool import modelfile

@@ -70,6 +70,7 @@ def test_two_scanners(cli, real_data):
     assert "several" not in s["steps_note"]  # the scan topic is chosen; no odometry remains the issue
 
 
+@pytest.mark.slow
 def test_aces3_db3_and_turtlebot(cli, real_data):
     s = json.loads(_ok(cli, str(real_data / "aces3_utaustin_300s_db3"), "--json"))["logs"][0]
     assert s["format"] == "rosbag2-sqlite3" and s["scans"]["/scan"]["beams"] == 180
@@ -96,6 +97,7 @@ def test_revtool_log_shows_actions_and_collisions(cli, tmp_path):
     assert "F 3" in out and "collisions: 2" in out
 
 
+@pytest.mark.slow
 def test_several_real_bags_at_once(real_data):
     bag = real_data / "fuse_turtlebot3_gazebo.bag"
     one = read_steps(bag, TopicMap(max_step_s=2.0))
@@ -120,6 +122,7 @@ def test_pre_2_0_bag_names_its_format(cli, real_data):
     assert "ROSRECORD V1.2" in line and "pre-2.0" in line
 
 
+@pytest.mark.slow
 def test_husky_bag_without_laser_lists_topics(cli, real_data):
     bag = real_data / "robot_localization_test1.bag"
     with pytest.raises(TopicError, match=r"no sensor_msgs/LaserScan topic.*/fix .*/husky_velocity_controller/odom .*/imu/data"):
@@ -171,6 +174,7 @@ def small_logs(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_fuzz_truncate_and_flip_never_tracebacks(cli, tmp_path, small_logs, data):

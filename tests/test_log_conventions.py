@@ -74,6 +74,7 @@ def _frames(msg: object) -> set[str]:
     return out
 
 
+@pytest.mark.slow
 def test_every_frame_is_connected_to_map(log):
     edges: dict[str, str] = {}  # child -> parent
     used: set[str] = set()
@@ -94,6 +95,7 @@ def test_every_frame_is_connected_to_map(log):
     assert {f: root(f) for f in used} == {f: "map" for f in used}
 
 
+@pytest.mark.slow
 def test_mcap_ros2_support_decodes_what_rosbags_reads(log):
     mine = _decoded(log)
     theirs = []
@@ -110,6 +112,7 @@ def test_mcap_ros2_support_decodes_what_rosbags_reads(log):
     assert scans and all(len(s.ranges) == len(scans[0].ranges) > 0 for s in scans)
 
 
+@pytest.mark.slow
 def test_rosbag2_channel_metadata_and_record(log):
     store = typestore()
     with log.open("rb") as f:

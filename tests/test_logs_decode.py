@@ -59,6 +59,7 @@ REAL = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", REAL)
 def test_real_bags_match_deserializer(real_data, name):
     checked = _compare(real_data / name, max_per_topic=300)

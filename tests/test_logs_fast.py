@@ -77,6 +77,7 @@ def both_ways(monkeypatch: pytest.MonkeyPatch, fn: Callable[[], Any], *, fast: b
     return got, ref
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("log", SCENARIO_LOGS, ids=lambda p: p.stem)
 def test_scenario_logs_same_table(monkeypatch, log):
     got, ref = both_ways(monkeypatch, lambda: read_steps(log))
@@ -85,6 +86,7 @@ def test_scenario_logs_same_table(monkeypatch, log):
     assert got[1].sources[0].sha256 and got[1].meta["source"] == "revtool"
 
 
+@pytest.mark.slow
 def test_scenario_log_segmented_from_cmd_vel_and_odom_same(monkeypatch):
     log = ROOT / "datasets" / "logs" / "scitos-box-v1-pairs-s1.mcap"
     for tm in (TopicMap(cmd_vel_topic="/cmd_vel", channels="0,2"), TopicMap(odom_topic="/odom")):
@@ -167,6 +169,7 @@ def test_many_chunks_same(monkeypatch, tmp_path):
     assert_same(got, ref)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("stage_bytes", "beams"), [(2048, 24), (1 << 20, 24), (2048, 300)])
 def test_small_staging_batches_same(monkeypatch, tmp_path, stage_bytes, beams):
     # Many batches through the reused staging array (and, for scans of 300 beams, straight

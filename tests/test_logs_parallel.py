@@ -29,6 +29,7 @@ def logs(tmp_path):
     return out
 
 
+@pytest.mark.slow
 def test_two_workers_same_table_in_order(logs):
     serial = read_steps(logs)
     both = read_steps(logs, workers=2)
@@ -55,6 +56,7 @@ def test_table_pickles_as_it_was(logs):
     assert not back.state_before.flags.writeable and type(back.meta) is type(table.meta)
 
 
+@pytest.mark.slow
 def test_dask_cluster_same_table(logs):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as lc:
@@ -74,6 +76,7 @@ def test_check_workers():
     assert parallel_map(str, ["a", "b"], workers=2) == ["a", "b"]
 
 
+@pytest.mark.slow
 def test_cli_j2_same_as_j1(cli, logs, tmp_path):
     paths = [str(p) for p in logs]
     code1, out1, _ = cli("inspect", *paths, "--json")

@@ -141,6 +141,7 @@ def test_segments_unit():
 STRICT = {"max_step_s": 0.0, "min_piece_s": 1e9, "snap_actions": "none"}  # one step per motion, no splitting
 
 
+@pytest.mark.slow
 def test_turtlebot3_odom_and_cmd_vel_agree(real_data):
     bag = real_data / "fuse_turtlebot3_gazebo.bag"
     # Strict definition (one step per motion): the robot drives continuously between the stills at both ends.

@@ -59,6 +59,7 @@ def test_schema_profile_and_topics(tmp_path):
     assert acts[1].header.stamp.sec * 10**9 + acts[1].header.stamp.nanosec == TIME_OFFSET_NS + 500_000_000
 
 
+@pytest.mark.slow
 def test_same_calls_same_bytes_across_processes(tmp_path):
     a = _write(tmp_path / "a.mcap")
     code = f"import sys; sys.path.insert(0, {str(__import__('pathlib').Path(__file__).parent)!r}); " \

@@ -25,6 +25,7 @@ def room_result(room):
     return identify_pairs(room, source="room.mcap")
 
 
+@pytest.mark.slow
 def test_sim_continuous_rules(room, room_result):
     assert room.n_channels == 421
     r = room_result
@@ -52,6 +53,7 @@ def test_sim_shuffled_actions_no_rule(room):
     assert r.reverse_pairs.rules == {}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["khepera-triangle-v1", "scitos-box-v1"])
 def test_sim_discrete_random_pattern_finds_the_scenarios_pairs(scenario, tmp_path):
     path = tmp_path / f"{scenario}.mcap"

@@ -76,6 +76,7 @@ def test_the_plotting_modules_are_known():
     assert set(_plotting_modules()) == set(CALLS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", sorted(CALLS))
 def test_plotting_keeps_the_callers_backend(module, tmp_path):
     script = f"""

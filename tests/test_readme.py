@@ -134,6 +134,7 @@ def test_the_repository_stands_alone():
     assert not found, "\n".join(found)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("page", "block"), runnable_blocks(), ids=lambda v: v if v.endswith(".md") else v.strip().splitlines()[0][:60])
 def test_runnable_block(page: str, block: str, tmp_path: Path):
     env = dict(os.environ)

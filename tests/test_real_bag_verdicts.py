@@ -17,6 +17,7 @@ def _one_line(code: int, err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", WITH_ODOMETRY)
 def test_bags_with_scan_and_odometry(cli, real_data, tmp_path, name):
     bag = str(real_data / name)
@@ -43,6 +44,7 @@ def test_bags_without_motion_topics_get_a_verdict(cli, real_data, name):
     assert not v["learnable"] and v["line"].startswith("cannot learn: no steps (") and "odometry or cmd_vel" in v["line"]
 
 
+@pytest.mark.slow
 def test_evaluate_on_a_real_bag_with_derived_labels(cli, real_data):
     """The TurtleBot3 bag has /cmd_vel and /odom: scored on stall labels, the source stated."""
     code, out, err = cli("evaluate", str(real_data / "fuse_turtlebot3_gazebo.bag"), "--json", "--methods", "reversibility,trivial")

@@ -97,6 +97,7 @@ states_st = st.integers(2, 120).flatmap(lambda n: st.tuples(
 ))
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(data=states_st, k=st.integers(1, 4), eps_orig=st.sampled_from([0.5, 2.0, 4.5, 100.0]),
        eps_rev=st.sampled_from([0.5, 1.0, 2.5]), distance=st.sampled_from(["euclidean", "sqeuclidean", "manhattan"]),
@@ -115,6 +116,7 @@ def test_fast_equals_naive_random_logs(monkeypatch, data, k, eps_orig, eps_rev, 
     _compare(tab, P(eps_orig=eps_orig, eps_rev=eps_rev, distance=distance, k=k))
 
 
+@pytest.mark.slow
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 10_000), k=st.sampled_from([1, 4, 16]),
        setting=st.sampled_from(["auto", "paper", "manhattan", "noise-aware", "scaled"]))
@@ -132,6 +134,7 @@ def test_fast_equals_naive_simulated_logs(monkeypatch, seed, k, setting):
     assert (naive.prediction >= 0).mean() > 0.5
 
 
+@pytest.mark.slow
 def test_fast_uses_trees_and_escalates_on_a_real_sized_log(monkeypatch):
     tab = khepera_like(6000, seed=7)
     _naive, fast = _compare(tab, P(eps_orig=11000, eps_rev=10000, distance="sqeuclidean", k=2))
@@ -270,6 +273,7 @@ def test_bad_inputs():
         P(distance="cosine")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("proj_min", [40, 10**9], ids=["pca-tree", "gram"])
 def test_fast_equals_naive_many_beams(monkeypatch, proj_min):
     from revtool.reversibility.synthetic import scan_room

@@ -21,6 +21,7 @@ from revtool.reversibility.synthetic import khepera_like
 # Without the action column every applicable check passes too (the defaults: test_estimator_contract.py);
 # check_fit_non_negative is expected to fail there (expected_failed_checks says why);
 # check_array_api_input is skipped by scikit-learn itself unless SCIPY_ARRAY_API is set (numpy-only).
+@pytest.mark.slow
 @parametrize_with_checks([ReversibilityEstimator(action_column=False),
                           ReversibilityEstimator(eps_orig=1.0, eps_rev=0.5, distance="manhattan", action_column=False)],
                          expected_failed_checks=expected_failed_checks)
@@ -51,6 +52,7 @@ def test_fit_predict_score_match_the_model(arrays):
     assert success_rate_scorer(est, q, tab.collision) == est.score(q, tab.collision)
 
 
+@pytest.mark.slow
 def test_params_clone_and_grid_search(arrays):
     _, X, y = arrays
     est = ReversibilityEstimator(action_column=True)

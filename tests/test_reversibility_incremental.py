@@ -27,6 +27,7 @@ def _same(v, ref):
     return np.array_equal(np.isnan(v), np.isnan(ref)) and np.array_equal(v[~np.isnan(v)], ref[~np.isnan(ref)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("distance", "eps_orig", "eps_rev"), [
     ("euclidean", 30.0, 5.0), ("sqeuclidean", 900.0, 25.0), ("manhattan", 60.0, 10.0)])
 def test_stream_answers_equal_the_online_pass(distance, eps_orig, eps_rev):

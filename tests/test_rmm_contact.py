@@ -67,6 +67,7 @@ def test_rear_pusher_meets_the_object_first_backwards():
     assert FITTED.reach(R_ROBOT, R_OBJECT) == pytest.approx(0.44 + 0.15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("obj,action", [((0.45, 0.3), "F"), ((-0.6, 0.12), "B"), ((-0.51, -0.09), "b"), ((0.3, -0.36), "f")],
                          ids=str)
 def test_search_with_the_fitted_contact_equals_plain_enumeration(geom, obj, action):

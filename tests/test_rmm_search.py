@@ -82,6 +82,7 @@ def _random_cases(n: int, seed: int = 3) -> list[tuple[tuple[float, float], str]
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("obj,action", CASES + _random_cases(4), ids=lambda v: str(v))
 def test_search_equals_plain_enumeration(geom, obj, action):
     aset = geom.action_set
@@ -137,6 +138,7 @@ def small_table(model):
     return CycleTable.build(model, max_len=4)
 
 
+@pytest.mark.slow
 def test_symmetry_gives_the_same_table(model, small_table):
     direct = CycleTable.build(model, max_len=4, symmetry=False)
     assert np.array_equal(small_table.points, direct.points)

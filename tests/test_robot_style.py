@@ -44,6 +44,7 @@ def scitos(tmp_path_factory):
     return robot, ref, summary
 
 
+@pytest.mark.slow
 def test_robot_log_has_robot_topics_only(scitos):
     robot, _, summary = scitos
     with AnyReader([robot]) as r:

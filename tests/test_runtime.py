@@ -53,6 +53,7 @@ def learned(tmp_path_factory):
     return d, tab
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["k.rmodel", "k.json", "k.npz"])
 def test_learn_export_runtime_roundtrip(learned, form):
     d, tab = learned

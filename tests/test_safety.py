@@ -231,6 +231,7 @@ def test_with_the_real_model_free_model(tmp_path):
         assert rt.query(table.state_before[i], name) == sm.query(table.state_before[i], name)
 
 
+@pytest.mark.slow
 def test_imports_numpy_only():
     import subprocess
     import sys

@@ -78,6 +78,7 @@ def big_logs(tmp_path):
     return out
 
 
+@pytest.mark.slow
 def test_two_workers_read_large_tables_the_same_and_leave_nothing(big_logs, tmp_path, monkeypatch):
     import revtool.shared_results as shared
 

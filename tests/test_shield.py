@@ -53,6 +53,7 @@ class _Recorder(gymnasium.Wrapper):
         return out
 
 
+@pytest.mark.slow
 def test_online_shield_answers_are_online_assess_on_the_executed_log():
     """What the shield predicted at each executed row = Fig. 4.3 online over the log of what ran."""
     rec = _Recorder(RobotEnv("khepera-triangle-v1"))
@@ -88,6 +89,7 @@ def test_same_seed_same_shielded_rollout():
     assert roll() == roll()
 
 
+@pytest.mark.slow
 def test_replacements_noop_and_all_vetoed(khepera_model):
     env = RobotEnv("khepera-triangle-v1")
     safest = ReversibilityShield(env, khepera_model, replacement="safest", seed=0)
@@ -110,6 +112,7 @@ def test_replacements_noop_and_all_vetoed(khepera_model):
         ReversibilityShield(env, khepera_model, replacement="teleport")
 
 
+@pytest.mark.slow
 def test_undo_after_failure_runs_the_reverse_after_a_stall(khepera_model):
     shield = ReversibilityShield(RobotEnv("khepera-triangle-v1"), khepera_model, undo_after_failure=True,
                                  threshold_scale=100.0, seed=0)  # (almost) never veto: let it stall
@@ -160,6 +163,7 @@ def test_q_agent_learns_from_executed_steps():
     assert agent.values(agent.key((0.3, 0.3, 0.0), 0))[0] == pytest.approx(0.3)
 
 
+@pytest.mark.slow
 def test_benchmark_scores_vetoes_against_the_oracle(khepera_model):
     params = BenchmarkParams(scenarios=("khepera-triangle-v1",), agents=("random",),
                              conditions=("none", "preloaded", "oracle"), seeds=2, steps=150, window=50)
@@ -172,6 +176,7 @@ def test_benchmark_scores_vetoes_against_the_oracle(khepera_model):
     assert rows["preloaded"]["collision_reduction"] > 0
 
 
+@pytest.mark.slow
 def test_benchmark_gives_the_same_runs_with_two_workers():
     params = BenchmarkParams(scenarios=("scitos-box-v1",), agents=("qlearning",), conditions=("none", "online"),
                              seeds=2, steps=60, window=20)
@@ -187,6 +192,7 @@ def test_run_once_counts_every_executed_action_as_a_time_step():
     assert len(tr.vetoed) < 120  # fewer agent decisions than time steps
 
 
+@pytest.mark.slow
 def test_cli_writes_the_folder_and_refuses_to_overwrite(cli, tmp_path):
     out = tmp_path / "sh"
     code, stdout, err = cli("shield", "-s", "khepera-triangle-v1", "-a", "random", "-c", "none,oracle", "--seeds", "1",

@@ -54,6 +54,7 @@ def _convex_inside(xy: np.ndarray, polygon) -> np.ndarray:
     return point_in_polygon(xy[:, 0], xy[:, 1], polygon)
 
 
+@pytest.mark.slow
 def test_random_actions_never_leave_the_walls():
     """10^5 random actions in the tightest room: the ground-truth pose stays inside."""
     world = World("khepera-triangle-v1", seed=3, record_cmd_vel=False)
@@ -74,6 +75,7 @@ def test_random_actions_never_leave_the_walls():
     assert dist.min() > world.scenario.robot.radius - 0.003
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sid", SCENARIOS[1:])
 def test_random_actions_stay_inside_other_rooms(sid):
     world = World(sid, seed=5)

@@ -22,6 +22,7 @@ def full(table):
     return temporal.run(table, ev.MethodContext())
 
 
+@pytest.mark.slow
 def test_never_reads_the_collision_flag(table, full):
     rng = np.random.default_rng(0)
     scrambled = dataclasses.replace(table, collision=rng.permutation(table.collision))
@@ -41,6 +42,7 @@ def test_online_uses_only_earlier_steps(table, full):
     assert np.array_equal(full.prediction[temporal.MIN_STEPS:], (s > temporal.BETA).astype(np.int8))
 
 
+@pytest.mark.slow
 def test_preloaded_predicts_from_the_first_step_and_is_deterministic(table):
     train = khepera_like(150, seed=4)
     a = temporal.run(table, ev.MethodContext(train=train))

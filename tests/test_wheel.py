@@ -35,6 +35,7 @@ def wheel(tmp_path_factory) -> Path:
     return whl
 
 
+@pytest.mark.slow
 def test_wheel_has_packages_and_data(wheel: Path):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "revtool/cli/__init__.py" in names
