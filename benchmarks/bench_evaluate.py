@@ -24,8 +24,8 @@ import common
 import numpy as np
 
 from revtool import evaluation as ev
-from revtool import qlearning as ql
-from revtool.steptable import Action, ActionSet, StepTable
+from revtool.core.steptable import Action, ActionSet, StepTable
+from revtool.evaluation import qlearning as ql
 
 KHEPERA = ActionSet(
     (Action("F", (0.016, 0.0)), Action("B", (-0.016, 0.0)), Action("L", (0.0, math.radians(30))), Action("R", (0.0, -math.radians(30)))),

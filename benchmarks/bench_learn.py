@@ -32,9 +32,9 @@ from typing import Any
 import common
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.reversibility import ReversibilityModel, ReversibilityParams, online_assess
 from revtool.reversibility.synthetic import khepera_like, scan_room
-from revtool.steptable import StepTable
 
 
 def mb(n: float) -> str:

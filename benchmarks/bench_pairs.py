@@ -21,8 +21,8 @@ from collections.abc import Sequence
 import common
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.pairs import identify_pairs
-from revtool.steptable import StepTable
 
 
 def room_scans(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, *, width: float = 12.0, height: float = 10.0,

@@ -40,7 +40,7 @@ import numpy as np
 from rosbags.convert.converter import convert
 from rosbags.highlevel import AnyReader
 
-from revtool.digests import sha256_file
+from revtool.core.digests import sha256_file
 from revtool.logs import read_steps
 from revtool.logs.messages import StateArray, alloc_states
 from sim_logger.mcap_log import RunLogWriter

@@ -136,7 +136,7 @@ def timeline(paths: list[Path], repeat: int) -> None:
     """``--timeline``: each file's read in the 2 worker processes (start and end, seconds from
     the call, per worker), the gaps between a worker's reads, and the same files read one
     after the other in this process: what the speed-up is made of."""
-    from revtool.parallel import parallel_map
+    from revtool.core.parallel import parallel_map
 
     tm = TopicMap()
     parallel_map(timed_read, paths, tm, workers=2)  # start the pool

@@ -25,10 +25,10 @@ from collections.abc import Sequence
 import common
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.incremental import OnlineLearner
 from revtool.reversibility.synthetic import khepera_like
-from revtool.steptable import StepTable
 
 
 def prefix(table: StepTable, n: int) -> StepTable:

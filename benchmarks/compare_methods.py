@@ -149,7 +149,7 @@ def evaluate_specs(test: Any, specs: Sequence[str], context: Any) -> dict[str, t
     from dataclasses import replace
 
     from revtool import evaluation as ev
-    from revtool.errors import EvaluationError
+    from revtool.core.errors import EvaluationError
 
     out: dict[str, tuple[Any, str] | str] = {}
     plain = [sp for sp in specs if "@" not in sp]

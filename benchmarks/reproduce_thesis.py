@@ -44,8 +44,8 @@ import common
 import numpy as np
 
 from revtool import evaluation as ev
+from revtool.evaluation.qlearning import QParams
 from revtool.logs import read_steps
-from revtool.qlearning import QParams
 from revtool.reversibility import ReversibilityParams
 
 THESIS = {

@@ -3,7 +3,7 @@
 Reads a reversibility model in any of its forms — the model file (zip of manifest.json +
 arrays.npz, checksum verified), or what ``revtool export`` writes (``.json`` or ``.npz``,
 schema in docs/export.md) — and answers ``assess(state, action)`` with the
-:class:`revtool.assessment.Assessment` that ``ReversibilityModel.assess`` gives (Fig. 4.3:
+:class:`revtool.core.assessment.Assessment` that ``ReversibilityModel.assess`` gives (Fig. 4.3:
 reversibilities with ``a_fwd = action`` and ``d_orig < ε_orig``, ranked, weights 1/i^p,
 ``v_rev`` = weighted mean of their ``d_rev``; verdict ``v_rev > ε_rev``). ``irreversibility``
 is NaN when no reversibility is selected (no prediction); ``undo`` is the tuple of actions
@@ -12,9 +12,9 @@ that undo ``action`` (its reverse). The answer unpacks as ``(irreversibility, un
 
 :func:`read_reversibility` is the one reader of reversibility models: ``load`` here and
 ``ReversibilityModel.load`` both build from the record it returns
-(:func:`revtool.modelkinds.reversibility_content`), so the two cannot answer differently.
+(:func:`revtool.files.modelkinds.reversibility_content`), so the two cannot answer differently.
 Formats without a checksum (model format 1.0.0, export version 1) are refused unless the
-caller passes ``allow_unsigned=True`` (then an :class:`~revtool.errors.UnsignedModelWarning`).
+caller passes ``allow_unsigned=True`` (then an :class:`~revtool.core.errors.UnsignedModelWarning`).
 
 Imports only numpy and the standard library (a test checks ``sys.modules``), so it runs
 on a robot without scipy, scikit-learn, matplotlib, rosbags or typer.
@@ -31,10 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from revtool import assess_core as core
-from revtool import modelfile, modelkinds
-from revtool.assessment import Assessments, ModelFreeAssessment
-from revtool.errors import ModelError, ModelFileError
+from revtool.core import assess_core as core
+from revtool.core.assessment import Assessments, ModelFreeAssessment
+from revtool.core.errors import ModelError, ModelFileError
+from revtool.files import modelfile, modelkinds
 
 EXPORT_FORMAT = "revtool-export"
 # Export history: 1 — first release; 2 — ``"sha256"``: content_sha256 of manifest + arrays.
@@ -127,7 +127,7 @@ def read_any(path: Path | str, *, allow_unsigned: bool = False) -> tuple[dict[st
     """``(manifest, arrays)`` of a model file, an exported .json or an exported .npz, verified.
 
     ``allow_unsigned``: also read a model file of format 1.0.0 or an export of version 1
-    (no checksum covers them), with an :class:`~revtool.errors.UnsignedModelWarning`.
+    (no checksum covers them), with an :class:`~revtool.core.errors.UnsignedModelWarning`.
 
     >>> import tempfile
     >>> from pathlib import Path
@@ -210,7 +210,7 @@ def reversibility_content(manifest: dict[str, Any], arrays: dict[str, np.ndarray
     >>> reversibility_content(manifest, arrays, "k.rmodel")
     Traceback (most recent call last):
     ...
-    revtool.errors.ModelFileError: k.rmodel: array 'd_rev' does not match d(s_init, s_final) under the model's euclidean distance in 144 of 144 rows (row 0: stored 0, computed 1.5648); the arrays were edited or damaged
+    revtool.core.errors.ModelFileError: k.rmodel: array 'd_rev' does not match d(s_init, s_final) under the model's euclidean distance in 144 of 144 rows (row 0: stored 0, computed 1.5648); the arrays were edited or damaged
     """
     if manifest.get("kind") != modelkinds.REVERSIBILITY:
         raise ModelFileError(f"{source}: holds a {manifest.get('kind')!r}, expected a 'reversibility' model "
@@ -221,7 +221,7 @@ def reversibility_content(manifest: dict[str, Any], arrays: dict[str, np.ndarray
 def read_reversibility(path: Path | str, *, allow_unsigned: bool = False) -> modelkinds.ReversibilityContent:
     """The one reader of reversibility models (:func:`load`, ``ReversibilityModel.load``): a
     model file or its export, verified (:func:`read_any`) and validated
-    (:func:`revtool.modelkinds.reversibility_content`).
+    (:func:`revtool.files.modelkinds.reversibility_content`).
 
     Raises only :class:`ModelFileError` (naming the file) for a missing, damaged, crafted
     or incompatible input: the file's own checks come first, and anything a damaged file
@@ -381,7 +381,7 @@ def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel:
 
     Raises only :class:`ModelFileError` (naming the file) for a missing, damaged, crafted
     or incompatible input (:func:`read_reversibility`); ``allow_unsigned``: also read a
-    format without a checksum, with an :class:`~revtool.errors.UnsignedModelWarning`.
+    format without a checksum, with an :class:`~revtool.core.errors.UnsignedModelWarning`.
 
     >>> import tempfile
     >>> from pathlib import Path

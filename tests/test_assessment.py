@@ -1,4 +1,4 @@
-"""The one assessment contract (revtool.assessment): every assessor returns Assessment /
+"""The one assessment contract (revtool.core.assessment): every assessor returns Assessment /
 Assessments, and assess agrees with assess_many on small random models."""
 
 from __future__ import annotations
@@ -11,9 +11,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from revtool import assessment, runtime
-from revtool.assessment import Assessment, Assessments, Assessor, Decision, ModelFreeAssessment
-from revtool.errors import ModelError
+from revtool import runtime
+from revtool.core import assessment
+from revtool.core.assessment import Assessment, Assessments, Assessor, Decision, ModelFreeAssessment
+from revtool.core.errors import ModelError
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.synthetic import khepera_like
 from revtool.rmm import RMM, OutcomeModel, RMMAssessment, RMMParams, TabularMDP, load_geometry
@@ -168,7 +169,7 @@ def test_safety_module_needs_an_assessor():
         def assess(self, state, action):
             return (1.0, ("B",))
 
-    from revtool.errors import RulesError
+    from revtool.core.errors import RulesError
 
     with pytest.raises(RulesError, match="assessment contract"):
         SafetyModule(sub_module=OldStyle())

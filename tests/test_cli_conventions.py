@@ -53,17 +53,19 @@ def test_fixed_choices_are_the_library_sets():
     """Each Literal-typed option lists exactly what the library accepts (issue 19)."""
     from typing import get_args
 
-    from revtool import distances, export, qlearning
+    from revtool.app import export
     from revtool.cli import collect, common, coverage, evaluate, identify_pairs, learn, shield
     from revtool.cli import export as export_cli
+    from revtool.core import distances
+    from revtool.core.parallel import EXECUTORS
     from revtool.coverage import GOVERNORS, WORLDS
     from revtool.coverage.benchmark import CONTACTS
     from revtool.coverage.planner import PLANNERS
     from revtool.coverage.undo import UNDO_MODES
+    from revtool.evaluation import qlearning
     from revtool.evaluation.from_logs import BANDS, Q_REWARDS, Q_VARIANTS
     from revtool.logs.topicmap import ROS_DISTROS
     from revtool.pairs.params import DISTANCES, MODES
-    from revtool.parallel import EXECUTORS
     from revtool.reversibility.params import PREDICTORS
     from revtool.shield.wrapper import PROBES, REPLACEMENTS
     from sim_logger.robot_style import STYLE_PATTERNS

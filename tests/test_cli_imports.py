@@ -39,10 +39,10 @@ def test_root_help_imports_no_command_module():
     code = "import contextlib, io, sys\nfrom revtool.cli import main\nwith contextlib.redirect_stdout(io.StringIO()): main(['--help'])\n" \
            "print(sorted(m for m in sys.modules if m.startswith('revtool.') or m.startswith('sim_logger') or m == 'numpy'))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    # revtool.interrupts (standard library only) is the signal handler installed before the imports;
-    # revtool.deferred_imports (standard library only) keeps typer's unused rich.markdown and
+    # revtool.core.interrupts (standard library only) is the signal handler installed before the imports;
+    # revtool.core.deferred_imports (standard library only) keeps typer's unused rich.markdown and
     # rich.traceback from loading
-    assert out.stdout.strip() == "['revtool._version', 'revtool.cli', 'revtool.deferred_imports', 'revtool.errors', 'revtool.interrupts']"
+    assert out.stdout.strip() == "['revtool._version', 'revtool.cli', 'revtool.core', 'revtool.core.deferred_imports', 'revtool.core.errors', 'revtool.core.interrupts']"
 
 
 def test_listed_help_is_the_command_docstring():
@@ -80,7 +80,7 @@ print(console.export_text())
 
 
 def test_rich_markdown_stand_in_behaves_like_the_module():
-    """revtool.deferred_imports defers rich.markdown (typer's unused markdown mode): using it still works."""
+    """revtool.core.deferred_imports defers rich.markdown (typer's unused markdown mode): using it still works."""
     out = subprocess.run([sys.executable, "-c", _DEFERRED], capture_output=True, text=True, check=True).stdout
     assert "Title" in out and "some text" in out
 

@@ -202,7 +202,7 @@ def test_recipe_with_two_parts(cli, tmp_path):
 
 
 def test_all_recipes_plan_as_the_thesis_experiments(tmp_path):
-    from revtool.collect import available_recipes, plan_jobs
+    from revtool.app.collect import available_recipes, plan_jobs
 
     assert set(available_recipes()) >= {"fig4.4-khepera-pairs", "fig4.5-scitos-pairs", "fig4.7-scitos-continuous",
                                          "appB-test3-preload", "coverage-acquisition"}
@@ -314,7 +314,7 @@ def test_sigterm_keeps_completed_runs_and_leaves_no_partial_file(tmp_path):
 def test_model_pairs_pattern_from_a_model_file(cli, tmp_path):
     import numpy as np
 
-    from revtool import modelfile
+    from revtool.files import modelfile
 
     model = tmp_path / "m.revmodel"
     manifest = {"actions": {"actions": [{"name": n, "vec": [0.0, 0.0]} for n in "FBLR"],

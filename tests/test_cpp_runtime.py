@@ -22,7 +22,7 @@ import pytest
 from conftest import run_cli
 
 from revtool import runtime
-from revtool.errors import ModelFileError
+from revtool.core.errors import ModelFileError
 from sim_logger.scenario import list_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,6 +1,6 @@
 """--executor dask with relative paths: a cluster whose worker runs in another directory.
 
-The paths are made absolute on the client before they are sent (revtool.parallel), the
+The paths are made absolute on the client before they are sent (revtool.core.parallel), the
 results and errors name each file as it was given, and a file the workers cannot see is
 one error naming the file and the worker. The cluster is a real one on the loopback
 address: `dask scheduler` and `dask worker` processes, the worker started in another
@@ -162,7 +162,7 @@ def test_a_missing_file_is_the_local_error(cli, cluster, here):
 def test_a_file_the_workers_cannot_see_is_one_error_naming_it_and_the_worker(cli, here, monkeypatch):
     """A worker that lacks a path the client has (no shared filesystem): said as such. The
     worker here runs in this process, and is told it sees no file under local/runs/l1."""
-    import revtool.parallel as par
+    import revtool.core.parallel as par
 
     seen = par._worker_sees
     monkeypatch.setattr(par, "_worker_sees", lambda p: "l1.mcap" not in str(p) and seen(p))
@@ -179,8 +179,8 @@ def test_a_file_the_workers_cannot_see_is_one_error_naming_it_and_the_worker(cli
 
 
 def test_relabel_names_paths_as_given():
-    from revtool.parallel import _relabel
-    from revtool.steptable import SourceFile
+    from revtool.core.parallel import _relabel
+    from revtool.core.steptable import SourceFile
 
     abs_, given = "/data/me/local/runs/a.mcap", "local/runs/a.mcap"
     value = {"path": abs_, "warnings": (f"{abs_}: summary missing",), "n": 3, "where": Path(abs_),

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from revtool.app.demo import Sizes, plan, run_demo, write_report
-from revtool.jsonable import to_jsonable
+from revtool.core.jsonable import to_jsonable
 
 TINY = Sizes(pairs_steps=600, seeds=2, continuous_steps=800, coverage_runs=1, cycle_depth=4, shield_steps=120)
 

@@ -1,11 +1,11 @@
-"""One d_rev for the model, its runtime and the pair analysis (revtool.distances)."""
+"""One d_rev for the model, its runtime and the pair analysis (revtool.core.distances)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from revtool.distances import DISTANCES, MODEL_DISTANCES, PAIR_DISTANCES, Distance, paired
+from revtool.core.distances import DISTANCES, MODEL_DISTANCES, PAIR_DISTANCES, Distance, paired
 from revtool.pairs import state_distance
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.synthetic import khepera_like, scan_room

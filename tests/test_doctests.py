@@ -16,13 +16,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MODULES = ("revtool.logs", "revtool.reversibility", "revtool.evaluation", "revtool.pairs", "revtool.qlearning",
-           "revtool.runtime", "revtool.safety", "revtool.steptable", "revtool.distances", "revtool.assessment")
+MODULES = ("revtool.logs", "revtool.reversibility", "revtool.evaluation", "revtool.pairs", "revtool.evaluation.qlearning",
+           "revtool.runtime", "revtool.safety", "revtool.core.steptable", "revtool.core.distances", "revtool.core.assessment")
 # classes whose use is not obvious from a function's example
 CLASSES = ("revtool.logs.TopicMap", "revtool.reversibility.ReversibilityModel", "revtool.reversibility.ReversibilityParams",
-           "revtool.distances.Distance", "revtool.qlearning.QParams", "revtool.qlearning.QTable", "revtool.pairs.PairParams",
-           "revtool.safety.SafetyModule", "revtool.steptable.StepTable", "revtool.steptable.ActionSet",
-           "revtool.assessment.Assessment", "revtool.reversibility.estimator.ReversibilityEstimator")
+           "revtool.core.distances.Distance", "revtool.evaluation.qlearning.QParams", "revtool.evaluation.qlearning.QTable", "revtool.pairs.PairParams",
+           "revtool.safety.SafetyModule", "revtool.core.steptable.StepTable", "revtool.core.steptable.ActionSet",
+           "revtool.core.assessment.Assessment", "revtool.reversibility.estimator.ReversibilityEstimator")
 
 
 def _public_functions() -> list[tuple[str, object]]:

@@ -186,8 +186,8 @@ def test_model_preloads_reversibility(cli, tmp_path):
 
 
 def test_model_predictions_on_a_real_bag(cli, real_data, tmp_path):
+    from revtool.core.steptable import Action, ActionSet, StepTable
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
-    from revtool.steptable import Action, ActionSet, StepTable
 
     topics = tmp_path / "topics.toml"
     topics.write_text(

@@ -18,7 +18,7 @@ def khepera_log(tmp_path_factory):
 
 
 def test_appb_reward_equals_the_logged_one(khepera_log):
-    from revtool import qlearning as ql
+    from revtool.evaluation import qlearning as ql
     from revtool.logs import read_steps
 
     t = read_steps([khepera_log])

@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from test_qlearning import KHEPERA, make_table
 
 from revtool import evaluation as ev
-from revtool.errors import EvaluationError
-from revtool.qlearning import QParams, fit_qtable
+from revtool.core.errors import EvaluationError
+from revtool.evaluation.qlearning import QParams, fit_qtable
 
 
 def test_correct_counts_no_prediction_as_wrong():
@@ -162,7 +162,7 @@ Q_PRED = [-1, -1, -1, 0, 0, 0, 1, 0, 0, 0, 0, 0]
 
 def pairs_table():
     s = np.asarray(PAIRS_STATES, float)[:, None]
-    from revtool.steptable import StepTable
+    from revtool.core.steptable import StepTable
 
     aid = np.array([KHEPERA.index(a) for a in PAIRS_ACTIONS])
     n = len(aid)

@@ -9,11 +9,11 @@ from logfactory import write_log
 
 from revtool import evaluation as ev
 from revtool import runtime
+from revtool.core.steptable import StepTable
 from revtool.evaluation import prequential
 from revtool.evaluation.registry import MethodContext
 from revtool.reversibility import ReversibilityModel
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
-from revtool.steptable import StepTable
 
 
 @pytest.fixture(scope="module")

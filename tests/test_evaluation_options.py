@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from revtool import evaluation as ev
-from revtool.errors import UsageError
+from revtool.core.errors import UsageError
 from revtool.evaluation.registry import MethodContext
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,8 +112,8 @@ def khepera(tmp_path_factory):
 
 
 def test_tile_auto_beats_the_degenerate_thesis_tile(khepera):
+    from revtool.evaluation.qlearning import choose_tile
     from revtool.logs import read_steps
-    from revtool.qlearning import choose_tile
 
     train, test = (read_steps(p) for p in khepera)
     thesis = ev.evaluate(test, methods=["qlearning"], train=train).summary()

@@ -12,12 +12,12 @@ from logfactory import write_log
 from test_evaluation import _wall_log, pairs_table
 
 from revtool import evaluation as ev
-from revtool.errors import EvaluationError
+from revtool.core.errors import EvaluationError
+from revtool.core.steptable import StepTable
 from revtool.evaluation import registry
-from revtool.qlearning import fit_qtable
+from revtool.evaluation.qlearning import fit_qtable
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.synthetic import khepera_like
-from revtool.steptable import StepTable
 
 KH = {"F": (0.016, 0.0), "B": (-0.016, 0.0), "L": (0.0, 0.5236), "R": (0.0, -0.5236)}
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from test_reversibility_helpers import table
 
-from revtool import modelfile, runtime
+from revtool import runtime
+from revtool.files import modelfile
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 
 GOLDEN = Path(__file__).parent / "golden" / "export_reversibility.json"
@@ -55,7 +56,7 @@ def test_export_npz_and_runtime_agree(cli, tmp_path):
 def _other_kind(kind: str, path: Path) -> Path:
     """A real Q table (two cells, one never rewarded) or a one-problem cycle table."""
     if kind == "qtable":
-        from revtool.qlearning import QParams, fit_qtable
+        from revtool.evaluation.qlearning import QParams, fit_qtable
 
         tab = table([12, 2, 8, 0], [2, 12, 0, 10], ["F", "B", "F", "B"], collision=np.array([1, 0, 0, 0], bool))
         return fit_qtable(tab, QParams(tile=5.0, reward="appA")).save(path)

@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from revtool import modelfile, reverse_pairs
-from revtool.atomic import atomic_path, write_text
-from revtool.errors import ModelFileError, OutputExistsError, PairsError, StepTableError
-from revtool.steptable import Action, ActionSet, StepTable, concat
+from revtool.core.atomic import atomic_path, write_text
+from revtool.core.errors import ModelFileError, OutputExistsError, PairsError, StepTableError
+from revtool.core.steptable import Action, ActionSet, StepTable, concat
+from revtool.files import modelfile, reverse_pairs
 
 
 def test_atomic_write_refuses_overwrite(tmp_path: Path):

@@ -58,7 +58,7 @@ def _topics(doc) -> dict[str, set[str]]:
 @pytest.fixture(scope="module")
 def coverage_room_log(tmp_path_factory) -> Path:
     """A revtool log with the movable object (coverage-room-v1), collected into a folder."""
-    from revtool.collect import collect, plan_jobs
+    from revtool.app.collect import collect, plan_jobs
 
     out = tmp_path_factory.mktemp("fox") / "runs"
     jobs = plan_jobs(out, scenario="coverage-room-v1", pattern="pairs", steps=12, seed=1, runs=2, recipe=None, model=None)

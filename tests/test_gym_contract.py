@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 from revtool.logs import TopicMap, read_steps
 from revtool.reversibility import ReversibilityModel
 from revtool.shield import ReversibilityShield

@@ -180,7 +180,7 @@ def test_alpha_beyond_a_rate_is_a_usage_error(cli, logs):
 
 
 def test_cycles_grid_inf_is_refused_before_any_work(cli, tmp_path):
-    from revtool.errors import ModelError
+    from revtool.core.errors import ModelError
     from revtool.rmm import CycleTable, OutcomeModel, load_geometry
 
     with warnings.catch_warnings():
@@ -261,7 +261,7 @@ def test_extreme_arrays_give_finite_answers_or_errors_never_runtime_warnings():
     distances, the automatic thresholds, the ray cast. RuntimeWarnings are errors here."""
     import dataclasses
 
-    from revtool.distances import Distance
+    from revtool.core.distances import Distance
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
     from revtool.reversibility.memory import extract
     from revtool.reversibility.synthetic import khepera_like
@@ -386,7 +386,7 @@ def test_an_empty_list_value_is_a_usage_error(cli, tmp_path, flag, value):
 
 
 def test_shield_messages_name_shields_options(cli, tmp_path):
-    from revtool.errors import UsageError
+    from revtool.core.errors import UsageError
     from revtool.shield.benchmark import train_prior
 
     code, _, err = cli("shield", "--steps", "30", "-o", str(tmp_path / "a"))
@@ -408,7 +408,7 @@ def test_shield_messages_name_shields_options(cli, tmp_path):
 
 def _interrupt_at(point: str, args: list[str], folder: Path, sig: int = signal.SIGINT, swallow: bool = False
                   ) -> tuple[int, str]:
-    """Run ``revtool ARGS`` until it reaches pause point ``point`` (revtool.interrupts.pause_point),
+    """Run ``revtool ARGS`` until it reaches pause point ``point`` (revtool.core.interrupts.pause_point),
     send ``sig`` there; return (exit code, stderr)."""
     env = {**os.environ, "REVTOOL_PAUSE_AT": point, "REVTOOL_PAUSE_DIR": str(folder)}
     if swallow:
@@ -462,7 +462,7 @@ def test_a_signal_after_shields_last_line_is_reported(tmp_path):
 
 
 def test_a_signal_held_by_a_failing_critical_section_is_not_lost():
-    from revtool.interrupts import deferred, handled
+    from revtool.core.interrupts import deferred, handled
 
     with handled(), pytest.raises(KeyboardInterrupt) as caught, deferred():
         os.kill(os.getpid(), signal.SIGINT)

@@ -25,10 +25,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from logfactory import write_log
 
-from revtool import modelfile, runtime
-from revtool.errors import ModelFileError, PairsError
+from revtool import runtime
+from revtool.core.errors import ModelFileError, PairsError
+from revtool.evaluation.qlearning import QTable
+from revtool.files import modelfile
 from revtool.logs import TopicMap, read_steps
-from revtool.qlearning import QTable
 from revtool.reversibility import ReversibilityModel
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
 
@@ -369,7 +370,7 @@ def test_runtime_export_edits_fail_the_content_checksum(model_dir, tmp_path):
 def test_first_milestone_files_still_load(model_dir, tmp_path):
     """A 1.0.0 model file (no manifest checksum) and a version-1 export are still read when
     asked for (allow_unsigned, with a warning; refused otherwise: issue 26 item 9)."""
-    from revtool.errors import UnsignedModelWarning
+    from revtool.core.errors import UnsignedModelWarning
 
     parts = members(model_dir / "k.rmodel")
     del parts["manifest.sha256"]
@@ -391,7 +392,7 @@ def test_first_milestone_files_still_load(model_dir, tmp_path):
 def test_qtable_and_reverse_pairs_fields(tmp_path):
     from test_qlearning import make_table
 
-    from revtool.qlearning import QParams, fit_qtable
+    from revtool.evaluation.qlearning import QParams, fit_qtable
 
     tab = make_table([[1.0], [2.0], [3.0], [4.0]], ["F", "B", "L", "R"], [1, 0, 0, 0])
     path = fit_qtable(tab, QParams(tile=1.0)).save(tmp_path / "q.rqt")
@@ -407,7 +408,7 @@ def test_qtable_and_reverse_pairs_fields(tmp_path):
     arrays["q"][0] = np.inf
     with pytest.raises(ModelFileError, match="array 'q' holds 1 non-finite"):
         QTable.load(forge(path, tmp_path / "inf.rqt", arrays=arrays))
-    from revtool import reverse_pairs
+    from revtool.files import reverse_pairs
 
     base = {"format": "revtool-reverse-pairs", "version": 1, "kind": "continuous",
             "rule": {"translation": {"slope": -1.0, "intercept": 0.0}}, "tolerance": {"translation": 0.05}}
@@ -750,7 +751,7 @@ def small_logs(tmp_path_factory):
 @given(data=st.data())
 def test_damaged_logs_are_one_clean_error(small_logs, real_data, tmp_path_factory, data):
     """Any damage: read_steps and inspect_log succeed or raise a RevtoolError, nothing else."""
-    from revtool.errors import RevtoolError
+    from revtool.core.errors import RevtoolError
     from revtool.logs import inspect_log
 
     kind = data.draw(st.sampled_from(["mcap", "ros1"]), label="kind")

@@ -32,7 +32,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from revtool.errors import InconsistentLogError, LogError, LogWarning, TopicError
+from revtool.core.errors import InconsistentLogError, LogError, LogWarning, TopicError
 from revtool.logs import TopicMap, inspect_log, read_steps
 from sim_logger.mcap_log import TIME_OFFSET_NS, RunLogWriter, msgdef, typestore
 from sim_logger.run import run

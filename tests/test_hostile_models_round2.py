@@ -24,8 +24,9 @@ import numpy as np
 import pytest
 from test_hostile_inputs import forge, members, one_error_line, rezip
 
-from revtool import modelfile, modelkinds, runtime
-from revtool.errors import ModelFileError, UnsignedModelWarning
+from revtool import runtime
+from revtool.core.errors import ModelFileError, UnsignedModelWarning
+from revtool.files import modelfile, modelkinds
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 
 

@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from logfactory import write_log
 
-from revtool import modelfile
-from revtool.errors import RevtoolError
-from revtool.outputs import MARK, Outputs, guard, read_mark
+from revtool.core.errors import RevtoolError
+from revtool.core.outputs import MARK, Outputs, guard, read_mark
+from revtool.files import modelfile
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
 
 K = "khepera-triangle-v1"
@@ -279,7 +279,7 @@ def test_two_collects_onto_one_file_one_wins_intact(tmp_path):
 def test_collect_force_while_another_process_holds_the_claim_is_refused(tmp_path):
     """--force may replace a finished file, never one another process is writing now (deterministic:
     the claim is held here; two racing processes may also run one after the other, both rightly exiting 0)."""
-    from revtool.outputs import _Claim
+    from revtool.core.outputs import _Claim
 
     target = tmp_path / "same.mcap"
     target.write_bytes(b"the other process' bytes")
@@ -501,8 +501,8 @@ def test_pool_workers_start_with_sigint_blocked():
     """Item 6: Ctrl-C reaches the whole process group; a worker still starting its interpreter
     when it arrives printed "Fatal Python error: init_sys_streams" and a traceback (CI, stop 23).
     Every revtool pool starts its workers with SIGINT blocked, so only the command handles it."""
-    from revtool.interrupts import stop_workers
-    from revtool.parallel import parallel_map
+    from revtool.core.interrupts import stop_workers
+    from revtool.core.parallel import parallel_map
 
     stop_workers()  # workers an earlier test started in this process are not this pool's
     try:

@@ -1,7 +1,7 @@
 """Data loss through ``--force`` (issue 26, items 6, 7, 8 and 16).
 
 6. a character device or FIFO named as an output is written through, never replaced; a
-   block device or socket is refused (revtool/outputs.py rule 6, sim_logger/files.py);
+   block device or socket is refused (revtool/core/outputs.py rule 6, sim_logger/files.py);
 7. files written into a folder (``evaluate --plots DIR``, ``collect -o DIR``) never replace a
    foreign file of the same name: the folder's ``.revtool-output.json`` lists revtool's own
    (rule 7);
@@ -23,8 +23,8 @@ from pathlib import Path
 import pytest
 from logfactory import write_log
 
-from revtool.errors import RevtoolError
-from revtool.outputs import MARK, Outputs, read_mark
+from revtool.core.errors import RevtoolError
+from revtool.core.outputs import MARK, Outputs, read_mark
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
 
 K = "khepera-triangle-v1"

@@ -10,7 +10,7 @@ import pytest
 from logfactory import write_log
 from test_pairs import SCITOS_BOX, room_table
 
-from revtool import reverse_pairs
+from revtool.files import reverse_pairs
 
 FIGS = ["fig4.7_single_actions.png", "fig4.8_TT.png", "fig4.9_RR.png", "fig4.10_RT-TR.png"]
 
@@ -175,7 +175,7 @@ def test_help_has_examples(cli):
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["khepera-triangle-v1", "scitos-box-v1"])
 def test_reverse_pairs_drive_learn_to_the_scenarios_model(cli, scenario, tmp_path):
-    from revtool import modelfile
+    from revtool.files import modelfile
     from sim_logger.run import run
 
     log = tmp_path / f"{scenario}.mcap"

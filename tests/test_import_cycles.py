@@ -148,4 +148,4 @@ def test_no_import_cycles(which):
 def test_the_walk_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     top, _ = _graphs()
-    assert "revtool.steptable" in top["revtool.logs.steps"]  # edges are really collected
+    assert "revtool.core.steptable" in top["revtool.logs.steps"]  # edges are really collected

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from logfactory import write_log
 
-from revtool.errors import LogError, StepTableError, TopicError
+from revtool.core.errors import LogError, StepTableError, TopicError
 from revtool.logs import TopicMap, read_steps
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from logfactory import write_log
 
-from revtool import modelfile
+from revtool.files import modelfile
 from revtool.reversibility import ReversibilityModel
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
 

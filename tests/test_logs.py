@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from logfactory import write_log
 
-from revtool.errors import LogError, RevtoolError, StepTableError, TopicError, UsageError
+from revtool.core.errors import LogError, RevtoolError, StepTableError, TopicError, UsageError
 from revtool.logs import TopicMap, parse_channels, read_steps
 from sim_logger.mcap_log import RunLogWriter
 
@@ -241,7 +241,7 @@ def test_scans_without_ranges(tmp_path):
 
 
 def test_source_sha256_is_computed_on_first_use_and_refuses_a_changed_log(tmp_path):
-    from revtool.steptable import FileDigest
+    from revtool.core.steptable import FileDigest
 
     a, *_ = _log(tmp_path, n=10, name="a.mcap")
     b, *_ = _log(tmp_path, n=12, name="b.mcap")

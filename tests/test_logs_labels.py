@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import StepTableError
+from revtool.core.errors import StepTableError
+from revtool.core.steptable import ActionSet, StepTable
 from revtool.logs import TopicMap, read_steps
 from revtool.logs.labels import completion, derive, from_bumper, stall_threshold
 from revtool.logs.segment import from_cmd_vel, from_odometry
 from revtool.logs.verdict import MIN_REVERSALS, verdict
-from revtool.steptable import ActionSet, StepTable
 from sim_logger.mcap_log import T_ODOM, RunLogWriter, typestore
 
 S = 1_000_000_000

@@ -1,4 +1,4 @@
-"""Reading many logs in parallel (revtool.parallel): same tables, same order, same errors."""
+"""Reading many logs in parallel (revtool.core.parallel): same tables, same order, same errors."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from logfactory import write_log
 from test_logs_fast import assert_same
 
-from revtool.errors import LogError, UsageError
+from revtool.core.errors import LogError, UsageError
+from revtool.core.parallel import check_workers, parallel_map
 from revtool.logs import read_steps
-from revtool.parallel import check_workers, parallel_map
 
 ASET = {"F": (0.15, 0.0), "B": (-0.15, 0.0), "L": (0.0, 0.73), "R": (0.0, -0.73)}
 

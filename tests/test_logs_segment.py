@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import StepTableError
+from revtool.core.errors import StepTableError
+from revtool.core.steptable import ActionSet
 from revtool.logs import TopicMap, read_steps
 from revtool.logs.segment import from_cmd_vel, from_odometry, snap
-from revtool.steptable import ActionSet
 from sim_logger.mcap_log import TIME_OFFSET_NS, RunLogWriter
 
 ACTIONS = {"F": (0.15, 0.0), "B": (-0.15, 0.0), "L": (0.0, math.radians(42)), "R": (0.0, -math.radians(42))}

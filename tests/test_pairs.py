@@ -14,7 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from revtool.errors import PairsError
+from revtool.core.errors import PairsError
+from revtool.core.steptable import Action, ActionSet, StepTable
 from revtool.pairs import (
     PairParams,
     analyse_continuous,
@@ -27,7 +28,6 @@ from revtool.pairs import (
     state_distance,
     step_kinds,
 )
-from revtool.steptable import Action, ActionSet, StepTable
 
 SCITOS_BOX = {"F": (0.15, 0.0), "B": (-0.15, 0.0), "L": (0.0, math.radians(42)), "R": (0.0, -math.radians(42))}
 

@@ -11,7 +11,7 @@ from rosbags.typesys import TypesysError
 from rosbags.typesys import get_types_from_msg as original_types_from_msg
 
 import sim_logger
-from revtool.errors import LogError
+from revtool.core.errors import LogError
 from revtool.logs import parse_cache, read_steps
 from revtool.logs.reader import open_log
 

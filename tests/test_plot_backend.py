@@ -30,7 +30,7 @@ for name, plot in (("r", ev.plot_rates), ("c", ev.plot_confusion), ("roc", ev.pl
 import numpy as np
 from revtool.pairs import identify_pairs
 from revtool.pairs.plots import plot_pairs
-from revtool.steptable import Action, ActionSet, StepTable
+from revtool.core.steptable import Action, ActionSet, StepTable
 rng = np.random.default_rng(0)
 n, aset = 200, ActionSet((Action("F", (0.1, 0.0)), Action("B", (-0.1, 0.0))))
 ids = rng.integers(0, 2, n)

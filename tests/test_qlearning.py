@@ -1,4 +1,4 @@
-"""The Q-learning baseline (revtool.qlearning): tiles, rewards, updates, pre-loading, files."""
+"""The Q-learning baseline (revtool.evaluation.qlearning): tiles, rewards, updates, pre-loading, files."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from revtool import qlearning as ql
-from revtool.errors import EvaluationError, ModelFileError
-from revtool.steptable import Action, ActionSet, StepTable, concat
+from revtool.core.errors import EvaluationError, ModelFileError
+from revtool.core.steptable import Action, ActionSet, StepTable, concat
+from revtool.evaluation import qlearning as ql
 
 KHEPERA = ActionSet(
     (Action("F", (0.016, 0.0)), Action("B", (-0.016, 0.0)), Action("L", (0.0, 0.5236)), Action("R", (0.0, -0.5236))),

@@ -9,9 +9,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from revtool import modelkinds, runtime
-from revtool.errors import ModelFileError, UsageError
+from revtool import runtime
+from revtool.core.errors import ModelFileError, UsageError
 from revtool.evaluation import evaluate
+from revtool.files import modelkinds
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.params import PER_ACTION_PREDICTORS, PREDICTORS, RECOMMENDED_PREDICTOR
 from revtool.reversibility.synthetic import khepera_like
@@ -62,7 +63,7 @@ def test_step_by_step_identical_to_evaluate_preloaded(ab, tmp_path, predictor, f
     """Train on log A; every step of log B through evaluate's pre-loaded method and through
     fit -> save -> (export) -> runtime.load -> assess (then observe the step): the same decisions
     and the same v_rev, bit for bit (evaluate with exact v_rev)."""
-    from revtool.export import export_model
+    from revtool.app.export import export_model
 
     a, b = ab
     from revtool.evaluation.registry import MethodContext
@@ -204,9 +205,10 @@ def test_demo_can_learn_the_recommended_assessor(tmp_path):
 
 
 def test_choice_lists_exist_once_or_agree():
-    """The predictors and engines live once (revtool.modelkinds, re-exported by params); the
+    """The predictors and engines live once (revtool.files.modelkinds, re-exported by params); the
     copies that must stay numpy-only or owned elsewhere are checked to agree."""
-    from revtool import distances, qlearning
+    from revtool.core import distances
+    from revtool.evaluation import qlearning
     from revtool.reversibility import memory, params, per_action
 
     assert params.PREDICTORS is modelkinds.PREDICTORS and params.ENGINES is modelkinds.ENGINES
@@ -218,8 +220,8 @@ def test_choice_lists_exist_once_or_agree():
 
 
 def test_online_learner_maps_a_per_action_prior_to_its_own_action_ids(ab):
+    from revtool.core.steptable import ActionSet
     from revtool.reversibility.incremental import OnlineLearner
-    from revtool.steptable import ActionSet
 
     a, b = ab
     model = ReversibilityModel.fit(a, ReversibilityParams(predictor=RECOMMENDED_PREDICTOR))

@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_reversibility_helpers import FBLR, chain, table
 
-from revtool import modelfile
-from revtool.errors import ModelError, ModelFileError, UsageError
+from revtool.core.errors import ModelError, ModelFileError, UsageError
+from revtool.files import modelfile
 from revtool.reversibility import ReversibilityModel, ReversibilityParams, extract, online_assess
 from revtool.reversibility import fast as fast_mod
 from revtool.reversibility.memory import AVAILABLE_LAG

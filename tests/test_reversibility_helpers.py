@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from revtool.steptable import Action, ActionSet, SourceFile, StepTable
+from revtool.core.steptable import Action, ActionSet, SourceFile, StepTable
 
 FBLR = ActionSet(
     (Action("F", (0.016, 0.0)), Action("B", (-0.016, 0.0)), Action("L", (0.0, 0.5236)), Action("R", (0.0, -0.5236))),

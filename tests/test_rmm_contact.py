@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 from revtool.rmm import OutcomeModel, load_geometry
 from revtool.rmm.contact import (
     PushData,

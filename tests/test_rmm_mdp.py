@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 from revtool.rmm import RMM, OutcomeModel, RMMParams, TabularMDP, load_geometry, select_best
 
 # States: 0 home, 1 object pushed, 2 object stuck in a corner (absorbing), 3 wobbled.

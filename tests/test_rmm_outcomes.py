@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 from revtool.rmm import OutcomeModel, load_geometry
 from revtool.rmm.dynamics import step
-from revtool.steptable import StepTable
 
 
 @pytest.fixture(scope="module")

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from revtool.errors import ModelError, ModelFileError
+from revtool.core.errors import ModelError, ModelFileError
+from revtool.core.steptable import Action, ActionSet
 from revtool.rmm import CycleSearch, CycleTable, OutcomeModel, load_geometry, plain_enumeration
 from revtool.rmm.dynamics import Room, step
 from revtool.rmm.search import replay_cost
-from revtool.steptable import Action, ActionSet
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +186,7 @@ def test_table_file_roundtrip_and_rejections(small_table, tmp_path):
         CycleTable.load(path, scenario="other-room-v1")
     with pytest.raises(ModelFileError, match=r"0\.03 m grid, not 0\.05 m"):
         CycleTable.load(path, grid=0.05)
-    from revtool import modelfile
+    from revtool.files import modelfile
 
     other = modelfile.save(tmp_path / "q.rvt", "qtable", {}, {"q": np.zeros(3)})
     with pytest.raises(ModelFileError, match="expected a 'cycle-table'"):

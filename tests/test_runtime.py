@@ -11,7 +11,7 @@ import pytest
 from logfactory import write_log
 
 from revtool import runtime
-from revtool.errors import ModelError, ModelFileError
+from revtool.core.errors import ModelError, ModelFileError
 from revtool.reversibility import ReversibilityModel, ReversibilityParams
 from revtool.reversibility.synthetic import KHEPERA_ACTIONS, REVERSE, khepera_like
 
@@ -29,13 +29,13 @@ def test_runtime_imports_numpy_only():
     heavy, mine = out.split("] [")
     assert heavy == "[" and "revtool.runtime" in mine
     # The runtime reads files with the one verified reader (modelfile + modelkinds), the
-    # one distance module and answers with the one assessment record (revtool.assessment),
+    # one distance module and answers with the one assessment record (revtool.core.assessment),
     # which import only numpy and the standard library; it assesses with the one assessment
-    # core (revtool.assess_core) that ReversibilityModel, the online learner and the estimator use.
-    assert "revtool.reversibility" not in mine and "revtool.steptable" not in mine
-    assert set(eval("[" + mine)) <= {"revtool", "revtool._version", "revtool.errors", "revtool.modelfile",
-                                     "revtool.modelkinds", "revtool.distances", "revtool.assessment", "revtool.runtime",
-                                     "revtool.assess_core", "revtool.digests"}
+    # core (revtool.core.assess_core) that ReversibilityModel, the online learner and the estimator use.
+    assert "revtool.reversibility" not in mine and "revtool.core.steptable" not in mine
+    assert set(eval("[" + mine)) <= {"revtool", "revtool._version", "revtool.core", "revtool.files", "revtool.core.errors", "revtool.files.modelfile",
+                                     "revtool.files.modelkinds", "revtool.core.distances", "revtool.core.assessment", "revtool.runtime",
+                                     "revtool.core.assess_core", "revtool.core.digests"}
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from revtool.assessment import Assessment, assess_each
-from revtool.errors import RevtoolError, RulesError
+from revtool.core.assessment import Assessment, assess_each
+from revtool.core.errors import RevtoolError, RulesError
 from revtool.rmm import RMM, OutcomeModel, load_geometry
 from revtool.safety import Decision, SafetyModule, channel_value
 

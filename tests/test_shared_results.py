@@ -1,4 +1,4 @@
-"""Worker results through shared memory (revtool.shared_results): the same values, nothing left behind."""
+"""Worker results through shared memory (revtool.core.shared_results): the same values, nothing left behind."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import pytest
 from logfactory import write_log
 from test_logs_fast import assert_same
 
-from revtool.errors import LogError, RevtoolError
+from revtool.core.errors import LogError, RevtoolError
+from revtool.core.shared_results import SHARED_MEMORY, SHIP_BYTES, Shipped, receive, results_folder, ship
 from revtool.logs import read_steps
 from revtool.reversibility.synthetic import khepera_like
-from revtool.shared_results import SHARED_MEMORY, SHIP_BYTES, Shipped, receive, results_folder, ship
 
 pytestmark = pytest.mark.skipif(not os.access(SHARED_MEMORY, os.W_OK), reason="no writable /dev/shm here")
 MINE = re.compile(rf"^revtool-{os.getpid()}-")
@@ -80,7 +80,7 @@ def big_logs(tmp_path):
 
 @pytest.mark.slow
 def test_two_workers_read_large_tables_the_same_and_leave_nothing(big_logs, tmp_path, monkeypatch):
-    import revtool.shared_results as shared
+    import revtool.core.shared_results as shared
 
     received: list[object] = []
     monkeypatch.setattr(shared, "receive", lambda v, _r=shared.receive: (received.append(v), _r(v))[1])

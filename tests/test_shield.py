@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from revtool import runtime
-from revtool.export import export_model
+from revtool.app.export import export_model
+from revtool.core.steptable import StepTable
 from revtool.reversibility import ReversibilityParams, online_assess
 from revtool.shield import CollisionOracle, ReversibilityShield, scenario_action_set
 from revtool.shield.agents import QLearningAgent
 from revtool.shield.benchmark import BenchmarkParams, run_benchmark, run_once, summarise, train_prior
 from revtool.shield.tasks import PatrolTask
-from revtool.steptable import StepTable
 from sim_logger.gym import RobotEnv
 
 FIXED = ReversibilityParams(eps_orig=30.0, eps_rev=7.0)

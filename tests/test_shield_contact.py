@@ -10,9 +10,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sim_logger.gym as sg
-from revtool.assessment import Assessor
+from revtool.core.assessment import Assessor
+from revtool.reversibility.contact import ContactAssessor
 from revtool.shield import CollisionOracle, ReversibilityShield
-from revtool.shield.contact import ContactAssessor
 from sim_logger.gym import RobotEnv
 
 

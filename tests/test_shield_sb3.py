@@ -13,8 +13,8 @@ pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
 import sim_logger.gym  # noqa: F401  registers the ids
+from revtool.reversibility.contact import ContactAssessor
 from revtool.shield import CollisionOracle, ReversibilityShield
-from revtool.shield.contact import ContactAssessor
 from revtool.shield.rl import make_ppo
 
 

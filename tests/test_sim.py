@@ -332,7 +332,7 @@ def test_continuous_and_random_patterns():
 
 
 def test_model_pairs_from_a_model_file_and_a_chooser(tmp_path):
-    from revtool import modelfile
+    from revtool.files import modelfile
 
     sc = load_scenario("khepera-triangle-v1")
     path = tmp_path / "m.revmodel"

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from revtool import runtime
-from revtool.export import export_model
+from revtool.app.export import export_model
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from revtool import __version__
-from revtool.errors import RevtoolError
+from revtool.core.errors import RevtoolError
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ def versions() -> dict[str, str]:
 def collect_stage(out: Path, *, scenario: str, pattern: str, steps: int, seed: int, runs: int = 1,
                   workers: int = 1) -> dict[str, Any]:
     """``revtool collect --scenario S --pattern P --steps N --seed K [--runs R --workers J] -o OUT``."""
-    from revtool.collect import collect, plan_jobs
+    from revtool.app.collect import collect, plan_jobs
 
     jobs = plan_jobs(out, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=None,
                      model=None)
@@ -142,10 +142,10 @@ def learn_stage(logs: Sequence[Path], out: Path, *, base: Path | None = None) ->
     as ``revtool learn`` run from inside the folder records them (the paths as given): the
     model file does not depend on where the demo ran, and the listed command reproduces it.
     """
-    from revtool.atomic import check_writable
+    from revtool.core.atomic import check_writable
+    from revtool.core.steptable import SourceFile
     from revtool.reversibility.learn import learn_model
     from revtool.reversibility.params import ReversibilityParams
-    from revtool.steptable import SourceFile
 
     check_writable(out, force=False)
     model, summary = learn_model(logs, ReversibilityParams())
@@ -163,21 +163,21 @@ def _relative(path: str, base: Path) -> str:
 
 def export_stage(model: Path, out: Path) -> dict[str, Any]:
     """``revtool export MODEL --format json -o OUT``."""
-    from revtool.export import export_model
+    from revtool.app.export import export_model
 
     return export_model(model, "json", out)
 
 
 def recommended_assessor() -> str | None:
-    """The recommended assessor's name (``revtool.modelkinds.RECOMMENDED_PREDICTOR``), when
+    """The recommended assessor's name (``revtool.files.modelkinds.RECOMMENDED_PREDICTOR``), when
     this revtool can run it in evaluate; the report shows it beside the faithful model."""
     return _recommended()[0]
 
 
 def _recommended() -> tuple[str | None, str | None, dict[str, str]]:
     """(assessor name, the evaluate method that runs it, that method's options) or Nones."""
-    from revtool import modelkinds
     from revtool.evaluation import names
+    from revtool.files import modelkinds
     from revtool.reversibility import params
 
     name = getattr(modelkinds, "RECOMMENDED_PREDICTOR", None)
@@ -215,7 +215,7 @@ def evaluate_stage(logs: Sequence[Path], plots: Path, *, title: str, train: Sequ
     assessor (its library call, :func:`revtool.evaluation.evaluate_logs`) and its summary.
     """
     from revtool import evaluation as ev
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
 
     opts = ev.EvaluateOptions(logs=tuple(logs), train=tuple(train), plots=plots, predictions=predictions, title=title,
                               methods=evaluate_methods(), options=evaluate_method_options())
@@ -225,7 +225,7 @@ def evaluate_stage(logs: Sequence[Path], plots: Path, *, title: str, train: Sequ
 
 def cycles_stage(out: Path, *, max_depth: int, workers: int) -> dict[str, Any]:
     """``revtool cycles --max-depth D --workers J -o OUT``."""
-    from revtool.cycles import build_cycle_table, outcome_model
+    from revtool.app.cycles import build_cycle_table, outcome_model
 
     return build_cycle_table(outcome_model("coverage-room-v1"), out, max_depth=max_depth, workers=workers)
 
@@ -332,7 +332,7 @@ def write_report(result: DemoResult) -> tuple[Path, Path]:
     report shows and links.
     """
     from revtool.app import report as rp
-    from revtool.atomic import write_text
+    from revtool.core.atomic import write_text
     from sim_logger.foxglove import LAYOUT_NAME, layout_bytes
 
     out = result.out_dir

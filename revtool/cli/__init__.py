@@ -1,18 +1,18 @@
 """The ``revtool`` command line: one module per command, errors as one ``error:`` line.
 
-``main`` is the console-script entry point. A :class:`revtool.errors.RevtoolError` (or a
+``main`` is the console-script entry point. A :class:`revtool.core.errors.RevtoolError` (or a
 simulator error from :mod:`sim_logger`) becomes ``error: <message>`` on stderr with exit 1
 (bad input) or 2 (usage), always on one line (control characters in a file name are
 escaped). Anything else is a bug and is reported as such; ``--debug`` (anywhere on the
 command line) or ``REVTOOL_DEBUG=1`` shows the traceback instead. SIGINT and SIGTERM stop
-every command the same way: ``error: interrupted``, exit 130 (:mod:`revtool.interrupts`).
+every command the same way: ``error: interrupted``, exit 130 (:mod:`revtool.core.interrupts`).
 """
 
 from __future__ import annotations
 
 # First, before the imports below (typer, rich: most of a second on a busy machine): Ctrl-C or
 # SIGTERM while they load ends the process with "error: interrupted" instead of a traceback.
-from revtool import interrupts as _interrupts
+from revtool.core import interrupts as _interrupts
 
 _handlers_before_import = _interrupts.exit_while_importing()
 
@@ -23,7 +23,7 @@ import sys  # noqa: E402
 from collections.abc import Iterator, Sequence  # noqa: E402
 from typing import Annotated, Any  # noqa: E402
 
-from revtool.deferred_imports import defer_rich_help_imports  # noqa: E402
+from revtool.core.deferred_imports import defer_rich_help_imports  # noqa: E402
 
 defer_rich_help_imports()  # typer's help imports rich.markdown and rich.traceback, which revtool does not use
 
@@ -33,7 +33,7 @@ from typer._click import exceptions as click_exc  # noqa: E402
 from typer.core import TyperCommand, TyperGroup  # noqa: E402
 
 from revtool import __version__  # noqa: E402
-from revtool.errors import RevtoolError  # noqa: E402
+from revtool.core.errors import RevtoolError  # noqa: E402
 
 COMMANDS: dict[str, str] = {
     "collect": "collect",
@@ -361,11 +361,11 @@ def _run(args: list[str], debug: bool) -> int:
 
 @contextlib.contextmanager
 def _log_warnings() -> Iterator[None]:
-    """Each :class:`revtool.errors.LogWarning` (a log read with a documented treatment the user
+    """Each :class:`revtool.core.errors.LogWarning` (a log read with a documented treatment the user
     must know of) becomes one ``warning: ...`` line on stderr, even with ``--quiet``."""
     import warnings
 
-    from revtool.errors import LogWarning
+    from revtool.core.errors import LogWarning
 
     with warnings.catch_warnings():
         show = warnings.showwarning
@@ -394,7 +394,7 @@ def _failed(exc: Exception) -> int:
     if isinstance(exc, BrokenPipeError):
         return 0
     if isinstance(exc, OSError) and exc.errno == errno.ENAMETOOLONG:  # a path given on the command line
-        from revtool.outputs import shortened
+        from revtool.core.outputs import shortened
 
         return _error(f"{shortened(exc.filename or '?')}: file name too long", 1)
     # a bug: say so in one line, unless debugging

@@ -66,7 +66,7 @@ def command(
 
       revtool collect --recipe coverage-acquisition --executor dask --scheduler tcp://10.0.0.5:8786 -o runs/
     """
-    from revtool.collect import SIZE_LIMIT, check_executor, collect, plan_jobs, resolve_recipe
+    from revtool.app.collect import SIZE_LIMIT, check_executor, collect, plan_jobs, resolve_recipe
 
     check_executor(executor, scheduler, workers)
     jobs = plan_jobs(output, scenario=scenario, pattern=pattern, steps=steps, seed=seed, runs=runs, recipe=recipe,

@@ -3,7 +3,7 @@
 Each command module is a thin skin: parse options, call one library function, render
 the result (a rich summary on stderr/stdout, or ``--json`` on stdout). Library code
 never imports from here; it reports progress through an ``on_progress(done, total)``
-callback and fails with :class:`revtool.errors.RevtoolError`.
+callback and fails with :class:`revtool.core.errors.RevtoolError`.
 """
 
 from __future__ import annotations
@@ -62,9 +62,9 @@ def workers_option(jobs: str, *, min_value: int = 1, meaning: str = WORKERS_MEAN
 # refuses others (exit 2, one error line). The values are written here and in the command
 # modules, not imported from the library modules that define them (that would slow --help);
 # tests/test_cli_conventions.py checks each against its library constant.
-Executor = Literal["local", "dask"]  # revtool.parallel.EXECUTORS
+Executor = Literal["local", "dask"]  # revtool.core.parallel.EXECUTORS
 RosDistro = Literal["noetic", "foxy", "galactic", "humble", "iron", "jazzy", "kilted", "lyrical"]  # revtool.logs.topicmap.ROS_DISTROS
-ModelDistance = Literal["euclidean", "sqeuclidean", "manhattan", "scaled"]  # revtool.distances.MODEL_DISTANCES
+ModelDistance = Literal["euclidean", "sqeuclidean", "manhattan", "scaled"]  # revtool.core.distances.MODEL_DISTANCES
 
 class OneOf:
     """The parser of a registry-backed option: ``typer.Option(..., parser=OneOf(registry))``.
@@ -116,7 +116,7 @@ def _scenario_ids() -> list[str]:
 
 
 def _recipe_names() -> list[str]:
-    from revtool.collect import available_recipes
+    from revtool.app.collect import available_recipes
 
     return available_recipes()
 
@@ -192,7 +192,7 @@ def topic_map_from_options(
 
 def emit_json(summary: dict[str, Any]) -> None:
     """Print ``summary`` as JSON on stdout (NaN becomes null, numpy types become Python)."""
-    from revtool.jsonable import dumps
+    from revtool.core.jsonable import dumps
 
     sys.stdout.write(dumps(summary))
     sys.stdout.flush()
@@ -209,9 +209,9 @@ def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> 
     """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr.
 
     Each tick also stops the command if a stop signal was swallowed on the way (inside a C
-    callback: :func:`revtool.interrupts.check_stop`), bar or no bar.
+    callback: :func:`revtool.core.interrupts.check_stop`), bar or no bar.
     """
-    from revtool.interrupts import check_stop, pause_point
+    from revtool.core.interrupts import check_stop, pause_point
 
     def ticked(update: ProgressCallback) -> ProgressCallback:
         def tick(done: int, tot: int) -> None:
@@ -236,12 +236,12 @@ def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> 
 
 @contextlib.contextmanager
 def unsigned_warnings() -> Iterator[None]:
-    """Inside: each :class:`revtool.errors.UnsignedModelWarning` (a file read with
+    """Inside: each :class:`revtool.core.errors.UnsignedModelWarning` (a file read with
     ``--allow-unsigned``) becomes one ``warning: ...`` line on stderr when it is raised,
     even with ``--quiet``; other warnings are shown as before."""
     import warnings
 
-    from revtool.errors import UnsignedModelWarning
+    from revtool.core.errors import UnsignedModelWarning
 
     with warnings.catch_warnings():  # restores showwarning and the filters on the way out
         show = warnings.showwarning

@@ -70,7 +70,7 @@ def command(
 
       revtool cycles --rules rules.toml --state 3.0,3.0,0.0,3.45,3.3 --action F
     """
-    from revtool.errors import UsageError
+    from revtool.core.errors import UsageError
 
     modes = sum(x is not None for x in (output, check, rules))
     if modes != 1:
@@ -80,7 +80,7 @@ def command(
         return
     if state is not None or action is not None:
         raise UsageError("--state and --action go with --rules")
-    from revtool import cycles
+    from revtool.app import cycles
 
     if check is not None:
         summary = cycles.check_cycle_table(check, scenario=scenario, grid=grid)
@@ -91,7 +91,7 @@ def command(
                  quiet=quiet)
         return
     assert output is not None
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
 
     Outputs("cycles", files=[output], inputs=[log, scenario], force=force)  # checked before any work
     source = "data acquisition" if acquire is not None else "reading log" if log is not None else "outcome model"
@@ -114,8 +114,8 @@ def command(
 
 
 def _query(rules: Path, state: str | None, action: str | None, json_out: bool, scenario: str) -> None:
-    from revtool.cycles import query_safety
-    from revtool.errors import UsageError
+    from revtool.app.cycles import query_safety
+    from revtool.core.errors import UsageError
 
     if state is None or action is None:
         raise UsageError("--rules needs --state x,y,theta,ox,oy and --action NAME")

@@ -44,7 +44,7 @@ def command(
 
       revtool demo --full --workers 2 -o thesis-report --force
     """
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
 
     outs = Outputs("demo", folders=[out], force=force)
     sizes = FULL if full else QUICK

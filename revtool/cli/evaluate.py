@@ -39,7 +39,7 @@ from revtool.cli.common import (
     topic_map_from_options,
     workers_option,
 )
-from revtool.outputs import Outputs
+from revtool.core.outputs import Outputs
 
 QVariant = Literal["appA", "appB"]  # revtool.evaluation.from_logs.Q_VARIANTS
 QReward = Literal["appA", "appB", "logged"]  # revtool.evaluation.from_logs.Q_REWARDS

@@ -9,7 +9,7 @@ import typer
 
 from revtool.cli.common import AllowUnsignedOpt, ForceOpt, JsonOpt, QuietOpt, emit_json, info, unsigned_warnings
 
-Format = Literal["json", "npz"]  # revtool.export.FORMATS
+Format = Literal["json", "npz"]  # revtool.app.export.FORMATS
 
 
 def command(
@@ -36,8 +36,8 @@ def command(
 
       revtool export k.rmodel --format npz -o k.npz --json
     """
-    from revtool.export import export_model
-    from revtool.outputs import Outputs
+    from revtool.app.export import export_model
+    from revtool.core.outputs import Outputs
 
     out = output if output is not None else model.with_suffix(f".{fmt}")
     outs = Outputs("export", files=[out], inputs=[model], force=force)

@@ -28,7 +28,7 @@ from revtool.cli.common import (
     progress_bar,
     topic_map_from_options,
 )
-from revtool.errors import UsageError
+from revtool.core.errors import UsageError
 from revtool.pairs.params import PairParams
 
 if TYPE_CHECKING:
@@ -104,8 +104,8 @@ def command(
         params.validate()
     except Exception as err:
         raise UsageError(str(err)) from err
+    from revtool.core.outputs import Outputs
     from revtool.logs import read_steps
-    from revtool.outputs import Outputs
     from revtool.pairs import identify_pairs_to_folder
 
     Outputs("identify-pairs", folders=[output], inputs=[*logs, topic_map], force=force)  # checked before any work

@@ -72,7 +72,7 @@ def command(
 
       revtool learn runs/*.mcap -j 4 -o all.rmodel
     """
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
     from revtool.reversibility.learn import learn_model
     from revtool.reversibility.params import ReversibilityParams, parse_eps
 

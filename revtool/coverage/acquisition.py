@@ -80,9 +80,9 @@ def learn_model_free(setup: CoverageSetup, *, seed: int = 0, episodes: int = 60,
     often predicted irreversible (the rear compartment's wall contacts dominate the nearest
     reversibilities) and the governor barely moves.
     """
+    from revtool.core.steptable import SourceFile
     from revtool.logs import read_steps
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
-    from revtool.steptable import SourceFile
 
     with tempfile.TemporaryDirectory(prefix="revtool-acq-") as tmp:
         paths, _ = acquire(setup, Path(tmp), episodes=episodes, steps=steps, seed=seed)

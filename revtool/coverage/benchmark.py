@@ -368,7 +368,7 @@ def run_benchmark(
     else:
         from joblib import delayed
 
-        from revtool.parallel import process_pool
+        from revtool.core.parallel import process_pool
 
         par = process_pool(config.workers)
         gen = par(delayed(run_one)(config, setup, g, i, objs[i], log_dir) for g, i in tasks)

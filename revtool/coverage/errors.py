@@ -1,8 +1,8 @@
-"""The coverage benchmark's error class (one per subpackage, as in revtool/errors.py)."""
+"""The coverage benchmark's error class (one per subpackage, as in revtool/core/errors.py)."""
 
 from __future__ import annotations
 
-from revtool.errors import RevtoolError
+from revtool.core.errors import RevtoolError
 
 
 class CoverageError(RevtoolError):

@@ -1,7 +1,7 @@
 """Governors of the coverage benchmark: who decides whether the planner's action may run.
 
 Each governor answers ``decide(world, action) -> Decision(allowed, post_action, reason)``
-(:class:`revtool.assessment.Decision`, the safety module's record), the safety module's query (§3.2, Fig. 3.1) seen from the coverage task:
+(:class:`revtool.core.assessment.Decision`, the safety module's record), the safety module's query (§3.2, Fig. 3.1) seen from the coverage task:
 
 - ``no-safety``: every action is allowed, no post-action (§4.2 "no safety").
 - ``obstacle-avoidance``: an action predicted to move the object is denied, no post-action
@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from revtool.assessment import Decision
+from revtool.core.assessment import Decision
 from revtool.coverage.errors import CoverageError
 from revtool.coverage.kinematics import KinematicModel
 from revtool.coverage.setup import CoverageSetup

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revtool.angles import wrap_angle
+from revtool.core.angles import wrap_angle
 from revtool.coverage.geometry import Footprint
 from revtool.coverage.setup import CoverageSetup
 from revtool.coverage.world import StepRecord

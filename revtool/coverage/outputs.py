@@ -9,9 +9,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from revtool.core.jsonable import dumps
+from revtool.core.outputs import Outputs
 from revtool.coverage.benchmark import BenchmarkConfig, BenchmarkResult, markdown_table, run_benchmark, runs_csv
-from revtool.jsonable import dumps
-from revtool.outputs import Outputs
 
 
 def run_benchmark_to_folder(
@@ -19,7 +19,7 @@ def run_benchmark_to_folder(
 ) -> tuple[BenchmarkResult, dict[str, Any]]:
     """Run the benchmark and write ``out`` (a folder, atomically); return the result and its summary.
 
-    The folder goes through :class:`revtool.outputs.Outputs` (marked as coverage's own; never
+    The folder goes through :class:`revtool.core.outputs.Outputs` (marked as coverage's own; never
     the cycle table or model it reads; ``force`` replaces only an earlier coverage folder).
     """
     config.validate()

@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from revtool.atomic import atomic_path
+from revtool.core.atomic import atomic_path
 from revtool.coverage.episode import EpisodeResult
 from revtool.coverage.geometry import CoverageArea
 

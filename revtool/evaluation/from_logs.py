@@ -5,7 +5,7 @@
 reads the logs, merges the parameters (flags over the defaults, or over a pre-loaded
 file's), runs :func:`~revtool.evaluation.runner.evaluate` — or, for logs without ground
 truth, the predict-only mode — writes the predictions CSV, the plots and the Q table
-through the caller's :class:`~revtool.outputs.Outputs`, and returns the ``--json`` summary.
+through the caller's :class:`~revtool.core.outputs.Outputs`, and returns the ``--json`` summary.
 
 Nothing here names a method: the methods' own settings (the Q-learning tile, update,
 reward, rate; per-action-thresholds' one-mode rule, ...) are the options they declare
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from revtool.errors import EvaluationError, UsageError
+from revtool.core.errors import EvaluationError, UsageError
 from revtool.evaluation import registry
 from revtool.evaluation.outputs import THESIS_BANDS, plot_confusion, plot_paths, plot_rates, plot_roc, write_predictions
 from revtool.evaluation.registry import MethodContext
@@ -33,10 +33,10 @@ from revtool.evaluation.runner import check_same_channels, evaluate, no_ground_t
 from revtool.reversibility.params import parse_eps
 
 if TYPE_CHECKING:
+    from revtool.core.outputs import Outputs
+    from revtool.core.steptable import StepTable
     from revtool.logs import TopicMap
-    from revtool.outputs import Outputs
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
-    from revtool.steptable import StepTable
 
 BANDS = ("auto", "none", *THESIS_BANDS)
 Q_VARIANTS = ("appA", "appB")  # the Q-learning options' choices (declared in methods/qlearning.py), for the CLI's checks
@@ -133,7 +133,7 @@ def provenance(paths: Sequence[Path]) -> list[dict[str, str]]:
     >>> provenance([f])[0]["sha256"][:12]
     'e3b0c44298fc'
     """
-    from revtool.modelfile import sha256_file
+    from revtool.files.modelfile import sha256_file
 
     return [{"path": str(p), "sha256": sha256_file(p)} for p in paths]
 
@@ -170,7 +170,7 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     predictions and nothing is scored.
 
     >>> import tempfile
-    >>> from revtool.outputs import Outputs
+    >>> from revtool.core.outputs import Outputs
     >>> from sim_logger.run import run
     >>> d = Path(tempfile.mkdtemp()); _ = run("khepera-triangle-v1", "pairs", 150, 1, d / "k.mcap")
     >>> opts = EvaluateOptions(logs=(d / "k.mcap",), methods=("trivial",), predictions=d / "p.csv")
@@ -178,8 +178,8 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     >>> summary["methods"]["trivial"]["balanced_accuracy"], (d / "p.csv").exists()
     (0.5, True)
     """
+    from revtool.evaluation.qlearning import QTable
     from revtool.logs import TopicMap, read_steps
-    from revtool.qlearning import QTable
 
     names = check_options(opts)
     method_options = registry.parse_options(opts.options)

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.assessment import NO_PREDICTION
+from revtool.core.assessment import NO_PREDICTION
 
 FALSE_ALARM_RATE = 0.10
 REFERENCE_BALANCED_ACCURACY = 0.5  # any constant predictor, e.g. "always no collision"

@@ -17,14 +17,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from revtool.atomic import atomic_path, check_writable
+from revtool.core.atomic import atomic_path, check_writable
 from revtool.evaluation import registry
 from revtool.evaluation.registry import MethodOutput
 from revtool.evaluation.scoring import confusion, correct
 
 if TYPE_CHECKING:
+    from revtool.core.steptable import StepTable
     from revtool.evaluation.runner import Evaluation
-    from revtool.steptable import StepTable
 
 # Thesis result bands, drawn faintly on the plots: (x0, x1 or None = end, low, high, label).
 THESIS_BANDS: dict[str, tuple[tuple[float, float | None, float, float, str], ...]] = {

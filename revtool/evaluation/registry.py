@@ -12,7 +12,7 @@ Adding a method is one new module under ``revtool/evaluation/methods/`` that cal
 
     register(Method("my-method", "my method (what it changes)", "tab:olive", uses_labels=False, run=my_run))
 
-A method that fails on a log (a :class:`~revtool.errors.ModelError`: "no reversal in the
+A method that fails on a log (a :class:`~revtool.core.errors.ModelError`: "no reversal in the
 log", "only 1 reversibility") is reported per method; the others still run.
 
 **Options** (the contract through which a method gets its own settings; nothing outside
@@ -24,7 +24,7 @@ and validates it with :meth:`MethodOption.parse`, and passes the values given in
 :meth:`MethodContext.option` (the value given, else the declared default). One name is one
 flag: two methods may share an option only if they declare it identically. A method may
 also check its inputs before any work (``Method.prepare(table, context)``: raise
-:class:`~revtool.errors.UsageError` or :class:`~revtool.errors.EvaluationError`), declare
+:class:`~revtool.core.errors.UsageError` or :class:`~revtool.core.errors.EvaluationError`), declare
 the artefacts it leaves (``Method.artefacts``: e.g. ``("qtable",)`` for ``--save-qtable``),
 mark itself the reference the others must beat (``Method.reference``), and return
 terminal notes and warnings with its output (``MethodOutput.notes`` / ``warnings``).
@@ -38,12 +38,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from revtool.errors import EvaluationError, UsageError
+from revtool.core.errors import EvaluationError, UsageError
 
 if TYPE_CHECKING:
-    from revtool.qlearning import QParams
+    from revtool.core.steptable import StepTable
+    from revtool.evaluation.qlearning import QParams
     from revtool.reversibility import ReversibilityParams
-    from revtool.steptable import StepTable
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class MethodOption:
     """One option a method declares (module docstring): ``--NAME`` on ``revtool evaluate``.
 
     ``type``: ``str``, ``int``, ``float`` or a parser ``str -> value`` (raising ``ValueError``
-    or :class:`~revtool.errors.UsageError` on bad text); ``choices``: the allowed values
+    or :class:`~revtool.core.errors.UsageError` on bad text); ``choices``: the allowed values
     (strings); ``check``: a test of the parsed value (raise ``UsageError``); ``default``:
     the value a method sees when none is given (shown in ``--help``); ``metavar``: the
     value's name in ``--help``.
@@ -131,7 +131,7 @@ class MethodOption:
     >>> MethodOption("unimodal", str, "global", "rule", choices=("global", "robust")).parse("other")
     Traceback (most recent call last):
     ...
-    revtool.errors.UsageError: --unimodal: choose global, robust; got 'other'
+    revtool.core.errors.UsageError: --unimodal: choose global, robust; got 'other'
     """
 
     name: str
@@ -209,7 +209,7 @@ def register(method: Method) -> Method:
     >>> register(copy)
     Traceback (most recent call last):
     ...
-    revtool.errors.EvaluationError: evaluation method 'trivial' is registered twice
+    revtool.core.errors.EvaluationError: evaluation method 'trivial' is registered twice
     """
     if method.name in _REGISTRY and _REGISTRY[method.name] is not method:
         raise EvaluationError(f"evaluation method {method.name!r} is registered twice")

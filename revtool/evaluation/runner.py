@@ -11,7 +11,7 @@ specificity, balanced accuracy, MCC, AUROC, average precision, recall at 10 % fa
 alarms) over the steps whose ground truth is known, and the summary warns about every
 method whose balanced accuracy does not beat the trivial reference's (0.5).
 
-A method that fails on the log (a :class:`~revtool.errors.ModelError`) is reported under
+A method that fails on the log (a :class:`~revtool.core.errors.ModelError`) is reported under
 ``methods.<name>.error``; the others run. When every method fails, :func:`evaluate` raises.
 """
 
@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import EvaluationError, ModelError
+from revtool.core.errors import EvaluationError, ModelError
+from revtool.core.steptable import StepTable
 from revtool.evaluation import metrics, registry
 from revtool.evaluation.registry import MethodContext, MethodOutput
 from revtool.evaluation.scoring import (
@@ -36,7 +37,6 @@ from revtool.evaluation.scoring import (
     window_ends,
     window_rates,
 )
-from revtool.steptable import StepTable
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,7 +226,7 @@ def run_method(name: str, table: StepTable, context: MethodContext) -> MethodOut
 def run_methods(names: Sequence[str], table: StepTable, context: MethodContext, *, workers: int = 1,
                 on_progress: Callable[[int, int], None] | None = None) -> tuple[dict[str, MethodOutput], dict[str, str]]:
     """Run ``names`` over ``table``: ``(outputs of the methods that ran, errors of those that
-    failed)``, both in the order of ``names``. A :class:`~revtool.errors.ModelError` (the
+    failed)``, both in the order of ``names``. A :class:`~revtool.core.errors.ModelError` (the
     method cannot learn from this log) fails that method only; ``workers > 1``: threads.
 
     >>> from revtool.reversibility.synthetic import khepera_like

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from revtool.assessment import NO_PREDICTION
-from revtool.errors import EvaluationError
+from revtool.core.assessment import NO_PREDICTION
+from revtool.core.errors import EvaluationError
 
 
 def correct(prediction: np.ndarray, collision: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """The reading layer: the only place revtool opens logs (rosbags ``AnyReader``).
 
 ``read_steps(paths, topic_map)`` turns revtool MCAP logs, ROS 2 bags (.db3/.mcap) and
-ROS 1 bags into one :class:`revtool.steptable.StepTable`; ``inspect_log(path)`` says what
+ROS 1 bags into one :class:`revtool.core.steptable.StepTable`; ``inspect_log(path)`` says what
 is in a log. See docs/logs.md.
 """
 

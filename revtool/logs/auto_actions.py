@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import PairsError
-from revtool.steptable import Action, ActionSet, StepTable
+from revtool.core.errors import PairsError
+from revtool.core.steptable import Action, ActionSet, StepTable
 
 K_MAX = 8
 MIN_PER_CLUSTER = 5

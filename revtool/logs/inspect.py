@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.digests import sha256_file
-from revtool.errors import InconsistentLogError, LogError, LogWarning, StepTableError, TopicError
+from revtool.core.digests import sha256_file
+from revtool.core.errors import InconsistentLogError, LogError, LogWarning, StepTableError, TopicError
 from revtool.logs import kinds
 from revtool.logs.messages import (
     T_ODOM,

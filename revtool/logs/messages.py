@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.digests import parse_json, versioned
-from revtool.errors import LogError, StepTableError, TopicError
+from revtool.core.digests import parse_json, versioned
+from revtool.core.errors import LogError, StepTableError, TopicError
 from revtool.logs import decode, kinds, mcap_fast
 from revtool.logs.topicmap import check_scale, parse_channels
 

@@ -37,7 +37,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import InconsistentLogError, LogError
+from revtool.core.errors import InconsistentLogError, LogError
 
 LIMIT_ENV = "REVTOOL_MAX_RECORD_MB"
 DEFAULT_LIMIT_MB = 256

@@ -5,7 +5,7 @@ Accepted: a single ``.mcap`` file, a ROS 2 bag directory (``metadata.yaml`` with
 Bags without embedded message definitions are read with rosbags' bundled typestore of
 ``ros_distro`` (default humble). Every failure of the underlying readers — rosbags'
 errors, but also the ``AssertionError``/``struct.error``/``KeyError`` a damaged file can
-provoke inside them — becomes a :class:`revtool.errors.LogError` naming the file.
+provoke inside them — becomes a :class:`revtool.core.errors.LogError` naming the file.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from revtool.errors import LogError, RevtoolError
+from revtool.core.errors import LogError, RevtoolError
 from revtool.logs import parse_cache, precheck
 
 parse_cache.install()  # each message definition and QoS text parsed once per process, not per file

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from revtool.errors import StepTableError
+from revtool.core.errors import StepTableError
 
 
 @dataclass(frozen=True)

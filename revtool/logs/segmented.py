@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import StepTableError, TopicError
+from revtool.core.errors import StepTableError, TopicError
+from revtool.core.steptable import ActionSet, StepTable
 from revtool.logs import kinds
 from revtool.logs import labels as lab
 from revtool.logs.messages import (
@@ -61,7 +62,6 @@ from revtool.logs.segment import (
     snap,
 )
 from revtool.logs.topicmap import TopicMap
-from revtool.steptable import ActionSet, StepTable
 
 T_HAZARD = kinds.get("hazard").types[0]
 T_BOOL = kinds.get("bool").types[0]

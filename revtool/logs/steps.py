@@ -1,4 +1,4 @@
-"""From a log to a :class:`revtool.steptable.StepTable` (docs/design.md, 'Data contract').
+"""From a log to a :class:`revtool.core.steptable.StepTable` (docs/design.md, 'Data contract').
 
 Two sources of steps:
 
@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import InconsistentLogError, LogError, LogWarning, RevtoolError, StepTableError, UsageError
+from revtool.core.errors import InconsistentLogError, LogError, LogWarning, RevtoolError, StepTableError, UsageError
+from revtool.core.steptable import ActionSet, FileDigest, SourceFile, StepTable, concat
 from revtool.logs.messages import (
     ACTION_TOPIC,
     GROUND_TRUTH_TOPIC,
@@ -71,7 +72,6 @@ from revtool.logs.reader import open_log
 from revtool.logs.segmented import read_segmented
 from revtool.logs.topicmap import TopicMap
 from revtool.logs.verify import check_log
-from revtool.steptable import ActionSet, FileDigest, SourceFile, StepTable, concat
 
 # -- one file ----------------------------------------------------------------------------
 
@@ -267,7 +267,7 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
 
     ``workers > 1`` reads the files in that many worker processes, ``executor="dask"`` on
     the Dask cluster at ``scheduler`` (its workers open the same paths):
-    :mod:`revtool.parallel`. The table is the same, in the order the paths are given.
+    :mod:`revtool.core.parallel`. The table is the same, in the order the paths are given.
 
     The same log twice (one path given twice, or two paths with the same SHA-256) is
     refused with :class:`UsageError` — its steps would count twice — unless
@@ -288,7 +288,7 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
         paths = [paths]
     if not paths:
         raise LogError("no logs given")
-    from revtool.parallel import check_workers, parallel_map
+    from revtool.core.parallel import check_workers, parallel_map
 
     check_workers(workers, executor, scheduler)
     if not allow_repeats:

@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import LogError, RevtoolError, StepTableError, UsageError
-from revtool.steptable import ActionSet
+from revtool.core.errors import LogError, RevtoolError, StepTableError, UsageError
+from revtool.core.steptable import ActionSet
 
 SEGMENTATION_KEYS = ("still_speed", "still_turn_rate", "max_step_s", "min_piece_s", "min_motion")
 SNAP_MODES = ("auto", "none")

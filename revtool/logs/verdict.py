@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.steptable import StepTable
+from revtool.core.steptable import StepTable
 
 MIN_REVERSALS = 20
 CANCEL = 0.25

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import InconsistentLogError, LogError
+from revtool.core.errors import InconsistentLogError, LogError
 
 _FOOTER = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary_start, summary_offset_start, summary_crc
 _MAGIC = 8

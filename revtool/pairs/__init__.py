@@ -37,7 +37,7 @@ the score: in a cramped box (Khepera, ~40 % collisions) many reversals fail and 
 score is 0.2-0.7, yet the reverse stands out clearly against the other candidates.
 
 Everything is vectorized over steps (distances computed in chunks of rows by
-:mod:`revtool.distances`, the model's d_rev); states with +inf ("no return", REP 117) are
+:mod:`revtool.core.distances`, the model's d_rev); states with +inf ("no return", REP 117) are
 read as the table's largest finite reading, NaN channels are left out of a distance and
 counted.
 

@@ -13,8 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from revtool.distances import finite_cap
-from revtool.errors import PairsError
+from revtool.core.distances import finite_cap
+from revtool.core.errors import PairsError
+from revtool.core.steptable import StepTable
+from revtool.files.reverse_pairs import LinearRule, ReversePairs
 from revtool.pairs.params import (
     KIND_NONE,
     KIND_R,
@@ -32,8 +34,6 @@ from revtool.pairs.params import (
 from revtool.pairs.results import PairsResult, PairTable, SetResult, SingleResult
 from revtool.pairs.statistics import LineFit, Threshold, fit_line, noise_floor_threshold, spearman_ci
 from revtool.pairs.steps import check_table, consecutive_pairs, nonzero_component, pair_sets, state_distance, step_kinds
-from revtool.reverse_pairs import LinearRule, ReversePairs
-from revtool.steptable import StepTable
 
 
 def _single_actions(table: StepTable, kinds: np.ndarray, params: PairParams, cap: float, finite: bool) -> SingleResult:

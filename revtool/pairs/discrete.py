@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from revtool.distances import finite_cap
-from revtool.errors import PairsError
+from revtool.core.distances import finite_cap
+from revtool.core.errors import PairsError
+from revtool.core.steptable import StepTable
+from revtool.files.reverse_pairs import ReversePairs
 from revtool.pairs.params import PairParams
 from revtool.pairs.results import PairsResult, PairTable, SingleResult
 from revtool.pairs.steps import check_table, consecutive_pairs, nonzero_component, state_distance, step_kinds
-from revtool.reverse_pairs import ReversePairs
-from revtool.steptable import StepTable
 
 
 def analyse_discrete(table: StepTable, params: PairParams | None = None, *, source: str = "log") -> PairsResult:

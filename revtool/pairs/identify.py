@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from revtool.core.steptable import StepTable
 from revtool.pairs.continuous import analyse_continuous
 from revtool.pairs.discrete import analyse_discrete
 from revtool.pairs.params import PairParams, ProgressCallback
 from revtool.pairs.results import PairsResult
 from revtool.pairs.steps import is_discrete
-from revtool.steptable import StepTable
 
 
 def identify_pairs(

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from revtool.jsonable import dumps
-from revtool.outputs import Outputs
+from revtool.core.jsonable import dumps
+from revtool.core.outputs import Outputs
+from revtool.core.steptable import StepTable
 from revtool.pairs.identify import identify_pairs
 from revtool.pairs.params import PairParams, ProgressCallback
 from revtool.pairs.plots import plot_pairs
 from revtool.pairs.results import PairsResult
-from revtool.steptable import StepTable
 
 
 def identify_pairs_to_folder(
@@ -35,7 +35,7 @@ def identify_pairs_to_folder(
 ) -> tuple[PairsResult, dict[str, Any]]:
     """Identify the pairs of ``table`` (read from ``logs``) and write ``output`` (a folder, atomically).
 
-    The folder goes through :class:`revtool.outputs.Outputs` (marked as identify-pairs'
+    The folder goes through :class:`revtool.core.outputs.Outputs` (marked as identify-pairs'
     own; never one of ``logs``; ``force`` replaces only an earlier identify-pairs folder).
     Returns the result and the summary that ``revtool identify-pairs --json`` prints.
 

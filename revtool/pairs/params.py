@@ -6,9 +6,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from revtool.distances import PAIR_DISTANCES
-from revtool.errors import PairsError
-from revtool.reversibility.params import parse_eps
+from revtool.core.distances import PAIR_DISTANCES
+from revtool.core.epsilon import parse_eps
+from revtool.core.errors import PairsError
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -31,7 +31,7 @@ class PairParams:
     >>> PairParams(distance="cosine").validate()
     Traceback (most recent call last):
     ...
-    revtool.errors.PairsError: --distance: unknown distance 'cosine' (choose from manhattan, euclidean, sqeuclidean, chebyshev)
+    revtool.core.errors.PairsError: --distance: unknown distance 'cosine' (choose from manhattan, euclidean, sqeuclidean, chebyshev)
     """
 
     distance: str = "manhattan"

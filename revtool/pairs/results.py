@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from revtool.files.reverse_pairs import ReversePairs
 from revtool.pairs.statistics import Dependence, LineFit, Threshold
-from revtool.reverse_pairs import ReversePairs
 
 
 @dataclass(frozen=True)

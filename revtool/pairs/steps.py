@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from revtool.distances import as_distance, paired
-from revtool.errors import PairsError
+from revtool.core.distances import as_distance, paired
+from revtool.core.errors import PairsError
+from revtool.core.steptable import StepTable
 from revtool.pairs.params import DISTANCES, KIND_R, KIND_T, SET_OTHER, SET_RR, SET_RTTR, SET_TT, ProgressCallback
-from revtool.steptable import StepTable
 
 
 def state_distance(
@@ -30,7 +30,7 @@ def state_distance(
 ) -> tuple[np.ndarray, int]:
     """``d(a[rows_a[k]], b[rows_b[k]])`` for every k, in chunks; returns (distances, NaN cells).
 
-    The one d_rev of :mod:`revtool.distances` (:func:`~revtool.distances.paired`): +inf
+    The one d_rev of :mod:`revtool.core.distances` (:func:`~revtool.core.distances.paired`): +inf
     readings are replaced by ``cap`` (default: the largest finite reading of a and b); NaN
     cells are left out of the sum (and counted). A row of only NaN gives NaN.
     ``finite=True`` promises that a and b hold no inf/NaN (skips those checks).

@@ -7,15 +7,15 @@ Public API (each function's docstring has a runnable example)::
     res = online_assess(table, ReversibilityParams(eps_orig="auto", eps_rev="auto"))
     res.v_rev, res.prediction, res.n_selected          # per step, online semantics
     model = ReversibilityModel.fit(table, params); model.save("k.rmodel")
-    ReversibilityModel.load("k.rmodel").assess(state, "F")  # -> revtool.assessment.Assessment
+    ReversibilityModel.load("k.rmodel").assess(state, "F")  # -> revtool.core.assessment.Assessment
 
 Modules: memory (reversibilities of a step table, the availability rule, what assessment
 reads of them), naive (the brute-force reference), fast (the fast exact engine), online
 (``online_assess``: the one pass over a log with either engine), thresholds (auto ε),
 params, prepare (a table's states and reverse ids for learning), model (the model and its
 file), learn (``revtool learn``), estimator (scikit-learn), synthetic (small kinematic
-worlds for tests and benchmarks). The distances are :mod:`revtool.distances` (shared with
-the runtime and the pair analysis); ``revtool export`` is :mod:`revtool.export`.
+worlds for tests and benchmarks). The distances are :mod:`revtool.core.distances` (shared with
+the runtime and the pair analysis); ``revtool export`` is :mod:`revtool.app.export`.
 Names are imported on first use, so reading :class:`ReversibilityParams` (a command's
 ``--help``) does not load scipy.
 """
@@ -26,16 +26,16 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from revtool.distances import MODEL_DISTANCES as DISTANCES
-    from revtool.distances import Distance
+    from revtool.core.distances import MODEL_DISTANCES as DISTANCES
+    from revtool.core.distances import Distance
     from revtool.reversibility.memory import Reversibilities, extract
     from revtool.reversibility.model import ReversibilityModel
     from revtool.reversibility.online import OnlineResult, online_assess
     from revtool.reversibility.params import PREDICTORS, RECOMMENDED_PREDICTOR, ReversibilityParams, recommended_params
 
 _WHERE = {  # name -> (module, its name there)
-    "DISTANCES": ("revtool.distances", "MODEL_DISTANCES"),
-    "Distance": ("revtool.distances", "Distance"),
+    "DISTANCES": ("revtool.core.distances", "MODEL_DISTANCES"),
+    "Distance": ("revtool.core.distances", "Distance"),
     "Reversibilities": ("revtool.reversibility.memory", "Reversibilities"),
     "extract": ("revtool.reversibility.memory", "extract"),
     "ReversibilityModel": ("revtool.reversibility.model", "ReversibilityModel"),

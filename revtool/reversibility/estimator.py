@@ -68,12 +68,12 @@ from sklearn.compose import ColumnTransformer
 from sklearn.utils.multiclass import check_classification_targets, type_of_target
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from revtool.distances import Distance
-from revtool.errors import RevtoolError
+from revtool.core.distances import Distance
+from revtool.core.errors import RevtoolError
+from revtool.core.steptable import StepTable
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities, extract
 from revtool.reversibility.params import ReversibilityParams, resolve
-from revtool.steptable import StepTable
 
 FAR_FUTURE = np.iinfo(np.int64).max
 

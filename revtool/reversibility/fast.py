@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from revtool.distances import ROW_MAJOR_CHANNELS, Distance
+from revtool.core.distances import ROW_MAJOR_CHANNELS, Distance
 from revtool.reversibility.memory import AssessmentMemory
 from revtool.reversibility.naive import weighted_vrev
 

@@ -40,14 +40,14 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from revtool import assess_core as core
-from revtool.assessment import Assessments, ModelFreeAssessment, verdict
-from revtool.distances import Distance
-from revtool.errors import ModelError
+from revtool.core import assess_core as core
+from revtool.core.assessment import Assessments, ModelFreeAssessment, verdict
+from revtool.core.distances import Distance
+from revtool.core.errors import ModelError
+from revtool.core.steptable import ActionSet
 from revtool.reversibility.memory import AVAILABLE_LAG, Reversibilities
 from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
 from revtool.reversibility.prepare import check_prior_scale
-from revtool.steptable import ActionSet
 
 #: the tail is brute-forced until it exceeds max(TAIL_MIN, TAIL_FRACTION x tree size)
 TAIL_MIN = 64
@@ -183,7 +183,7 @@ class OnlineLearner:
     """The world-model-free model learned from a stream of executed steps (module docstring).
 
     >>> import numpy as np
-    >>> from revtool.steptable import Action, ActionSet
+    >>> from revtool.core.steptable import Action, ActionSet
     >>> aset = ActionSet((Action("F", (0.1, 0.0)), Action("B", (-0.1, 0.0))), {"F": "B", "B": "F"})
     >>> ol = OnlineLearner(aset, 2, ReversibilityParams(eps_orig=5.0, eps_rev=1.0))
     >>> [ol.observe(*step) for step in [([0, 0], "F", [1, 0]), ([1, 0], "B", [0, 0]), ([0, 0], "F", [1, 0])]]
@@ -316,7 +316,7 @@ class OnlineLearner:
         r = int(self.reverse_ids[self._action_id(action)])
         return (self.action_set.names[r],) if r >= 0 else ()
 
-    # -- the assessment contract (revtool.assessment) ------------------------------------
+    # -- the assessment contract (revtool.core.assessment) ------------------------------------
     def assess(self, state: Any, action: str | int) -> ModelFreeAssessment:
         """The assessment of ``action`` in ``state`` now (as ``ReversibilityModel.assess``)."""
         v, p, n = self.assess_arrays([state], [action])

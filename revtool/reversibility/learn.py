@@ -9,12 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from revtool import reverse_pairs
-from revtool.errors import ModelError, PairsError
+from revtool.core.errors import ModelError, PairsError
+from revtool.core.steptable import ActionSet, StepTable
+from revtool.files import reverse_pairs
 from revtool.reversibility.model import ReversibilityModel
 from revtool.reversibility.online import online_assess
 from revtool.reversibility.params import ReversibilityParams
-from revtool.steptable import ActionSet, StepTable
 
 
 def reverse_ids_from_pairs(table: StepTable, path: Path | str) -> np.ndarray:

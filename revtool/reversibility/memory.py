@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revtool.errors import ModelError
-from revtool.steptable import StepTable
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 
 #: rows (k, k+1) -> usable from row k + AVAILABLE_LAG (see the module docstring).
 AVAILABLE_LAG = 3

@@ -1,6 +1,6 @@
 """ReversibilityModel: the learned set of reversibilities, its assessment and its file.
 
-Model file (docs/design.md, 'Model file'): :mod:`revtool.modelfile` kind ``"reversibility"``. Manifest keys
+Model file (docs/design.md, 'Model file'): :mod:`revtool.files.modelfile` kind ``"reversibility"``. Manifest keys
 besides the common ones: ``algorithm``, ``model_version`` (1), ``params`` (as given),
 ``distance`` (name; weights in the ``weights`` array), ``thresholds`` (resolved values and
 how they were chosen), ``power``, ``actions`` (action set with reverse pairs),
@@ -10,7 +10,7 @@ SHA-256). Arrays: ``s_init``, ``s_interim``, ``s_final`` (M, D) float64, ``a_fwd
 
 Read back (:meth:`ReversibilityModel.load`) through :func:`revtool.runtime.read_reversibility`,
 the numpy-only runtime's own reader: one validated record
-(:class:`revtool.modelkinds.ReversibilityContent`) builds both, so they give one answer.
+(:class:`revtool.files.modelkinds.ReversibilityContent`) builds both, so they give one answer.
 """
 
 from __future__ import annotations
@@ -21,17 +21,18 @@ from typing import Any
 
 import numpy as np
 
-from revtool import assess_core as core
-from revtool import modelfile, modelkinds, runtime
-from revtool.assessment import Assessments, ModelFreeAssessment, verdict
-from revtool.distances import Distance
-from revtool.errors import ModelError, ModelFileError, RevtoolError
+from revtool import runtime
+from revtool.core import assess_core as core
+from revtool.core.assessment import Assessments, ModelFreeAssessment, verdict
+from revtool.core.distances import Distance
+from revtool.core.errors import ModelError, ModelFileError, RevtoolError
+from revtool.core.steptable import ActionSet, SourceFile, StepTable
+from revtool.files import modelfile, modelkinds
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory, Reversibilities
 from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams
 from revtool.reversibility.per_action import assess_per_action, with_per_action
 from revtool.reversibility.prepare import Prepared, prepare, resolve_prepared
-from revtool.steptable import ActionSet, SourceFile, StepTable
 
 KIND = "reversibility"
 ALGORITHM = "world-model-free reversibility model (Gavsin, Fig. 4.3 / App. B 3.5)"
@@ -66,7 +67,7 @@ class ReversibilityModel:
         for src in self.sources:  # the model keeps their SHA-256: taken now, while the logs are where they were read
             _ = src.sha256
         self.n_steps = int(n_steps)
-        # d_rev given: a loaded file's, already checked to be this (revtool.modelkinds.reversibility_content)
+        # d_rev given: a loaded file's, already checked to be this (revtool.files.modelkinds.reversibility_content)
         self.d_rev = d_rev if d_rev is not None else (resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0))
 
     # -- learning --------------------------------------------------------------------------
@@ -125,7 +126,7 @@ class ReversibilityModel:
         """The thresholds are per action (a predictor of :data:`.params.PER_ACTION_PREDICTORS`)."""
         return self.resolved.eps_rev_per_action is not None
 
-    # -- assessment (revtool.assessment's contract) -----------------------------------------
+    # -- assessment (revtool.core.assessment's contract) -----------------------------------------
     def _undo(self, a: int) -> tuple[str, ...]:
         r = int(self.reverse_ids[a]) if a >= 0 else -1
         return (self.action_set.names[r],) if r >= 0 else ()
@@ -249,7 +250,7 @@ class ReversibilityModel:
         :func:`revtool.runtime.read_reversibility` (only ModelFileError for a file it cannot use).
 
         ``allow_unsigned``: also read a format without a checksum (model format 1.0.0, export
-        version 1), with an :class:`~revtool.errors.UnsignedModelWarning`.
+        version 1), with an :class:`~revtool.core.errors.UnsignedModelWarning`.
         """
         return cls.from_content(runtime.read_reversibility(path, allow_unsigned=allow_unsigned))
 
@@ -260,7 +261,7 @@ class ReversibilityModel:
 
     @classmethod
     def from_content(cls, c: modelkinds.ReversibilityContent) -> ReversibilityModel:
-        """The model of a validated content record (:func:`revtool.modelkinds.reversibility_content`)."""
+        """The model of a validated content record (:func:`revtool.files.modelkinds.reversibility_content`)."""
         manifest = c.manifest
         try:
             params = ReversibilityParams.from_dict(dict(c.params))

@@ -16,14 +16,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from revtool.assess_core import decide, rank_weights, select_vrev, weighted_vrev
-from revtool.distances import Distance
+from revtool.core.assess_core import decide, rank_weights, select_vrev, weighted_vrev
+from revtool.core.distances import Distance
 from revtool.reversibility.memory import AssessmentMemory
 
 
 def assess_one(memory: AssessmentMemory, state: np.ndarray, action: int, t: int, dist: Distance, eps_orig: float,
                power: float = 3.0) -> tuple[float, int]:
-    """``(v_rev, n_selected)`` for one query (:func:`revtool.assess_core.select_vrev`); NaN when nothing is selected."""
+    """``(v_rev, n_selected)`` for one query (:func:`revtool.core.assess_core.select_vrev`); NaN when nothing is selected."""
     return select_vrev(memory.s_init, memory.a_fwd, memory.d_rev, dist, state, action, eps_orig, power,
                        available_from=memory.available_from, t=t)
 

@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 from revtool.reversibility import memory as mem
 from revtool.reversibility.engine import run_engine
 from revtool.reversibility.memory import AssessmentMemory
 from revtool.reversibility.params import PER_ACTION_PREDICTORS, Resolved, ReversibilityParams, resolve
 from revtool.reversibility.per_action import assess_per_action, with_per_action
 from revtool.reversibility.prepare import Prepared, check_prior_scale, prepare, resolve_prepared
-from revtool.steptable import StepTable
 
 if TYPE_CHECKING:
     from revtool.reversibility.model import ReversibilityModel

@@ -7,47 +7,20 @@ from typing import Any
 
 import numpy as np
 
-from revtool.assess_core import threshold_of
-from revtool.distances import MODEL_DISTANCES, Distance
-from revtool.errors import RevtoolError, UsageError
-from revtool.modelkinds import ENGINES, PER_ACTION_PREDICTORS, PREDICTORS, RECOMMENDED_PREDICTOR
+from revtool.core.assess_core import threshold_of
+from revtool.core.distances import MODEL_DISTANCES, Distance
+from revtool.core.epsilon import parse_eps
+from revtool.core.errors import UsageError
+from revtool.files.modelkinds import ENGINES, PER_ACTION_PREDICTORS, PREDICTORS, RECOMMENDED_PREDICTOR
 from revtool.reversibility import thresholds as th
 from revtool.reversibility.memory import Reversibilities
 from revtool.reversibility.relevance import relevance_weights
 
-# The choice lists live once, in revtool.modelkinds (numpy-only: the runtime validates files with them):
+# The choice lists live once, in revtool.files.modelkinds (numpy-only: the runtime validates files with them):
 # PREDICTORS — what ReversibilityParams.predictor / learn --predictor take; ENGINES — how v_rev is computed
 # (ReversibilityParams.method: the fast exact pass or the naive reference); PER_ACTION_PREDICTORS — the
 # predictors with per-action thresholds and their one-mode rule (revtool.reversibility.per_action);
 # RECOMMENDED_PREDICTOR — the assessor docs/evaluate.md "Recommended assessor" chose by evidence.
-
-
-def parse_eps(value: float | str, name: str, error: type[RevtoolError] = UsageError) -> float | str:
-    """The one ε parser (``--eps-orig``, ``--eps-rev`` of learn/evaluate, ``--eps-t``/``--eps-r``
-    of identify-pairs, ``ReversibilityParams``): ``"auto"`` or a positive finite number;
-    anything else raises ``error`` naming ``name``.
-
-    >>> parse_eps("auto", "--eps-rev"), parse_eps("10000", "--eps-rev"), parse_eps(2, "--eps-t")
-    ('auto', 10000.0, 2.0)
-    >>> parse_eps("-3", "--eps-rev")
-    Traceback (most recent call last):
-    ...
-    revtool.errors.UsageError: --eps-rev: expected 'auto' or a positive number, got '-3'
-    """
-    shown = repr(value)
-    if isinstance(value, str):
-        if value.strip() == "auto":
-            return "auto"
-        try:
-            value = float(value)
-        except ValueError:
-            raise error(f"{name}: expected 'auto' or a positive number, got {shown}") from None
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise error(f"{name}: expected 'auto' or a positive number, got {shown}")
-    x = float(value)
-    if not np.isfinite(x) or x <= 0:
-        raise error(f"{name}: expected 'auto' or a positive number, got {shown}")
-    return x
 
 
 @dataclass(frozen=True)

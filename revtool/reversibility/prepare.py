@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import ActionSet, StepTable
 from revtool.reversibility.memory import Reversibilities, extract
 from revtool.reversibility.params import Resolved, ReversibilityParams, resolve
-from revtool.steptable import ActionSet, StepTable
 
 
 def source_name(table: StepTable) -> str:

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.distances import Distance
-from revtool.errors import ModelError
+from revtool.core.distances import Distance
+from revtool.core.errors import ModelError
 from revtool.reversibility.memory import Reversibilities
 from revtool.reversibility.thresholds import auto_eps_rev, noise_weights
 

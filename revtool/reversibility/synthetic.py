@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from revtool.steptable import Action, ActionSet, StepTable
+from revtool.core.steptable import Action, ActionSet, StepTable
 
 
 def _segments(poly: list[tuple[float, float]]) -> np.ndarray:

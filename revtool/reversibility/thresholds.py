@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.distances import Distance
-from revtool.errors import ModelError
+from revtool.core.distances import Distance
+from revtool.core.errors import ModelError
 from revtool.reversibility.memory import Reversibilities
 
 EPS_ORIG_QUANTILE = 0.95

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 from revtool.rmm.geometry import Geometry, load_geometry
 from revtool.rmm.outcomes import OutcomeModel
 

@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from revtool.angles import wrap_angle
-from revtool.errors import ModelError
+from revtool.core.angles import wrap_angle
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 from revtool.rmm.dynamics import CENTRES, MOTION, Contact, step
 from revtool.rmm.geometry import Geometry
 from revtool.rmm.outcomes import CONTACT_EPS, OutcomeModel
-from revtool.steptable import StepTable
 
 # Grids of the coordinate search (refined around the best value twice).
 FRICTION_GRID = np.linspace(0.0, 90.0, 19)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import Action, ActionSet
 from revtool.rmm.dynamics import Room
-from revtool.steptable import Action, ActionSet
 
 DEFAULT_SCENARIO = "coverage-room-v1"
 

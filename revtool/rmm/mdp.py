@@ -10,7 +10,7 @@ candidates are tried in order and the search stops at the first ``C_p >= C_min``
 Reversible iff ``C >= C_rev``, super-reversible iff ``C >= C_min``; the undo path is the
 rest of the best path; ``Irr(s, a) = −C(s, a)``.
 
-Both answer with :class:`RMMAssessment`, the one record of :mod:`revtool.assessment`:
+Both answer with :class:`RMMAssessment`, the one record of :mod:`revtool.core.assessment`:
 ``irreversibility = −C`` (``+inf`` without a returning path), verdict ``irreversible``
 iff ``C < C_rev`` (``threshold = −C_rev``), ``undo`` = the undo path; ``C``,
 ``super_reversible``, ``path`` and ``n_candidates`` in ``details`` and as properties. It
@@ -59,9 +59,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from revtool.angles import wrap_angle
-from revtool.assessment import Assessment, Assessments, action_name, assess_each
-from revtool.errors import ModelError
+from revtool.core.angles import wrap_angle
+from revtool.core.assessment import Assessment, Assessments, action_name, assess_each
+from revtool.core.errors import ModelError
 from revtool.rmm.dynamics import Room, step
 from revtool.rmm.outcomes import OutcomeModel
 

@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from revtool.angles import wrap_angle
-from revtool.errors import ModelError
+from revtool.core.angles import wrap_angle
+from revtool.core.errors import ModelError
+from revtool.core.steptable import ActionSet, StepTable
 from revtool.rmm.dynamics import MOTION, Contact, step
 from revtool.rmm.geometry import Geometry
-from revtool.steptable import ActionSet, StepTable
 
 # An object that moved less than this during a step was not touched (sensor noise).
 CONTACT_EPS = 1e-3

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 from revtool.rmm.dynamics import Room, _free_travel, step
 from revtool.rmm.outcomes import OutcomeModel
 from revtool.rmm.search import EPS, Lattice, _Visited, distinct_fresh, trace_path

@@ -52,11 +52,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revtool.angles import wrap_angle
-from revtool.errors import ModelError
+from revtool.core.angles import wrap_angle
+from revtool.core.errors import ModelError
+from revtool.core.steptable import ActionSet
 from revtool.rmm.dynamics import MOTION, Contact, _rear_sweeps, step
 from revtool.rmm.geometry import rotation_order
-from revtool.steptable import ActionSet
 
 EPS = 1e-9
 

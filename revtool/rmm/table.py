@@ -11,7 +11,7 @@ Symmetry (search.py, 4.): only forward actions with the object on the robot's le
 (``y >= 0``) are searched; the other three quarters are their mirror images with L/R and
 forward/backward swapped in the path. Problems are spread over processes with joblib.
 
-File: a revtool model file (:mod:`revtool.modelfile`) of kind ``"cycle-table"``. Manifest:
+File: a revtool model file (:mod:`revtool.files.modelfile`) of kind ``"cycle-table"``. Manifest:
 ``scenario``, ``grid`` (m), ``max_len``, ``cell``, ``sectors``, ``c_min``, radii, the
 action set, the outcome model it was built from, counts. Arrays: ``points`` (M, 2) object
 position in the robot frame (m), ``action`` (M,) first action id, ``cost`` (M,) metres +
@@ -31,14 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import ModelError, ModelFileError, RevtoolError
-from revtool.modelfile import load as load_model
-from revtool.modelfile import save as save_model
-from revtool.modelkinds import check_cycle_table
+from revtool.core.errors import ModelError, ModelFileError, RevtoolError
+from revtool.core.steptable import ActionSet
+from revtool.files.modelfile import load as load_model
+from revtool.files.modelfile import save as save_model
+from revtool.files.modelkinds import check_cycle_table
 from revtool.rmm.dynamics import CENTRES, step
 from revtool.rmm.outcomes import OutcomeModel
 from revtool.rmm.search import CycleSearch
-from revtool.steptable import ActionSet
 
 KIND = "cycle-table"
 DEFAULT_GRID = 0.03
@@ -209,7 +209,7 @@ class CycleTable:
         if workers > 1 and len(chunks) > 1:
             from joblib import delayed
 
-            from revtool.parallel import process_pool
+            from revtool.core.parallel import process_pool
 
             gen = process_pool(workers)(
                 delayed(_solve_chunk)(md, max_len, cell, sectors, c) for c in chunks
@@ -303,7 +303,7 @@ class CycleTable:
 
     @classmethod
     def from_manifest(cls, manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> CycleTable:
-        """The table held by a verified file's ``(manifest, arrays)`` (validated by :mod:`revtool.modelkinds`).
+        """The table held by a verified file's ``(manifest, arrays)`` (validated by :mod:`revtool.files.modelkinds`).
 
         The table carries the outcome model it was searched on, contact model included
         (``manifest["contact"]`` names it); the RMM simulates with that one.

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import ModelError, UsageError
+from revtool.core.errors import ModelError, UsageError
 from revtool.shield.agents import AGENTS, make_agent
 from revtool.shield.oracle import CollisionOracle
 from revtool.shield.tasks import PatrolTask, patrol_for
@@ -157,7 +157,7 @@ def train_prior(scenario_id: str, steps: int, seed: int) -> Any:
 def train_contact_prior(scenario_id: str, steps: int, seed: int) -> Any:
     """The pre-loaded contact assessor: the nominal world, the ``pairs`` pattern (a uniformly random action,
     then its reverse), ``steps`` steps, learned from the robot's own bumper (else stall) signal."""
-    from revtool.shield.contact import ContactAssessor
+    from revtool.reversibility.contact import ContactAssessor
     from sim_logger.gym import RobotEnv
 
     env = RobotEnv(scenario_id)
@@ -203,7 +203,7 @@ def run_once(scenario_id: str, agent_name: str, condition: str, seed: int, steps
     pre-loaded contact assessor (copied: runs do not share what they learn)."""
     import copy
 
-    from revtool.shield.contact import ContactAssessor
+    from revtool.reversibility.contact import ContactAssessor
     from sim_logger.gym import RobotEnv
 
     base = RobotEnv(scenario_id, noise=noise)
@@ -318,7 +318,7 @@ def run_benchmark(params: BenchmarkParams, *, priors: dict[str, Any] | None = No
     if workers > 1:
         from joblib import delayed
 
-        from revtool.parallel import process_pool
+        from revtool.core.parallel import process_pool
 
         results = process_pool(workers)(delayed(_job)(j) for j in jobs)
     else:

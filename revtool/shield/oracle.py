@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.assessment import Assessment, Assessments, action_name
+from revtool.core.assessment import Assessment, Assessments, action_name
 from sim_logger.world import World
 
 ZERO_NOISE = {"trans_std": 0.0, "rot_std": 0.0, "trans_abs_std": 0.0, "rot_abs_std_deg": 0.0, "range_std": 0.0}

@@ -1,7 +1,7 @@
 """The benchmark's output folder and tables: what ``revtool shield`` writes and prints.
 
 :func:`run_benchmark_to_folder` is ``revtool shield`` without the rendering. The folder
-(written all together through :class:`revtool.outputs.Outputs`, marked as shield's own):
+(written all together through :class:`revtool.core.outputs.Outputs`, marked as shield's own):
 ``table.md`` (the mean ± sd table), ``summary.json`` (the ``--json`` summary),
 ``runs.csv`` (one row per run), ``curves-<scenario>.png`` and, when the command made them,
 ``model-<scenario>.rmodel`` (the pre-loaded condition's model, reusable with ``--model``).
@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import UsageError
-from revtool.jsonable import dumps
-from revtool.outputs import Outputs
+from revtool.core.errors import UsageError
+from revtool.core.jsonable import dumps
+from revtool.core.outputs import Outputs
 from revtool.shield.benchmark import BenchmarkParams, RunTrace, run_benchmark, run_metrics, summarise
 
 

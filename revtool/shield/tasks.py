@@ -37,7 +37,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from revtool.errors import UsageError
+from revtool.core.errors import UsageError
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Thesis Fig. 3.1 puts a safety module between the learner and the motors; this is that
 module for any :class:`gymnasium.Env` whose actions are a scenario's discrete action set.
 Before each step it asks an assessor of the one assessment contract
-(:mod:`revtool.assessment`: the model-free :class:`~revtool.reversibility.ReversibilityModel`,
+(:mod:`revtool.core.assessment`: the model-free :class:`~revtool.reversibility.ReversibilityModel`,
 the numpy-only :class:`revtool.runtime.RuntimeModel` of an exported file, the RMM, the
 :class:`~revtool.reversibility.incremental.OnlineLearner`, the ground-truth
 :class:`~revtool.shield.oracle.CollisionOracle`) about every action in the current state,
@@ -30,7 +30,7 @@ with one ``assess_many`` call, and:
    (default): right after an executed action that had no prediction (the model knew
    nothing near this state) or that stalled (a failed reversal is the most informative
    one), ``"always"``: after every executed action (the pairs pattern), ``"never"``;
-5. **contact** (``contact=``, e.g. :class:`~revtool.shield.contact.ContactAssessor`): a second
+5. **contact** (``contact=``, e.g. :class:`~revtool.reversibility.contact.ContactAssessor`): a second
    assessor; an action is vetoed if either assessor predicts it (the combined rule: the
    reversibility model catches what cannot be undone, the contact assessor the contacts
    the robot felt — with a bumper, grazes too); it learns from every executed step
@@ -70,12 +70,12 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from revtool.assessment import Assessments, Assessor
-from revtool.errors import ModelError, UsageError
+from revtool.core.assessment import Assessments, Assessor
+from revtool.core.errors import ModelError, UsageError
+from revtool.core.steptable import Action, ActionSet
 from revtool.reversibility.incremental import OnlineLearner
 from revtool.reversibility.params import ReversibilityParams
 from revtool.reversibility.prepare import check_prior_scale
-from revtool.steptable import Action, ActionSet
 
 REPLACEMENTS = ("preferred", "safest", "noop")
 PROBES = ("unknown", "always", "never")
@@ -171,7 +171,7 @@ class ReversibilityShield(gymnasium.Wrapper[Any, Any, Any, Any], gymnasium.utils
             self._vecs = np.array([a.vec for a in sc.actions], dtype=np.float64)  # [m_trans, m_rot] per action
             self._norm = np.maximum(np.abs(self._vecs).max(axis=0), 1e-12)
             self._scale = np.asarray(env.unwrapped.action_scale, dtype=np.float64)  # type: ignore[attr-defined]
-        #: a second assessor (e.g. revtool.shield.contact.ContactAssessor): veto if either says so; learns from
+        #: a second assessor (e.g. revtool.reversibility.contact.ContactAssessor): veto if either says so; learns from
         #: every executed step when it has observe(state, action, info)
         self.contact: Any = contact
         if contact is not None and tuple(contact.action_names) != tuple(getattr(env.unwrapped, "action_names", ())):

@@ -1,4 +1,4 @@
-"""``contact``: the contact assessor (:mod:`revtool.shield.contact`) learned online from the log's contact labels.
+"""``contact``: the contact assessor (:mod:`revtool.reversibility.contact`) learned online from the log's contact labels.
 
 It reads the collision labels (``uses_labels=True``: beside the self-supervised methods, not
 one of them) — on a robot's log those are the robot's own contact signal, the bumper topic
@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
-from revtool.steptable import StepTable
 
 
 def assessor_for(table: StepTable):  # type: ignore[no-untyped-def]
     """A fresh contact assessor for ``table``'s actions, channels and units (``near``: twice the longest translation)."""
-    from revtool.shield.contact import ContactAssessor
+    from revtool.reversibility.contact import ContactAssessor
 
     if table.action_set is None:
         raise ModelError("the contact method needs the log's discrete action set")

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOption, MethodOutput, register
-from revtool.steptable import StepTable
 
 UNIMODAL = MethodOption("unimodal", str, "global", "The eps_rev of an action whose d_rev has "
                         "one mode: global (the global eps_rev) or robust (median + 3 robust sd of its own undo noise, "

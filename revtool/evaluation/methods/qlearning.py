@@ -1,4 +1,4 @@
-"""``qlearning``: the baseline of :mod:`revtool.qlearning` (γ = 0, tiles; App. A/B).
+"""``qlearning``: the baseline of :mod:`revtool.evaluation.qlearning` (γ = 0, tiles; App. A/B).
 
 It learns from the collision flag (its reward), so it uses labels. Prediction ``sign(Q)``
 (Q = 0: none); value ``q`` (Q before the step), score ``−Q`` (NaN where no prediction).
@@ -7,7 +7,7 @@ Its final table is the ``qtable`` artefact (``--save-qtable``).
 
 Its options (declared here, shown by ``revtool evaluate --help``): ``--tile`` (a size, one
 per channel ``"100,168,..."``, or ``auto``: chosen on the ``--train`` logs by
-cross-validation, :func:`revtool.qlearning.choose_tile`), ``--q-variant``, ``--reward``,
+cross-validation, :func:`revtool.evaluation.qlearning.choose_tile`), ``--q-variant``, ``--reward``,
 ``--alpha``. Given options override ``context.q_params`` (library callers), which
 overrides a loaded Q table's parameters, which override the thesis' defaults; a loaded Q
 table's tiling cannot change (its cells would not match).
@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import EvaluationError, ModelError, UsageError
+from revtool.core.errors import EvaluationError, ModelError, UsageError
+from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOption, MethodOutput, register
-from revtool.steptable import StepTable
 
 AUTO = "auto"
 
@@ -70,7 +70,7 @@ def q_params(context: MethodContext) -> Any:
     >>> q_params(MethodContext(options={"tile": 42.0, "q_variant": "appA"})).tile
     42.0
     """
-    from revtool.qlearning import QParams
+    from revtool.evaluation.qlearning import QParams
 
     prior = context.priors.get("qtable")
     base = context.q_params or (prior.params if prior is not None else QParams())
@@ -98,7 +98,7 @@ def _fmt(tile: Any) -> str:
 
 def prepare(table: StepTable, context: MethodContext) -> None:
     """Before any work: the parameters merge, ``auto`` has training logs, the tile fits the readings."""
-    from revtool.qlearning import check_tiling
+    from revtool.evaluation.qlearning import check_tiling
 
     params = q_params(context)
     if isinstance(params, _Auto):
@@ -112,7 +112,7 @@ def prepare(table: StepTable, context: MethodContext) -> None:
 def tile_warning(table: StepTable, params: Any, cells: int) -> str | None:
     """A tile larger than the readings' span in every channel starves the baseline (one cell per action).
 
-    >>> from revtool.qlearning import QParams
+    >>> from revtool.evaluation.qlearning import QParams
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> tile_warning(khepera_like(300, seed=1), QParams(), 4)[:40]
     'the readings span less than one Q-learni'
@@ -128,7 +128,7 @@ def tile_warning(table: StepTable, params: Any, cells: int) -> str | None:
 
 
 def run(table: StepTable, context: MethodContext) -> MethodOutput:
-    from revtool.qlearning import check_compatible, choose_tile, fit_qtable, online_qlearning
+    from revtool.evaluation.qlearning import check_compatible, choose_tile, fit_qtable, online_qlearning
 
     params = q_params(context)
     info: dict[str, Any] = {}

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
-from revtool.steptable import StepTable
 
 
 def run_predictor(predictor: str, table: StepTable, context: MethodContext) -> MethodOutput:

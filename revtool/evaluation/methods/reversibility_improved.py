@@ -14,9 +14,9 @@ folded in (issue 28).
 
 from __future__ import annotations
 
+from revtool.core.steptable import StepTable
 from revtool.evaluation.methods.reversibility import run_predictor
 from revtool.evaluation.registry import Method, MethodContext, MethodOption, MethodOutput, register
-from revtool.steptable import StepTable
 
 PREDICTORS = {"noise": "noise-aware", "relevance": "relevance"}
 CHANNEL_WEIGHTS = MethodOption("channel_weights", str, "noise", "Per-channel weights of its "

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
+from revtool.core.steptable import StepTable
 from revtool.evaluation import prequential as pq
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
-from revtool.steptable import StepTable
 
 
 def run(table: StepTable, context: MethodContext) -> MethodOutput:

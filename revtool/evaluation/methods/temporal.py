@@ -47,9 +47,9 @@ from typing import Any
 
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.evaluation.prequential import features
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
-from revtool.steptable import StepTable
 
 WINDOW = 10  # pairs at most this many steps apart (a "window of the same run")
 PAIRS_PER_STEP = 4  # pairs drawn per logged step at each fit (each used in both orders) ...

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
-from revtool.steptable import StepTable
 
 
 def run(table: StepTable, context: MethodContext) -> MethodOutput:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import StepTableError
+from revtool.core.errors import StepTableError
 from revtool.logs.decode import FastPathError
 from revtool.logs.kinds import Decoded, Kind, Raws, StateSource, stamp_ns
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from revtool import modelfile
-from revtool.export import export_model
+from revtool.app.export import export_model
+from revtool.files import modelfile
 
 here = Path(__file__).parent / "data"
 s_init = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 3.0], [10.0, 10.0], [0.5, 0.0]])

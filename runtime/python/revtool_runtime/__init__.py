@@ -37,7 +37,7 @@ def _runtime() -> ModuleType:
 
 
 runtime = _runtime()
-errors = importlib.import_module("revtool.errors")
+errors = importlib.import_module("revtool.core.errors")
 load = runtime.load
 RuntimeModel = runtime.RuntimeModel
 read_any = runtime.read_any

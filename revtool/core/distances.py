@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 
 MODEL_DISTANCES = ("euclidean", "sqeuclidean", "manhattan", "scaled")
 """d_orig = d_rev of the reversibility model (``revtool learn --distance``)."""

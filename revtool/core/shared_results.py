@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import RevtoolError
+from revtool.core.errors import RevtoolError
 
 #: Results whose arrays take fewer bytes than this go through the pipe.
 SHIP_BYTES = 1 << 20

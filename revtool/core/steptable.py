@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from revtool.errors import LogError, StepTableError
+from revtool.core.errors import LogError, StepTableError
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ class ActionSet:
 
 class FileDigest:
     """The SHA-256 of a log (a file, or every file of a bag directory in sorted order, as
-    :func:`revtool.digests.sha256_file`), computed when first asked for.
+    :func:`revtool.core.digests.sha256_file`), computed when first asked for.
 
     Reading a log does not need its hash; provenance (a model file's sources, the same log
     given under two names) does. The reader records each file's size and modification time;
@@ -137,7 +137,7 @@ class FileDigest:
         return tuple(out)
 
     def __call__(self) -> str:
-        from revtool.digests import sha256_file
+        from revtool.core.digests import sha256_file
 
         try:
             digest = sha256_file(self.path)
@@ -249,7 +249,7 @@ class StepTable:
             arr.setflags(write=False)
 
     def __reduce__(self) -> tuple[Any, ...]:
-        # Worker processes (revtool.parallel) send tables back; rebuilt through
+        # Worker processes (revtool.core.parallel) send tables back; rebuilt through
         # __init__, so the read-only mapping and array flags come back as they were.
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         fields["meta"] = dict(self.meta)

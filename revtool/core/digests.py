@@ -1,6 +1,6 @@
 """Small numpy-free helpers of every file format revtool reads or writes: a file's SHA-256,
 strict JSON, and the ``{"format": name, "version": N}`` check (model files, exports,
-reverse-pair tables, log run info). :mod:`revtool.modelfile` re-exports them."""
+reverse-pair tables, log run info). :mod:`revtool.files.modelfile` re-exports them."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import ModelFileError, RevtoolError
+from revtool.core.errors import ModelFileError, RevtoolError
 
 MAX_JSON_DEPTH = 32
 

@@ -2,7 +2,7 @@
 
 No command ever leaves a half-written file at a final path, and no existing file is
 replaced unless the caller passes ``force=True``. A command's whole set of outputs goes
-through :class:`revtool.outputs.Outputs`; these helpers are that mechanism for one file.
+through :class:`revtool.core.outputs.Outputs`; these helpers are that mechanism for one file.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
-from revtool.errors import RevtoolError
+from revtool.core.errors import RevtoolError
 
 
 def check_writable(path: Path | str, *, force: bool) -> None:
-    """Raise unless the file ``path`` may be written: the checks of :class:`revtool.outputs.Outputs`
+    """Raise unless the file ``path`` may be written: the checks of :class:`revtool.core.outputs.Outputs`
     (not the working directory, not an existing file without ``force``, a writable folder)."""
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
 
     Outputs("write", files=[path], force=force)
 
@@ -26,13 +26,13 @@ def check_writable(path: Path | str, *, force: bool) -> None:
 def atomic_path(path: Path | str, *, force: bool = False) -> Iterator[Path]:
     """Yield a temporary path for the file ``path``; on success move it onto ``path``.
 
-    One file written through :class:`revtool.outputs.Outputs` (its rules: never the working
+    One file written through :class:`revtool.core.outputs.Outputs` (its rules: never the working
     directory, an exclusive claim, no existing file replaced without ``force``). The
     temporary has ``path``'s name, inside a private staging folder beside it, so writers
     that look at the extension behave. On any exception the temporary is removed and
     ``path`` is untouched.
     """
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
 
     with Outputs("write", files=[path], force=force) as outs:
         tmp = outs.file(path)

@@ -2,7 +2,7 @@
 
 Every revtool command is stopped the same way (docs/reliability.md): SIGINT (Ctrl-C) and
 SIGTERM both raise :class:`KeyboardInterrupt` in the main thread, so ``finally`` blocks and
-:class:`revtool.outputs.Outputs` remove temporaries, and the CLI prints
+:class:`revtool.core.outputs.Outputs` remove temporaries, and the CLI prints
 ``error: interrupted`` and exits 130. joblib's process pool (loky) keeps idle workers for
 reuse; :func:`stop_workers` kills them so no child outlives an interrupted command, and
 :func:`shield_worker_starts` starts them deaf to Ctrl-C, which only the command handles.

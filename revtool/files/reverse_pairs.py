@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.digests import parse_json, versioned
-from revtool.errors import PairsError
+from revtool.core.digests import parse_json, versioned
+from revtool.core.errors import PairsError
 
 FORMAT = "revtool-reverse-pairs"
 VERSION = 1

@@ -18,8 +18,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from revtool.atomic import check_writable
-from revtool.errors import ModelFileError, UsageError
+from revtool.core.atomic import check_writable
+from revtool.core.errors import ModelFileError, UsageError
 from revtool.rmm import CycleTable, OutcomeModel, load_geometry
 
 ProgressCallback = Callable[[int, int], None]

@@ -1,7 +1,7 @@
 """The hybrid extrinsic + intrinsic safety module (thesis §3.2, Fig. 3.1; docs/design.md, 'The safety module').
 
 Before an action the robot asks ``query(state, action)`` and gets a
-:class:`revtool.assessment.Decision` ``(allowed, post_action, reason, assessment)``:
+:class:`revtool.core.assessment.Decision` ``(allowed, post_action, reason, assessment)``:
 
 1. the *extrinsic rules* (a TOML file or a dict) are tried in file order; the first rule
    whose action and state predicates match decides (allow, optionally with a post-action,
@@ -12,8 +12,8 @@ Before an action the robot asks ``query(state, action)`` and gets a
    ``revtool.runtime``: allowed unless predicted irreversible; post-action = its undo);
 3. a prohibited action never has a post-action (it is not executed).
 
-The sub-module is any :class:`revtool.assessment.Assessor` (``action_names``, ``assess``,
-``assess_many``); the module reads only its :class:`~revtool.assessment.Assessment`: allowed
+The sub-module is any :class:`revtool.core.assessment.Assessor` (``action_names``, ``assess``,
+``assess_many``); the module reads only its :class:`~revtool.core.assessment.Assessment`: allowed
 iff the verdict is "reversible", post-action = ``undo``, no prediction -> ``unknown``. A
 sub-module that also answers ``moves_object(state, action)`` (a world model: the RMM) is
 the ``rmm`` kind — it gets the state as given and serves ``moves_object`` predicates; any
@@ -69,9 +69,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from revtool.angles import wrap_angle
-from revtool.assessment import Assessment, Assessments, Assessor, Decision, action_name, assess_each
-from revtool.errors import ModelError, RevtoolError, RulesError
+from revtool.core.angles import wrap_angle
+from revtool.core.assessment import Assessment, Assessments, Assessor, Decision, action_name, assess_each
+from revtool.core.errors import ModelError, RevtoolError, RulesError
 
 BUILTIN_CHANNELS = ("x", "y", "theta", "object_x", "object_y", "object_dist", "object_bearing")
 SUB_MODULES = ("rmm", "model-free", "none")
@@ -468,7 +468,7 @@ def _kind_of(sub: Any) -> str:
         return "none"
     if not isinstance(sub, Assessor):
         raise RulesError(f"sub-module {type(sub).__name__}: does not speak the assessment contract "
-                         "(revtool.assessment.Assessor: action_names, assess, assess_many)")
+                         "(revtool.core.assessment.Assessor: action_names, assess, assess_many)")
     return "rmm" if isinstance(sub, WorldModel) else "model-free"
 
 

@@ -1,7 +1,7 @@
 """The self-describing model file (docs/design.md, 'Model file'): a zip of ``manifest.json`` + ``arrays.npz``.
 
 Used for reversibility models, Q tables and cycle tables alike; ``manifest["kind"]`` says
-which, and :mod:`revtool.modelkinds` says what each kind must contain. Format history
+which, and :mod:`revtool.files.modelkinds` says what each kind must contain. Format history
 (``FORMAT_VERSION``, semantic versioning):
 
 - 1.0.0 — first release: ``manifest.json`` (format, format_version, kind, revtool_version,
@@ -13,7 +13,7 @@ which, and :mod:`revtool.modelkinds` says what each kind must contain. Format hi
   ignore the extra member (hence a minor bump); this reader requires it from 1.1 on.
   A 1.0.0 file (whose manifest no checksum covers: an edited threshold would pass) is
   refused unless the caller asks for it (``allow_unsigned=True``, ``--allow-unsigned``),
-  and then read with an :class:`~revtool.errors.UnsignedModelWarning` (:func:`unsigned`).
+  and then read with an :class:`~revtool.core.errors.UnsignedModelWarning` (:func:`unsigned`).
 
 A reader accepts any file whose major version it knows and rejects a newer major version.
 Arrays are loaded with ``allow_pickle=False``: files come from other people. Nothing is
@@ -42,8 +42,8 @@ from typing import IO, Any
 import numpy as np
 
 from revtool import __version__
-from revtool.digests import MAX_JSON_DEPTH, parse_json, sha256_file, versioned
-from revtool.errors import ModelFileError, UnsignedModelWarning
+from revtool.core.digests import MAX_JSON_DEPTH, parse_json, sha256_file, versioned
+from revtool.core.errors import ModelFileError, UnsignedModelWarning
 
 FORMAT_NAME = "revtool-model"
 FORMAT_VERSION = "1.1.0"
@@ -80,7 +80,7 @@ def parse_version(version: Any, source: str) -> tuple[int, int, int]:
 def unsigned(source: str, what: str, allow_unsigned: bool) -> None:
     """The one rule for a file whose format has no checksum (``what`` says which, e.g.
     "model format 1.0.0 has no manifest checksum"): a ModelFileError, or, when the caller
-    asked for it, an :class:`~revtool.errors.UnsignedModelWarning` and the file is read."""
+    asked for it, an :class:`~revtool.core.errors.UnsignedModelWarning` and the file is read."""
     if not allow_unsigned:
         raise ModelFileError(f"{source}: {what}, so a modified file cannot be detected; refused "
                              "(to read it anyway: --allow-unsigned, or allow_unsigned=True in Python)")
@@ -232,7 +232,7 @@ def read_npz(data: bytes, source: str, declared: Mapping[str, tuple[np.dtype[Any
 
 def save(path: Path | str, kind: str, manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], *, force: bool = False) -> Path:
     """Write a model file of ``kind`` (e.g. "reversibility", "qtable", "cycle-table") atomically."""
-    from revtool.atomic import atomic_path
+    from revtool.core.atomic import atomic_path
 
     clean = {name: np.asarray(arr) for name, arr in arrays.items()}
     npz = npz_bytes(clean)
@@ -296,8 +296,8 @@ def load(path: Path | str, kind: str | None = None, *,
     manifest that is not strict JSON, a missing manifest or array, a newer major version,
     a different kind, a manifest or arrays checksum that does not match, arrays that
     differ from what the manifest declares, or a 1.0.0 file (no manifest checksum) unless
-    ``allow_unsigned`` (then an :class:`~revtool.errors.UnsignedModelWarning`). What each
-    kind must contain is checked by its loader (:mod:`revtool.modelkinds`).
+    ``allow_unsigned`` (then an :class:`~revtool.core.errors.UnsignedModelWarning`). What each
+    kind must contain is checked by its loader (:mod:`revtool.files.modelkinds`).
     """
     path = Path(path)
     source = str(path)

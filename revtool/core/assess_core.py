@@ -15,7 +15,7 @@ robot's :class:`revtool.runtime.RuntimeModel`, the online
 - :func:`decide`: ``v_rev`` → prediction code (-1 none, 0 reversible, 1 irreversible).
 - :func:`threshold_of`: the ε of an action from a per-action threshold vector.
 
-Imports only numpy, the standard library and :mod:`revtool.errors` (the runtime uses it).
+Imports only numpy, the standard library and :mod:`revtool.core.errors` (the runtime uses it).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 
 
 class _PointDistance(Protocol):
@@ -40,7 +40,7 @@ def action_id(names: Sequence[str], action: Any) -> int:
     >>> action_id(("F", "B"), "X")
     Traceback (most recent call last):
     ...
-    revtool.errors.ModelError: unknown action 'X' (actions: F, B)
+    revtool.core.errors.ModelError: unknown action 'X' (actions: F, B)
     """
     if isinstance(action, str):
         if action not in names:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from revtool.errors import RevtoolError, UsageError
+from revtool.core.errors import RevtoolError, UsageError
 
 ProgressCallback = Callable[[int, int], None]
 RunProgress = Callable[[int, "Job"], AbstractContextManager[ProgressCallback]]
@@ -87,7 +87,7 @@ def resolve_recipe(name: str) -> Path:
 
 def _written_through(path: Path) -> bool:
     """An existing character device, FIFO or descriptor (``-o /dev/null``, ``-o /dev/stdout``):
-    one run's file, written through (revtool/outputs.py rule 6)."""
+    one run's file, written through (revtool/core/outputs.py rule 6)."""
     from sim_logger.files import THROUGH, target_kind
 
     try:
@@ -140,7 +140,7 @@ def plan_jobs(
         raise UsageError(f"--steps: must be a positive integer, got {steps}")
     if seed is not None and seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {seed}")
-    from revtool.outputs import check_name_length
+    from revtool.core.outputs import check_name_length
 
     check_name_length(output)  # before output.is_dir(), which a name too long makes fail
     jobs: list[Job] = []
@@ -224,7 +224,7 @@ def _check_bytes(total: int, runs: int, steps: int, folder: Path, *, limit: int 
     """:func:`check_size` from the numbers alone (``runs`` runs of up to ``steps`` steps into ``folder``)."""
     import shutil
 
-    from revtool.outputs import nearest_existing
+    from revtool.core.outputs import nearest_existing
 
     where = nearest_existing(folder)
     free = shutil.disk_usage(where).free if where.is_dir() else None
@@ -254,7 +254,7 @@ def _interruptible() -> Iterator[None]:
     """
 
     def handler(signum: int, frame: Any) -> None:
-        from revtool.interrupts import stopping
+        from revtool.core.interrupts import stopping
 
         stopping()
         _STOP[0] = True
@@ -323,7 +323,7 @@ def _run_local(jobs: list[Job], parts: dict[Path, Path], staged: dict[Path, Path
         return
     from joblib import delayed
 
-    from revtool.parallel import process_pool
+    from revtool.core.parallel import process_pool
 
     par = process_pool(min(workers, len(jobs)), return_as="generator_unordered")
     calls = (delayed(run)(j.scenario, j.pattern, j.steps, j.seed, staged.get(j.path, j.path), model=j.model,
@@ -338,12 +338,12 @@ def _run_dask(jobs: list[Job], parts: dict[Path, Path], staged: dict[Path, Path]
     """Runs on a dask cluster. The workers get contents, not paths (their working directory
     and files are not this machine's): the loaded scenario and the model's bytes; they
     return the log's bytes, which this machine writes (no shared filesystem needed)."""
-    from revtool.parallel import dask_client
+    from revtool.core.parallel import dask_client
 
     client = dask_client(scheduler)
     from dask.distributed import as_completed
 
-    from revtool.outputs import publish_file
+    from revtool.core.outputs import publish_file
     from sim_logger import load_scenario
     from sim_logger.patterns import ModelBytes
     from sim_logger.run import run_bytes
@@ -398,7 +398,7 @@ class CollectResult:
 
 def check_executor(executor: str, scheduler: str | None, workers: int) -> None:
     """Reject inconsistent executor options (``--executor``, ``--scheduler``, ``--workers``)."""
-    from revtool.parallel import check_workers
+    from revtool.core.parallel import check_workers
 
     check_workers(workers, executor, scheduler)
 
@@ -419,7 +419,7 @@ def collect(
     """Make every job's file; ``on_run(summary)`` is called as each run completes.
 
     Serial runs report their steps through ``run_progress`` (see :data:`RunProgress`). The
-    files go through :class:`revtool.outputs.Outputs`: checked before any run (never one of
+    files go through :class:`revtool.core.outputs.Outputs`: checked before any run (never one of
     ``inputs`` — scenario, recipe, model files), claimed for the whole collection, written
     under unique temporaries; the expected size is checked first (:func:`check_size`).
     Interrupted (Ctrl-C or SIGTERM): completed files stay, the workers are stopped, the
@@ -430,7 +430,7 @@ def collect(
     (``into``) also gets ``foxglove-layout.json``, the Foxglove layout for the logs
     (:mod:`sim_logger.foxglove`).
     """
-    from revtool.outputs import Outputs
+    from revtool.core.outputs import Outputs
     from sim_logger.foxglove import LAYOUT_NAME, layout_bytes
 
     check_executor(executor, scheduler, workers)

@@ -53,7 +53,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from revtool.errors import ModelError
+from revtool.core.errors import ModelError
 
 NO_PREDICTION = -1  # the int8 prediction code for "no prediction"
 

@@ -77,8 +77,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from revtool.errors import OutputExistsError, RevtoolError
-from revtool.interrupts import check_stop, deferred, pause_point, stop_workers
+from revtool.core.errors import OutputExistsError, RevtoolError
+from revtool.core.interrupts import check_stop, deferred, pause_point, stop_workers
 
 # sim_logger.files (the one definition of "no clobber" and of what is written through, shared
 # with the simulator's writer) is imported where it is used: importing the sim_logger package

@@ -1,11 +1,11 @@
 """``export_model``: a model file of any kind to portable JSON or npz (revtool export).
 
-For every revtool.modelfile kind ("reversibility", "qtable", "cycle-table"): the file is
+For every revtool.files.modelfile kind ("reversibility", "qtable", "cycle-table"): the file is
 verified and validated exactly as the kind's loader does (so ``export`` refuses what
 ``evaluate --model`` refuses), the manifest is copied as is and every array is written,
 with ``content_sha256`` of both (export version 2). Schema in docs/export.md. A model file
 without a manifest checksum (format 1.0.0) is refused unless ``allow_unsigned`` (then with
-an :class:`~revtool.errors.UnsignedModelWarning`: the export checksums what was read).
+an :class:`~revtool.core.errors.UnsignedModelWarning`: the export checksums what was read).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from revtool import modelfile, modelkinds
-from revtool.atomic import write_bytes
-from revtool.errors import UsageError
+from revtool.core.atomic import write_bytes
+from revtool.core.errors import UsageError
+from revtool.files import modelfile, modelkinds
 from revtool.runtime import EXPORT_FORMAT, EXPORT_VERSION, MANIFEST_ARRAY, content_sha256
 
 FORMATS = ("json", "npz")
@@ -47,7 +47,7 @@ def _validate(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: s
 
         ReversibilityModel.from_manifest(manifest, arrays, source)
     elif kind == modelkinds.QTABLE:
-        from revtool.qlearning import QTable
+        from revtool.evaluation.qlearning import QTable
 
         QTable.from_manifest(manifest, arrays, source)
     elif kind == modelkinds.CYCLE_TABLE:

@@ -1,6 +1,6 @@
 """``ContactAssessor``: learns online, from the robot's own sensing, which (state, action) lead to contact.
 
-A second assessor behind the one contract (:mod:`revtool.assessment`), beside the
+A second assessor behind the one contract (:mod:`revtool.core.assessment`), beside the
 reversibility model. Reversibility asks "can this action be undone?" — a grazing contact
 whose commanded motion completed *is* undoable, so a faithful reversibility assessor lets
 it through (26–31 % of the contacts measured before issue 29). This assessor asks the
@@ -30,7 +30,7 @@ already predicted (the action ran anyway: forced, or the shield was not asked) a
 nothing new. ``undo`` is the reverse action, as for the model-free model.
 
 It learns from every executed step (:meth:`observe`), from a log (:meth:`fit`: a
-:class:`~revtool.steptable.StepTable`'s collision labels, which the reading layer takes
+:class:`~revtool.core.steptable.StepTable`'s collision labels, which the reading layer takes
 from the bumper topic or from stalls, never the simulator's flag in a robot log), and
 saves to / loads from a JSON-able dict (:meth:`to_dict`, :meth:`from_dict`).
 
@@ -50,8 +50,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.assessment import Assessment, Assessments, action_name
-from revtool.errors import ModelError
+from revtool.core.assessment import Assessment, Assessments, action_name
+from revtool.core.errors import ModelError
 
 SOURCES = ("auto", "bumper", "stall")
 KIND = "contact"

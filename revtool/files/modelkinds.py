@@ -1,6 +1,6 @@
 """What each model-file kind must contain: one validator per kind, run by every loader.
 
-:mod:`revtool.modelfile` verifies the container (zip, sizes, checksums, declared arrays);
+:mod:`revtool.files.modelfile` verifies the container (zip, sizes, checksums, declared arrays);
 the validators here check every field a kind's reader uses — types, ranges, finiteness,
 index bounds, array shapes — so that ``ReversibilityModel.load``, ``QTable.load``,
 ``CycleTable.load``, ``revtool export`` and the numpy-only :mod:`revtool.runtime` accept
@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from revtool.distances import MODEL_DISTANCES, Distance
-from revtool.errors import ModelError, ModelFileError
+from revtool.core.distances import MODEL_DISTANCES, Distance
+from revtool.core.errors import ModelError, ModelFileError
 
 REVERSIBILITY = "reversibility"
 QTABLE = "qtable"
@@ -432,7 +432,7 @@ def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.n
 
 
 def check_qtable(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> None:
-    """The Q-learning table (revtool/qlearning.py, ``QTable.save``)."""
+    """The Q-learning table (revtool/evaluation/qlearning.py, ``QTable.save``)."""
     f = Fields(dict(manifest), source)
     p = f.sub("params")
     p.string("variant", choices=Q_VARIANTS)

@@ -7,16 +7,16 @@ their paths, so they must see the same filesystem at the same paths (a shared di
 cluster on this machine). A relative path is made absolute here first (the workers' working
 directory is their own), and the results and errors name each file as it was given, as the
 local executor's do. A worker that cannot see a file says so in one error naming the file
-and the worker (a :class:`~revtool.errors.LogError`), before ``fn`` runs.
+and the worker (a :class:`~revtool.core.errors.LogError`), before ``fn`` runs.
 
 Results come back in input order, whatever order the workers finish in (large ones through
-shared memory, :mod:`revtool.shared_results`); when files fail,
+shared memory, :mod:`revtool.core.shared_results`); when files fail,
 the error raised is the first failing file's in input order (as a one-by-one run would
 raise it). ``read_steps(paths, workers=N)`` and ``revtool inspect -j N`` use this;
 :func:`check_workers` and :func:`dask_client` are the flag checks and the cluster
 connection of every command with ``--workers/--executor/--scheduler``.
 
->>> from revtool.parallel import parallel_map
+>>> from revtool.core.parallel import parallel_map
 >>> parallel_map(str, ["a.mcap", "b.mcap"], workers=1)
 ['a.mcap', 'b.mcap']
 """
@@ -31,7 +31,7 @@ from pathlib import Path, PurePath
 from types import MappingProxyType
 from typing import Any, TypeVar
 
-from revtool.errors import LogError, RevtoolError, UsageError
+from revtool.core.errors import LogError, RevtoolError, UsageError
 
 T = TypeVar("T")
 EXECUTORS = ("local", "dask")
@@ -51,10 +51,10 @@ def check_workers(workers: int, executor: str = "local", scheduler: str | None =
 
 def process_pool(n_jobs: int, return_as: str = "generator") -> Any:
     """``joblib.Parallel(n_jobs, return_as=...)`` on loky worker processes that start deaf to
-    Ctrl-C (:func:`revtool.interrupts.shield_worker_starts`): every revtool pool is made here."""
+    Ctrl-C (:func:`revtool.core.interrupts.shield_worker_starts`): every revtool pool is made here."""
     from joblib import Parallel
 
-    from revtool.interrupts import shield_worker_starts
+    from revtool.core.interrupts import shield_worker_starts
 
     shield_worker_starts()
     return Parallel(n_jobs=n_jobs, return_as=return_as)
@@ -63,8 +63,8 @@ def process_pool(n_jobs: int, return_as: str = "generator") -> Any:
 def _guarded(fn: Callable[..., T], path: Any, *args: Any, folder: str | None = None) -> tuple[bool, Any]:
     """Run in a worker: a revtool error comes back as a value, so the parent can raise the
     first one in input order (a raised error would abort the pool at whichever came first).
-    A large result waits in ``folder`` (:mod:`revtool.shared_results`)."""
-    from revtool.shared_results import ship
+    A large result waits in ``folder`` (:mod:`revtool.core.shared_results`)."""
+    from revtool.core.shared_results import ship
 
     try:
         return True, ship(fn(path, *args), folder)
@@ -75,7 +75,7 @@ def _guarded(fn: Callable[..., T], path: Any, *args: Any, folder: str | None = N
 def _local(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], workers: int) -> Generator[tuple[bool, Any], None, None]:
     from joblib import delayed
 
-    from revtool.shared_results import receive, results_folder
+    from revtool.core.shared_results import receive, results_folder
 
     with results_folder() as folder:
         results = process_pool(min(workers, len(paths)))(delayed(_guarded)(fn, p, *args, folder=folder) for p in paths)

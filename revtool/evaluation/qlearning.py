@@ -44,9 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from revtool import modelfile, modelkinds
-from revtool.errors import EvaluationError, ModelFileError, RevtoolError
-from revtool.steptable import ActionSet, StepTable
+from revtool.core.errors import EvaluationError, ModelFileError, RevtoolError
+from revtool.core.steptable import ActionSet, StepTable
+from revtool.files import modelfile, modelkinds
 
 VARIANTS = ("appA", "appB")
 REWARDS = ("appA", "appB", "logged")
@@ -119,7 +119,7 @@ def check_tiling(params: QParams, table: StepTable) -> None:
     >>> check_tiling(QParams(tile=1e-300), table)
     Traceback (most recent call last):
     ...
-    revtool.errors.EvaluationError: --tile 1e-300 is too small for readings up to 76.4696 (channel 's0'): tile indices would pass 2^52; give a tile of at least 1.7e-14
+    revtool.core.errors.EvaluationError: --tile 1e-300 is too small for readings up to 76.4696 (channel 's0'): tile indices would pass 2^52; give a tile of at least 1.7e-14
     """
     sizes = params.tile_sizes(table.n_channels)
     x = np.concatenate([table.state_before, table.state_after]) if len(table) else np.zeros((0, table.n_channels))
@@ -330,7 +330,7 @@ class QTable:
         return np.where(cells >= 0, self.q[np.maximum(cells, 0)] if len(self.q) else 0.0, 0.0)
 
     def save(self, path: Path | str, *, force: bool = False, provenance: Sequence[Mapping[str, str]] = ()) -> Path:
-        """Write with :func:`revtool.modelfile.save`, kind ``"qtable"``."""
+        """Write with :func:`revtool.files.modelfile.save`, kind ``"qtable"``."""
         manifest = {
             "algorithm": "q-learning (gamma = 0)",
             "params": self.params.to_dict(),
@@ -359,7 +359,7 @@ class QTable:
 
     @classmethod
     def from_manifest(cls, manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> QTable:
-        """The table held by a verified file's ``(manifest, arrays)`` (validated by :mod:`revtool.modelkinds`)."""
+        """The table held by a verified file's ``(manifest, arrays)`` (validated by :mod:`revtool.files.modelkinds`)."""
         modelkinds.check_qtable(manifest, arrays, source)
         try:
             p = dict(manifest["params"])
