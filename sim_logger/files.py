@@ -3,7 +3,7 @@
 A writer fills a temporary that is unique to its process and then *publishes* it: with
 ``os.link``, which fails if the final name exists (so a file another process finished
 meanwhile is never replaced), or with ``os.replace`` when the caller was told to overwrite.
-revtool's output mechanism (revtool/outputs.py) uses the same function, so there is one
+revtool's output mechanism (revtool/core/outputs.py) uses the same function, so there is one
 definition of "no clobber" for both packages (sim_logger cannot import revtool).
 
 Only regular files (and symbolic links that are dangling or point to a regular file: the

@@ -176,7 +176,7 @@ class ModelPairs(Pattern):
 def read_model_forward_actions(path: Path | ModelBytes) -> tuple[list[str], dict[str, str]]:
     """Forward action labels of every reversibility in a revtool model file, and its reverse table.
 
-    Format (revtool/modelfile.py): a zip holding ``manifest.json`` and ``arrays.npz``
+    Format (revtool/files/modelfile.py): a zip holding ``manifest.json`` and ``arrays.npz``
     (loaded with ``allow_pickle=False``). The action names come from
     ``manifest["actions"]`` (a list of names or of ``{"name": ...}``, or
     ``{"actions": [...], "reverse": {...}}`` as ActionSet.to_dict writes).
