@@ -325,7 +325,7 @@ def _interrupted() -> int:
 
 def _run(args: list[str], debug: bool) -> int:
     try:
-        with _log_warnings():
+        with _user_warnings():
             result = app(args=args, prog_name="revtool", standalone_mode=False)
         code = int(result) if isinstance(result, int) else 0
         if code == 130:  # typer turns Ctrl-C / SIGTERM (KeyboardInterrupt) into a silent exit 130
@@ -360,25 +360,31 @@ def _run(args: list[str], debug: bool) -> int:
 
 
 @contextlib.contextmanager
-def _log_warnings() -> Iterator[None]:
-    """Each :class:`revtool.core.errors.LogWarning` (a log read with a documented treatment the user
-    must know of) becomes one ``warning: ...`` line on stderr, even with ``--quiet``."""
+def _user_warnings() -> Iterator[None]:
+    """Each warning the user must read — a :class:`revtool.core.errors.LogWarning` (a log read
+    with a documented treatment) or an :class:`~revtool.core.errors.UnsignedModelWarning` (a file
+    read with ``--allow-unsigned``) — becomes one ``warning: ...`` line on stderr (whitespace
+    folded, control characters escaped), even with ``--quiet``; other warnings are shown as before."""
     import warnings
 
-    from revtool.core.errors import LogWarning
+    from revtool.core.errors import LogWarning, UnsignedModelWarning
 
-    with warnings.catch_warnings():
+    shown = (LogWarning, UnsignedModelWarning)
+    with warnings.catch_warnings():  # restores showwarning and the filters on the way out
         show = warnings.showwarning
 
         def showwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                         file: Any = None, line: str | None = None) -> None:  # fmt: skip
-            if issubclass(category, LogWarning):
-                sys.stderr.write(f"warning: {' '.join(str(message).split())}\n")
+            if issubclass(category, shown):
+                text = " ".join(str(message).split())
+                text = text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
+                sys.stderr.write(f"warning: {text}\n")
                 sys.stderr.flush()
             else:
                 show(message, category, filename, lineno, file, line)
 
-        warnings.simplefilter("always", LogWarning)
+        for category in shown:
+            warnings.simplefilter("always", category)
         warnings.showwarning = showwarning
         yield
 

@@ -234,33 +234,6 @@ def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> 
         yield ticked(update)
 
 
-@contextlib.contextmanager
-def unsigned_warnings() -> Iterator[None]:
-    """Inside: each :class:`revtool.core.errors.UnsignedModelWarning` (a file read with
-    ``--allow-unsigned``) becomes one ``warning: ...`` line on stderr when it is raised,
-    even with ``--quiet``; other warnings are shown as before."""
-    import warnings
-
-    from revtool.core.errors import UnsignedModelWarning
-
-    with warnings.catch_warnings():  # restores showwarning and the filters on the way out
-        show = warnings.showwarning
-
-        def showwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                        file: Any = None, line: str | None = None) -> None:
-            if issubclass(category, UnsignedModelWarning):
-                text = str(message)
-                text = text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
-                sys.stderr.write(f"warning: {text}\n")
-                sys.stderr.flush()
-            else:
-                show(message, category, filename, lineno, file, line)
-
-        warnings.simplefilter("always", UnsignedModelWarning)
-        warnings.showwarning = showwarning
-        yield
-
-
 def _force_progress() -> bool:
     import os
 
@@ -300,6 +273,5 @@ __all__ = [
     "progress_bar",
     "split_names",
     "topic_map_from_options",
-    "unsigned_warnings",
     "workers_option",
 ]

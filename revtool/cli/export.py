@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 
 import typer
 
-from revtool.cli.common import AllowUnsignedOpt, ForceOpt, JsonOpt, QuietOpt, emit_json, info, unsigned_warnings
+from revtool.cli.common import AllowUnsignedOpt, ForceOpt, JsonOpt, QuietOpt, emit_json, info
 
 Format = Literal["json", "npz"]  # revtool.app.export.FORMATS
 
@@ -41,7 +41,7 @@ def command(
 
     out = output if output is not None else model.with_suffix(f".{fmt}")
     outs = Outputs("export", files=[out], inputs=[model], force=force)
-    with outs, unsigned_warnings():
+    with outs:
         summary = {**export_model(model, fmt, outs.file(out), allow_unsigned=allow_unsigned), "output": str(out)}
     if json_out:
         emit_json(summary)

@@ -18,7 +18,6 @@ from revtool.cli.common import (
     info,
     progress_bar,
     split_names,
-    unsigned_warnings,
     workers_option,
 )
 
@@ -131,7 +130,7 @@ def command(
     if "rmm" in params.conditions and cycle_table is None:
         info(f"building the rmm condition's cycle table (paths <= {rmm_depth} actions)", quiet=quiet)
     total = len(params.scenarios) * len(params.agents) * len(params.conditions) * params.seeds
-    with unsigned_warnings(), progress_bar("shield runs", quiet=quiet, total=total) as bar:
+    with progress_bar("shield runs", quiet=quiet, total=total) as bar:
         _, summary = run_benchmark_to_folder(params, out, model=model, cycle_table=cycle_table, shield=shield,
                                              workers=workers, force=force, on_progress=bar, allow_unsigned=allow_unsigned)
     if json_out:
