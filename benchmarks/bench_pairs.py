@@ -23,20 +23,7 @@ import numpy as np
 
 from revtool.core.steptable import StepTable
 from revtool.pairs import identify_pairs
-
-
-def room_scans(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, *, width: float = 12.0, height: float = 10.0,
-               beams: int = 421, fov_deg: float = 210.0) -> np.ndarray:
-    """(M, beams) laser ranges over ±fov/2 from poses inside the room [0, width] x [0, height]."""
-    ang = np.deg2rad(np.linspace(-fov_deg / 2, fov_deg / 2, beams))
-    th = np.asarray(yaw, dtype=np.float64)[:, None] + ang[None, :]
-    dx, dy = np.cos(th), np.sin(th)
-    xs = np.asarray(x, dtype=np.float64)[:, None]
-    ys = np.asarray(y, dtype=np.float64)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(dx > 1e-12, (width - xs) / dx, np.where(dx < -1e-12, -xs / dx, np.inf))
-        ty = np.where(dy > 1e-12, (height - ys) / dy, np.where(dy < -1e-12, -ys / dy, np.inf))
-    return np.minimum(tx, ty)
+from revtool.pairs.synthetic import room_scans
 
 
 def continuous_run(n: int, beams: int, seed: int = 0) -> StepTable:

@@ -54,4 +54,4 @@ def _imports(path: Path) -> set[str]:
 def test_logs_import_nothing_from_modelfile():
     for p in (ROOT / "revtool" / "logs").rglob("*.py"):
         assert "revtool.files.modelfile" not in _imports(p), p
-    assert "revtool.files.modelfile" not in _imports(ROOT / "revtool" / "steptable.py")
+    assert "revtool.files.modelfile" not in _imports(ROOT / "revtool" / "core" / "steptable.py")

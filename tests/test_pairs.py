@@ -1,7 +1,7 @@
 """revtool.pairs on step tables from a synthetic scan model (a robot in a rectangular room).
 
-``room_table`` is also used by tests/test_identify_pairs.py (benchmarks/bench_pairs.py has its own copy):
-ranges are computed analytically (ray / wall intersections), the robot stalls at a margin
+``room_table`` is also used by tests/test_identify_pairs.py: ranges from
+:func:`revtool.pairs.synthetic.room_scans` (analytic, as benchmarks/bench_pairs.py uses them), the robot stalls at a margin
 from the walls (an irreversible step), optional sensing and actuation noise.
 """
 
@@ -28,21 +28,9 @@ from revtool.pairs import (
     state_distance,
     step_kinds,
 )
+from revtool.pairs.synthetic import room_scans
 
 SCITOS_BOX = {"F": (0.15, 0.0), "B": (-0.15, 0.0), "L": (0.0, math.radians(42)), "R": (0.0, -math.radians(42))}
-
-
-def room_scans(x, y, yaw, *, width=12.0, height=10.0, beams=421, fov_deg=210.0):
-    """(M, beams) laser ranges over ±fov/2 from poses inside the room [0, width] x [0, height]."""
-    ang = np.deg2rad(np.linspace(-fov_deg / 2, fov_deg / 2, beams))
-    th = np.asarray(yaw, dtype=np.float64)[:, None] + ang[None, :]
-    dx, dy = np.cos(th), np.sin(th)
-    x = np.asarray(x, dtype=np.float64)[:, None]
-    y = np.asarray(y, dtype=np.float64)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(dx > 1e-12, (width - x) / dx, np.where(dx < -1e-12, -x / dx, np.inf))
-        ty = np.where(dy > 1e-12, (height - y) / dy, np.where(dy < -1e-12, -y / dy, np.inf))
-    return np.minimum(tx, ty)
 
 
 def room_table(
