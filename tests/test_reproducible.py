@@ -8,6 +8,8 @@ import json
 import zipfile
 from pathlib import Path
 
+import pytest
+
 from revtool.app.demo import Sizes, plan, run_stage
 
 TINY = Sizes(pairs_steps=300, seeds=2, continuous_steps=300, coverage_runs=1, cycle_depth=4, shield_steps=120)
@@ -68,4 +70,21 @@ def test_coverage_benchmark_model_free_folder_twice_is_identical(tmp_path: Path)
         run_benchmark_to_folder(config, tmp_path / name)
         digests.append(_digests(tmp_path / name))
     assert "model-free.rmodel" in digests[0] and any(k.startswith("logs/") for k in digests[0])
+    assert digests[0] == digests[1]
+
+
+@pytest.mark.slow
+def test_the_whole_tiny_demo_twice_gives_identical_logs_and_model_files(tmp_path: Path):
+    """Every stage of the demo (collect, learn, identify-pairs, evaluate, export, cycles,
+    coverage, shield), run twice in two folders: the same logs and model files, byte for byte."""
+    from revtool.app.demo import run_demo
+
+    digests = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        run_demo(out, plan(out, TINY, workers=1), TINY)
+        digests.append({p.relative_to(out).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+                        for p in sorted(out.rglob("*")) if p.is_file() and p.suffix in (".mcap", ".rmodel", ".rvt", ".rq")})
+    kinds = {Path(k).suffix for k in digests[0]}
+    assert {".mcap", ".rmodel", ".rvt"} <= kinds, kinds
     assert digests[0] == digests[1]
