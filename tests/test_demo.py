@@ -71,6 +71,7 @@ def test_the_listed_commands_reproduce_the_numbers(demo_run, cli, tmp_path, monk
     assert tuple(replayed) == REPLAYED
 
 
+@pytest.mark.slow
 def test_demo_json_is_all_of_stdout(demo_run, cli, tmp_path, monkeypatch):
     """`revtool demo --json` (without --quiet) on the result the fixture computed: only JSON on stdout."""
     _, result = demo_run
@@ -103,6 +104,7 @@ def _chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
 
+@pytest.mark.slow
 def test_html_report_renders_every_image_in_chromium(demo_dir: Path, tmp_path: Path):
     browser = _chromium()
     if browser is None:
@@ -129,6 +131,7 @@ def test_html_report_renders_every_image_in_chromium(demo_dir: Path, tmp_path: P
     check_in_chromium(demo_dir / "report.html", tmp_path)
 
 
+@pytest.mark.slow
 def test_the_demo_writes_scenario_pictures_and_the_foxglove_layout(demo_dir: Path):
     from sim_logger.foxglove import layout_bytes
 
@@ -148,12 +151,14 @@ def test_demo_refuses_non_empty_folder(cli, tmp_path: Path):
     assert (tmp_path / "keep.txt").read_text() == "mine"
 
 
+@pytest.mark.slow
 def test_report_html_is_self_contained(demo_dir: Path):
     html = (demo_dir / "report.html").read_text()
     assert 'src="data:image/png;base64,' in html
     assert "src=\"http" not in html and "src=\"file" not in html
 
 
+@pytest.mark.slow
 def test_report_gives_the_safety_metrics_beside_the_trivial_reference(demo_dir: Path):
     md = (demo_dir / "report.md").read_text()
     assert "recall at 10 % false alarms" in md and "balanced accuracy" in md

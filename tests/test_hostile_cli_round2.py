@@ -151,6 +151,7 @@ def test_many_runs_are_refused_before_the_job_list_is_built(cli, tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_a_recipe_of_10_to_the_8_runs_is_refused_at_once(tmp_path):
     """In a process limited to 1 GB: building 10^8 jobs first (1.5 GB after 25 s) cannot pass."""
     recipe = tmp_path / "huge.toml"
@@ -329,6 +330,7 @@ def test_a_physics_step_too_small_for_the_actions_is_refused_when_read(cli, tmp_
     assert not (tmp_path / "t.mcap").exists() and not (tmp_path / "c.mcap").exists()
 
 
+@pytest.mark.slow
 def test_files_and_depths_for_later_stages_are_checked_first(logs, tmp_path):
     """In a subprocess with a time limit: the old order built a cycle table (minutes) first."""
     cases = [(["coverage", "--model", str(logs / "k.mcap"), "-o", str(tmp_path / "c1")], 1, str(logs / "k.mcap")),
@@ -433,6 +435,7 @@ def _assert_interrupted(code: int, err: str) -> None:
     assert err.strip().splitlines()[-1] == "error: interrupted", err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("point", "sig", "swallow"), [
     ("progress", signal.SIGINT, False),
     ("progress", signal.SIGINT, True),  # swallowed where it was raised, as a C callback does
@@ -454,6 +457,7 @@ def test_a_signal_at_any_point_ends_with_exit_130_and_one_line(logs, tmp_path, p
         assert out.exists()
 
 
+@pytest.mark.slow
 def test_a_signal_after_shields_last_line_is_reported(tmp_path):
     args = ["shield", "-s", K, "-a", "random", "-c", "none", "--seeds", "1", "--steps", "100", "-o", str(tmp_path / "sh")]
     code, err = _interrupt_at("finished", args, tmp_path)

@@ -231,6 +231,7 @@ def bomb(k_log, tmp_path_factory) -> Path:
                    extra=[("/scan", T_SCAN, t, cdr(T_SCAN, stamp=t, ranges=np.zeros(1 << 23, np.float32), range_max=0.1))])
 
 
+@pytest.mark.slow
 def test_memory_bomb_is_refused_before_it_is_decompressed(bomb, k_log):
     assert bomb.stat().st_size < 200_000
     code, clean_kb, err = peak_run("inspect", str(k_log))
@@ -245,6 +246,7 @@ def test_memory_bomb_is_refused_before_it_is_decompressed(bomb, k_log):
     assert not bomb.with_suffix(".rmodel").exists()
 
 
+@pytest.mark.slow
 def test_raised_limit_reads_the_bomb_with_bounded_memory(bomb, k_log):
     """Under a raised cap the 32 MiB scan is read (its beam count is the error) with a few copies
     of it at most: before, an int64 index per byte took 9x the chunk (18x in all)."""

@@ -218,6 +218,7 @@ def test_the_simulator_writer_obeys_the_same_rule(tmp_path):
 
 # -- 7. files written into a folder never replace a foreign file --------------------------------
 
+@pytest.mark.slow
 def test_evaluate_plots_force_keeps_a_foreign_file_of_the_same_name(cli, inputs, tmp_path):
     """Old behaviour: ``--plots notes --force`` overwrote the user's notes/roc_pr.png."""
     notes = tmp_path / "notes"
@@ -243,6 +244,7 @@ def test_evaluate_plots_force_keeps_a_foreign_file_of_the_same_name(cli, inputs,
     _no_leftovers(notes)
 
 
+@pytest.mark.slow
 def test_plots_into_the_working_directory(cli, inputs, tmp_path, monkeypatch):
     """``--plots .``: the working directory is never replaced, files go into it (no foreign one clobbered)."""
     monkeypatch.chdir(tmp_path)

@@ -179,6 +179,7 @@ def check_in_chromium(report: Path, tmp_path: Path) -> dict:
     return got
 
 
+@pytest.mark.slow
 def test_the_report_in_chromium(report_dir: Path, tmp_path: Path):
     got = check_in_chromium(report_dir / "report.html", tmp_path)
     assert got["images"] == len(PLOTS) + 4 and len(got["files"]) >= len(FILES)

@@ -59,6 +59,7 @@ def test_coverage_acquisition_model_is_byte_identical_and_names_no_temporary_fol
     assert "revtool-acq-" not in files[0].read_bytes().decode("latin-1")
 
 
+@pytest.mark.slow
 def test_coverage_benchmark_model_free_folder_twice_is_identical(tmp_path: Path):
     """The coverage stage's own path: run_benchmark_to_folder learns and saves model-free.rmodel."""
     from revtool.coverage.benchmark import BenchmarkConfig

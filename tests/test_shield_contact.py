@@ -52,6 +52,7 @@ def test_learns_from_the_bumper_not_the_ground_truth_flag():
     assert bump.assess([1.0, 1.0], "F").prediction == 0  # source="stall" ignores the bumper
 
 
+@pytest.mark.slow
 def test_combined_shield_cuts_collisions_on_the_bumper_robot():
     env = RobotEnv("scitos-box-v1")
     none = _random_collisions(env, 800)

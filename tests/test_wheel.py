@@ -49,6 +49,7 @@ def test_wheel_has_packages_and_data(wheel: Path):
     assert "revtool = revtool.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
 
 
+@pytest.mark.slow
 def test_wheel_is_pure_python(wheel: Path):
     """No compiled part: one py3-none-any wheel installs on every platform."""
     assert wheel.name.endswith("-py3-none-any.whl"), wheel.name
@@ -65,6 +66,7 @@ def _metadata(wheel: Path) -> email.message.Message:
         return email.message_from_bytes(zf.read(name))
 
 
+@pytest.mark.slow
 def test_wheel_metadata(wheel: Path):
     """PEP 639 license expression with the license file inside, authors, classifiers, project URLs."""
     meta = _metadata(wheel)
