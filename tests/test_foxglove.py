@@ -25,8 +25,17 @@ def _leaves(node) -> list[str]:
     return _leaves(node["first"]) + _leaves(node["second"])
 
 
+# Foxglove Studio's layout type (``LayoutData`` in packages/studio-base/src/context/
+# CurrentLayoutContext/actions.ts of foxglove/studio): ``configById`` (panel id -> config),
+# ``globalVariables`` and ``userNodes`` required; ``layout`` (a react-mosaic tree of panel ids)
+# and ``version`` optional; exported layouts also carry ``playbackConfig`` ({"speed": ...}).
+LAYOUT_REQUIRED = {"configById", "globalVariables", "userNodes"}
+LAYOUT_OPTIONAL = {"layout", "version", "playbackConfig"}
+
+
 def test_the_layout_has_foxglove_layout_keys_and_every_panel_a_config():
     doc = layout()
+    assert LAYOUT_REQUIRED <= set(doc) <= LAYOUT_REQUIRED | LAYOUT_OPTIONAL
     assert set(doc) == {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"}
     assert isinstance(doc["globalVariables"], dict) and isinstance(doc["userNodes"], dict)
     assert doc["playbackConfig"]["speed"] > 0
