@@ -83,8 +83,11 @@ def method_option_parameters() -> list[inspect.Parameter]:
 
 
 def with_method_options(func: Callable[..., None]) -> Callable[..., None]:
-    """``func``'s signature with the method options in place of its ``**method_options`` (typer reads the signature)."""
-    sig = inspect.signature(func)
+    """``func``'s signature with the method options in place of its ``**method_options`` (typer reads the signature).
+
+    The annotations are evaluated here (``eval_str``): the module's are strings (``from __future__ import
+    annotations``), and typer before 0.29.5 reads a ``__signature__``'s annotations as they stand."""
+    sig = inspect.signature(func, eval_str=True)
     params = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
     func.__signature__ = sig.replace(parameters=[*params, *method_option_parameters()])  # type: ignore[attr-defined]
     return func
