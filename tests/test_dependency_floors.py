@@ -35,7 +35,7 @@ floors_py = _load_floors()
 KNOWN_GOOD = {
     "rosbags": "0.11.6",  # 0.10.0, 0.10.11: every .mcap read fails; 0.11.0-0.11.5: order of messages at one time
     "scipy": "1.11.1",  # 1.11.0 is yanked
-    "scikit-learn": "1.9",  # 1.4.2: ImportError validate_data; 1.6.0-1.8.0: roc_auc scoring of the estimator fails
+    "scikit-learn": "1.6",  # 1.4.2: ImportError validate_data
     "rich": "13.8",  # typer 0.29.0 requires it
     "matplotlib": "3.9",  # 3.8: Axes.boxplot() got an unexpected keyword argument 'tick_labels'
     "pymunk": "7.4",  # 6.6-6.11: no Space.on_collision; 7.0-7.3: the coverage room's reference log differs

@@ -39,7 +39,7 @@ tests=(
     tests/test_inspect.py tests/test_logs.py tests/test_logs_fast.py tests/test_logs_decode.py tests/test_hostile_inputs.py
     tests/test_hostile_outputs.py
     tests/test_logs_parallel.py tests/test_dask_paths.py
-    tests/test_learn.py tests/test_reversibility_estimator.py tests/test_evaluate_cli.py tests/test_export.py
+    tests/test_learn.py tests/test_reversibility_estimator.py tests/test_estimator_contract.py tests/test_evaluate_cli.py tests/test_export.py
     tests/test_plot_backend.py tests/test_cli_conventions.py tests/test_foundation.py tests/test_wheel.py
 )
 echo "+ $venv/bin/python -m pytest -q -m 'not slow' ${tests[*]} -k 'not ...'"
