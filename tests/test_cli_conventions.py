@@ -62,8 +62,7 @@ def test_fixed_choices_are_the_library_sets():
     from revtool.coverage.benchmark import CONTACTS
     from revtool.coverage.planner import PLANNERS
     from revtool.coverage.undo import UNDO_MODES
-    from revtool.evaluation import qlearning
-    from revtool.evaluation.from_logs import BANDS, Q_REWARDS, Q_VARIANTS
+    from revtool.evaluation.from_logs import BANDS
     from revtool.logs.topicmap import ROS_DISTROS
     from revtool.pairs.params import DISTANCES, MODES
     from revtool.reversibility.params import PREDICTORS
@@ -73,14 +72,14 @@ def test_fixed_choices_are_the_library_sets():
     pairs = [
         (collect.Pattern, STYLE_PATTERNS), (common.ModelDistance, distances.MODEL_DISTANCES),
         (identify_pairs.PairDistance, DISTANCES), (identify_pairs.PairMode, MODES), (learn.Predictor, PREDICTORS),
-        (evaluate.QVariant, Q_VARIANTS), (evaluate.QReward, Q_REWARDS), (evaluate.Band, BANDS),
+        (evaluate.Band, BANDS),
         (export_cli.Format, export.FORMATS), (coverage.World, WORLDS), (coverage.Undo, UNDO_MODES), (coverage.Contact, CONTACTS),
         (coverage.Planner, PLANNERS), (common.RosDistro, ROS_DISTROS),
         (common.Executor, EXECUTORS), (shield.Replacement, REPLACEMENTS), (shield.Probe, PROBES),
     ]  # fmt: skip
     for alias, library in pairs:
         assert sorted(get_args(alias)) == sorted(library), alias
-    assert coverage.GOVERNORS == GOVERNORS and qlearning.VARIANTS == Q_VARIANTS
+    assert coverage.GOVERNORS == GOVERNORS
 
 
 def _options(command: str) -> dict[str, object]:

@@ -215,7 +215,7 @@ def test_choice_lists_exist_once_or_agree():
     assert params.PER_ACTION_PREDICTORS is modelkinds.PER_ACTION_PREDICTORS
     assert set(modelkinds.PER_ACTION_PREDICTORS.values()) <= set(per_action.UNIMODAL_RULES)
     assert modelkinds.MODEL_DISTANCES is distances.MODEL_DISTANCES
-    assert modelkinds.Q_VARIANTS == qlearning.VARIANTS and modelkinds.Q_REWARDS == qlearning.REWARDS
+    assert qlearning.VARIANTS is modelkinds.Q_VARIANTS and qlearning.REWARDS is modelkinds.Q_REWARDS
     assert runtime.AVAILABLE_LAG == memory.AVAILABLE_LAG  # the runtime's observe uses the online rule
 
 

@@ -41,8 +41,6 @@ from revtool.cli.common import (
 )
 from revtool.core.outputs import Outputs
 
-QVariant = Literal["appA", "appB"]  # revtool.evaluation.from_logs.Q_VARIANTS
-QReward = Literal["appA", "appB", "logged"]  # revtool.evaluation.from_logs.Q_REWARDS
 Band = Literal["auto", "none", "simulated", "preloaded"]  # revtool.evaluation.from_logs.BANDS
 
 TrainOpt = Annotated[list[Path] | None, typer.Option("--train", help="Pre-load both methods with these logs' experience, score on LOG (repeatable; App. B test 3).", show_default=False)]

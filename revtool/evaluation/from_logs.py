@@ -39,8 +39,6 @@ if TYPE_CHECKING:
     from revtool.reversibility import ReversibilityModel, ReversibilityParams
 
 BANDS = ("auto", "none", *THESIS_BANDS)
-Q_VARIANTS = ("appA", "appB")  # the Q-learning options' choices (declared in methods/qlearning.py), for the CLI's checks
-Q_REWARDS = ("appA", "appB", "logged")
 
 
 @dataclass(frozen=True)

@@ -48,8 +48,8 @@ from revtool.core.errors import EvaluationError, ModelFileError, RevtoolError
 from revtool.core.steptable import ActionSet, StepTable
 from revtool.files import modelfile, modelkinds
 
-VARIANTS = ("appA", "appB")
-REWARDS = ("appA", "appB", "logged")
+VARIANTS = modelkinds.Q_VARIANTS  # the one list (the model file validates a Q table with it)
+REWARDS = modelkinds.Q_REWARDS
 DEFAULT_ALPHA = {"appA": 0.1, "appB": 0.01}
 KIND = "qtable"
 APPB_MIN_PENALTY = 0.05  # as sim_logger's logged appB reward: every collision is penalised

@@ -23,6 +23,7 @@ import numpy as np
 from revtool.core.errors import EvaluationError, ModelError, UsageError
 from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOption, MethodOutput, register
+from revtool.files.modelkinds import Q_REWARDS, Q_VARIANTS
 
 AUTO = "auto"
 
@@ -55,9 +56,9 @@ OPTIONS = (
                  "the thesis' 168 and the readings' median span / 1, 2, 4, ..., 32); 168 is the thesis' tile, on mm.",
                  metavar="SIZE|auto"),
     MethodOption("q_variant", str, "appB", "Q update: appB  Q <- Q + a(r - Q), a=0.01;  appA  Q <- a r + Q, "
-                 "a=0.1.", choices=("appA", "appB")),
+                 "a=0.1.", choices=Q_VARIANTS),
     MethodOption("reward", str, "appB", "Reward: appB (completed motion / unfinished part), appA "
-                 "((|w1|+|w2|)/100 or -5), logged.", choices=("appA", "appB", "logged")),
+                 "((|w1|+|w2|)/100 or -5), logged.", choices=Q_REWARDS),
     MethodOption("alpha", float, None, "Learning rate in (0, 1] (default: 0.01 appB, 0.1 appA).",
                  check=_check_alpha, metavar="RATE"),
 )
