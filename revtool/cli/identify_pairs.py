@@ -95,7 +95,7 @@ def command(
 
       revtool identify-pairs runs/*.mcap -j 4 -o pairs-all/
     """
-    from revtool.reversibility.params import parse_eps
+    from revtool.core.epsilon import parse_eps
 
     t, r = (parse_eps(v, name) for v, name in ((eps_t, "--eps-t"), (eps_r, "--eps-r")))  # "auto": None
     params = PairParams(distance=distance, mode=mode, eps_t=None if isinstance(t, str) else t,

@@ -72,9 +72,10 @@ def command(
 
       revtool learn runs/*.mcap -j 4 -o all.rmodel
     """
+    from revtool.core.epsilon import parse_eps
     from revtool.core.outputs import Outputs
     from revtool.reversibility.learn import learn_model
-    from revtool.reversibility.params import ReversibilityParams, parse_eps
+    from revtool.reversibility.params import ReversibilityParams
 
     params = ReversibilityParams(eps_orig=parse_eps(eps_orig, "--eps-orig"), eps_rev=parse_eps(eps_rev, "--eps-rev"),
                                  distance=distance, predictor=predictor, exact=exact)

@@ -25,12 +25,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from revtool.core.epsilon import parse_eps
 from revtool.core.errors import EvaluationError, UsageError
 from revtool.evaluation import registry
 from revtool.evaluation.outputs import THESIS_BANDS, plot_confusion, plot_paths, plot_rates, plot_roc, write_predictions
 from revtool.evaluation.registry import MethodContext
 from revtool.evaluation.runner import check_same_channels, evaluate, no_ground_truth, run_methods
-from revtool.reversibility.params import parse_eps
 
 if TYPE_CHECKING:
     from revtool.core.outputs import Outputs

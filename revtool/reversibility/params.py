@@ -177,5 +177,5 @@ def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | 
     return Resolved(dist, float(eps_orig), float(eps_rev), float(params.power), info)
 
 
-__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_EVALUATE", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "parse_eps", "recommended_params", "resolve",
+__all__ = ["ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "RECOMMENDED_EVALUATE", "RECOMMENDED_PREDICTOR", "Resolved", "ReversibilityParams", "make_distance", "recommended_params", "resolve",
            "std_weights"]
