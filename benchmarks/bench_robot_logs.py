@@ -7,7 +7,7 @@ commanded step with the simulator's collision flag, scans at the step boundaries
 
 - **reference pipeline**: ``read_steps(reference)`` — the commanded actions from
   /revtool/action, the simulator's collision flag — then ``evaluate``;
-- **automatic pipeline**: ``read_steps(robot log)`` with the defaults (segment /cmd_vel →
+- **automatic pipeline**: ``read_with_actions(robot log)`` with the defaults (segment /cmd_vel →
   automatic actions and reverse pairs → labels from the bumper, or from stalls with
   ``--labels stall``) — then ``evaluate`` scored on those derived labels.
 
@@ -41,6 +41,7 @@ from revtool.evaluation import evaluate
 from revtool.logs import TopicMap, read_steps
 from revtool.logs.messages import collect_topics
 from revtool.logs.reader import open_log
+from revtool.pairs import read_with_actions
 from sim_logger.run import run
 
 SCENARIOS = ("khepera-triangle-v1", "scitos-box-v1")
@@ -80,7 +81,7 @@ def _scores(table: Any) -> dict[str, dict[str, float]]:
 
 def one_run(robot: str, ref: str) -> dict[str, Any]:
     reference = read_steps(ref)
-    auto = read_steps(robot, TopicMap(scale=1000.0))
+    auto = read_with_actions(robot, TopicMap(scale=1000.0))
     stall = read_steps(robot, TopicMap(scale=1000.0, collision_labels="stall"))
     cmd = _commanded(ref)
     m = match(auto, cmd["start"], cmd["end"])

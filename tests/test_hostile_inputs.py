@@ -751,8 +751,8 @@ def small_logs(tmp_path_factory):
 @given(data=st.data())
 def test_damaged_logs_are_one_clean_error(small_logs, real_data, tmp_path_factory, data):
     """Any damage: read_steps and inspect_log succeed or raise a RevtoolError, nothing else."""
+    from revtool.app.inspect import inspect_log
     from revtool.core.errors import RevtoolError
-    from revtool.logs import inspect_log
 
     kind = data.draw(st.sampled_from(["mcap", "ros1"]), label="kind")
     raw = bytearray(small_logs["mcap"] if kind == "mcap" else (real_data / "leg_tracker_positive_2.bag").read_bytes())

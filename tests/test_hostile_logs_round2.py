@@ -32,8 +32,10 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
+from revtool.app.inspect import inspect_log
 from revtool.core.errors import InconsistentLogError, LogError, LogWarning, TopicError
-from revtool.logs import TopicMap, inspect_log, read_steps
+from revtool.logs import TopicMap, read_steps
+from revtool.pairs import read_with_actions
 from sim_logger.mcap_log import TIME_OFFSET_NS, RunLogWriter, msgdef, typestore
 from sim_logger.run import run
 
@@ -426,7 +428,7 @@ def test_an_action_is_not_its_own_reverse(cli, tmp_path):
         return 1.5 + 0.8 * np.cos(beams + 2 * math.pi * yaw / 1.46)
 
     bag = robot_bag(tmp_path / "left.mcap", [(0.0, 0.73)] * 40 + [(0.0, 0.365)] * 20, scan_of=room)
-    table = read_steps(bag)
+    table = read_with_actions(bag)
     assert all(a != b for a, b in table.action_set.reverse.items())
     unpaired = table.meta["auto_actions"]["unpaired"]
     assert "its best restorer is L42 itself, but a motion is not its own reverse" in unpaired["L42"], unpaired

@@ -20,8 +20,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("version", ("__init__.py", "_version.py")),
     ("core", ("core",)),  # infrastructure, records, distances, the assessment contract (numpy only)
     ("files", ("files", "runtime.py")),  # model files; the numpy-only runtime that reads them
-    ("pairs", ("pairs",)),  # which actions undo which: a pure analysis of StepTables
-    ("reading", ("logs",)),  # the one log-reading layer -> StepTable (robot bags' reverse pairs from pairs/)
+    ("reading", ("logs",)),  # the one log-reading layer -> StepTable
+    ("pairs", ("pairs",)),  # which actions undo which (a robot log's automatic actions and their reverse pairs too)
     ("models", ("reversibility", "rmm")),  # model-free and world-model-based reversibility
     ("analyses", ("evaluation", "safety")),  # the evaluation against Q-learning, the safety module
     ("benchmarks", ("coverage", "shield")),  # the coverage benchmark, the Gymnasium shield

@@ -17,9 +17,10 @@ import pytest
 from logfactory import write_log
 from mcap.reader import make_reader
 
+from revtool.app.inspect import inspect_log
 from revtool.core.errors import RevtoolError
 from revtool.core.steptable import SourceFile
-from revtool.logs import TopicMap, decode, inspect_log, mcap_fast, messages, read_steps
+from revtool.logs import TopicMap, decode, mcap_fast, messages, read_steps
 from revtool.logs.kinds.laserscan import laser_scans
 from revtool.logs.reader import open_log
 from sim_logger.mcap_log import RunLogWriter, encode_laser_scan

@@ -11,6 +11,7 @@ from revtool.core.errors import StepTableError
 from revtool.core.steptable import ActionSet
 from revtool.logs import TopicMap, read_steps
 from revtool.logs.segment import from_cmd_vel, from_odometry, snap
+from revtool.pairs import read_with_actions, with_auto_actions
 from sim_logger.mcap_log import TIME_OFFSET_NS, RunLogWriter
 
 ACTIONS = {"F": (0.15, 0.0), "B": (-0.15, 0.0), "L": (0.0, math.radians(42)), "R": (0.0, -math.radians(42))}
@@ -103,7 +104,11 @@ def test_segmentation_with_action_topic_stripped(tmp_path):
     assert odom.meta["step_source"] == "/odom" and _recovered(odom, truth) >= 0.95
     plain = read_steps(path, TopicMap(odom_topic="/odom", snap_actions="none"))  # continuous actions
     assert (plain.action_id == -1).all() and plain.action_set is None
-    auto = read_steps(path)  # the defaults: commanded steps, an automatic action set
+    read = read_steps(path)  # the defaults: commanded steps, the action set left to derive after reading
+    assert read.action_set is None and (read.action_id == -1).all() and read.meta["snap_actions"] == "auto"
+    auto = with_auto_actions(read)  # pairs/: an automatic action set and its reverse pairs
+    assert with_auto_actions(plain) is plain and with_auto_actions(table) is table  # nothing to derive
+    assert np.array_equal(read_with_actions(path).action_id, auto.action_id)
     assert sorted(n[0] for n in auto.action_set.names) == ["B", "F", "L", "R"]
     assert set(auto.action_set.names) == {"F0.15", "B0.15", "L42", "R42"}
     # This log's scans are random numbers: no action restores them, and the report says why.

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from rosbags.highlevel import AnyReader
 
 from revtool.logs import TopicMap, read_steps
+from revtool.pairs import read_with_actions
 from sim_logger.mcap_log import HAZARD_VECTOR, T_ODOM, T_TF, T_TWIST, typestore
 from sim_logger.robot_style import encode_hazards
 from sim_logger.run import run
@@ -93,7 +94,7 @@ def _match(tab, ref_path, tol=100_000_000):
 
 def test_automatic_pipeline_recovers_the_commanded_steps(scitos):
     robot, ref_path, _ = scitos
-    tab = read_steps(robot, TopicMap(scale=1000))
+    tab = read_with_actions(robot, TopicMap(scale=1000))
     ref = read_steps(ref_path)
     assert tab.meta["step_source"] == "/cmd_vel" and tab.meta["collision_source"] == "bumper"
     m, ac = _match(tab, ref_path)

@@ -105,14 +105,13 @@ def command(
     except Exception as err:
         raise UsageError(str(err)) from err
     from revtool.core.outputs import Outputs
-    from revtool.logs import read_steps
-    from revtool.pairs import identify_pairs_to_folder
+    from revtool.pairs import identify_pairs_to_folder, read_with_actions
 
     Outputs("identify-pairs", folders=[output], inputs=[*logs, topic_map], force=force)  # checked before any work
 
     tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
     with progress_bar("reading", quiet=quiet) as bar:
-        table = read_steps(logs, tmap, on_progress=bar, workers=workers, executor=executor, scheduler=scheduler)
+        table = read_with_actions(logs, tmap, on_progress=bar, workers=workers, executor=executor, scheduler=scheduler)
     with progress_bar("pairs", quiet=quiet) as bar:
         result, summary = identify_pairs_to_folder(table, output, params, logs=logs, force=force, on_progress=bar)
     if json_out:

@@ -121,8 +121,8 @@ def command(
 
       revtool inspect runs/*.mcap -j 2 --json
     """
+    from revtool.app.inspect import inspect_log
     from revtool.core.parallel import parallel_map
-    from revtool.logs import inspect_log
 
     tm = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro)
     with progress_bar("inspecting", quiet=quiet or json_out, total=len(logs)) as bar:

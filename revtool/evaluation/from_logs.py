@@ -177,7 +177,8 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     (0.5, True)
     """
     from revtool.evaluation.qlearning import QTable
-    from revtool.logs import TopicMap, read_steps
+    from revtool.logs import TopicMap
+    from revtool.pairs.auto_actions import read_with_actions
 
     names = check_options(opts)
     method_options = registry.parse_options(opts.options)
@@ -200,7 +201,7 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
         raise UsageError(f"--scale {tmap.scale:g}: the pre-loaded file holds states in metres x {prior_scales.pop():g}; "
                          "give that scale, or none to read the logs in it")
     read_opts: dict[str, Any] = {"workers": max(opts.workers, 1), "executor": opts.executor, "scheduler": opts.scheduler}
-    table = read_steps(opts.logs, tmap, on_progress=on_progress, **read_opts)
+    table = read_with_actions(opts.logs, tmap, on_progress=on_progress, **read_opts)
     source = _source(opts.logs)
     reverse_ids = None
     if opts.pairs is not None:
@@ -215,7 +216,7 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     notes = [f"{len(opts.logs)} log(s): {len(table)} steps, {table.n_channels} channels"]
     same: list[str] = []
     if opts.train:
-        train_table = read_steps(opts.train, tmap, on_progress=on_progress, **read_opts)
+        train_table = read_with_actions(opts.train, tmap, on_progress=on_progress, **read_opts)
         check_same_channels(train_table, table)
         same = same_log_warnings(train_table, table)
         context = replace(context, train=train_table)  # each method fits its own prior from it

@@ -20,8 +20,11 @@ or a revtool log read with an explicit motion topic (docs/design.md, 'Topic maps
    derived labels cannot cover (no command or odometry around it) is dropped, counted as
    ``dropped_unlabelled_steps``, so a labelled table is labelled everywhere.
 5. **Actions**: snapped to the topic map's ``[snap]`` action set, clustered automatically
-   (``"auto"``, the default: :mod:`revtool.logs.auto_actions`), or none (``"none"``:
-   ``action_id`` -1).
+   (``"auto"``, the default), or none (``"none"``: ``action_id`` -1). The reader only
+   snaps: it records the mode in ``meta["snap_actions"]`` (``"snapped"``, ``"auto"`` or
+   ``"none"``) and leaves ``action_id`` -1 for ``"auto"``; the action set and its reverse
+   pairs are derived after reading, over all the logs read together, by
+   :func:`revtool.pairs.with_auto_actions`.
 """
 
 from __future__ import annotations
@@ -258,12 +261,13 @@ def read_segmented(reader: Any, path: Path, types: dict[str, str], run: dict[str
         "dropped_nan_steps": dropped, "dropped_unlabelled_steps": int(unlabelled.sum()), "snap_mean_error": snap_err, **treatments, **prep.meta(),
         "collision_source": labels.source, "collision_labels": labels.description, "labels": labels.detail,
         "stamp_mismatch_scans": n_stamps, "same_scan_steps": int(same_scan.sum()),
+        "snap_actions": "snapped" if aset is not None else str(tm.snap_actions),
     }  # fmt: skip
     if warnings:
         meta["log_warnings"] = warnings
     if run is not None:
         meta["run_info"] = run
-    # Automatic actions are found over all the logs read together (revtool.logs.steps.read_steps).
+    # Automatic actions are found after reading, over all the logs read together (revtool.pairs.with_auto_actions).
     return StepTable(**kw, channels=prep.names, scale=scale, action_set=aset, meta=meta)
 
 

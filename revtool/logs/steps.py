@@ -311,7 +311,7 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
 
         tables.append(_read_one(Path(p), tm, cb))
     if len(tables) == 1:
-        return _warn(_auto_actions(tables[0], tm, str(paths[0])), paths)
+        return _warn(tables[0], paths)
     if not allow_repeats:
         _refuse_same_content(tables)
     try:
@@ -334,7 +334,7 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
     sources = {t.meta.get("collision_labels") for t in tables}
     if len(sources) > 1:
         merged["collision_labels"] = "; ".join(f"{p}: {t.meta.get('collision_labels')}" for p, t in zip(paths, tables, strict=True))
-    return _warn(_auto_actions(replace(out, meta=merged), tm, f"{paths[0]} (+{len(paths) - 1} more)"), paths)
+    return _warn(replace(out, meta=merged), paths)
 
 
 def _warn(table: StepTable, paths: Sequence[Path | str]) -> StepTable:
@@ -370,15 +370,6 @@ def _refuse_same_content(tables: list[StepTable]) -> None:
             raise UsageError(f"{src.path}: the same log as {seen[src.sha256]} (SHA-256 {src.sha256[:12]}...); "
                              "its steps would be counted twice")
         seen[src.sha256] = src.path
-
-
-def _auto_actions(table: StepTable, tm: TopicMap, source: str) -> StepTable:
-    """Segmented steps get the automatic action set (topic map ``[snap] actions = "auto"``)."""
-    if tm.snap_actions != "auto" or table.meta.get("source") != "segmented":
-        return table
-    from revtool.logs.auto_actions import auto_action_set
-
-    return auto_action_set(table, source=source)
 
 
 __all__ = ["TREATMENTS", "find_topic", "norm_topic", "read_steps", "topic_types"]

@@ -46,8 +46,9 @@ Modules, one per concept: :mod:`~revtool.pairs.params` (names, :class:`PairParam
 :mod:`~revtool.pairs.statistics` (threshold, ρ, line fit), :mod:`~revtool.pairs.continuous`,
 :mod:`~revtool.pairs.discrete`, :mod:`~revtool.pairs.identify` (:func:`identify_pairs`),
 :mod:`~revtool.pairs.results` (the result records), :mod:`~revtool.pairs.output`
-(``pairs.csv``, ``summary.json``, ``reverse_pairs.json``) and :mod:`~revtool.pairs.plots`
-(Figs. 4.7-4.10). Names are imported on first use, so reading :data:`DISTANCES` or
+(``pairs.csv``, ``summary.json``, ``reverse_pairs.json``), :mod:`~revtool.pairs.plots`
+(Figs. 4.7-4.10) and :mod:`~revtool.pairs.auto_actions` (a robot log's automatic action set
+and its reverse pairs, derived after reading: :func:`read_with_actions`). Names are imported on first use, so reading :data:`DISTANCES` or
 :class:`PairParams` does not load scipy.
 """
 
@@ -57,6 +58,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from revtool.pairs.auto_actions import read_with_actions, with_auto_actions
     from revtool.pairs.continuous import analyse_continuous
     from revtool.pairs.discrete import analyse_discrete
     from revtool.pairs.identify import identify_pairs
@@ -92,6 +94,8 @@ _WHERE = {
     "identify_pairs": "identify",
     "identify_pairs_to_folder": "output",
     "write_outputs": "output",
+    "read_with_actions": "auto_actions",
+    "with_auto_actions": "auto_actions",
 }
 
 
@@ -132,8 +136,10 @@ __all__ = [
     "identify_pairs_to_folder",
     "noise_floor_threshold",
     "pair_sets",
+    "read_with_actions",
     "spearman_ci",
     "state_distance",
     "step_kinds",
+    "with_auto_actions",
     "write_outputs",
 ]

@@ -75,9 +75,9 @@ def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topi
     >>> summary["metrics"]["reversibilities"], summary["online"]["predictions"]
     (28, 45)
     """
-    from revtool.logs import read_steps
+    from revtool.pairs.auto_actions import read_with_actions
 
-    table = read_steps(list(logs), topic_map, on_progress=on_progress, workers=workers, executor=executor,
+    table = read_with_actions(list(logs), topic_map, on_progress=on_progress, workers=workers, executor=executor,
                        scheduler=scheduler)
     if pairs is None:
         _check_learnable(table)

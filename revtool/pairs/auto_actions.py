@@ -1,5 +1,11 @@
 """Automatic discrete actions for segmented steps (docs/logs.md; topic map ``[snap] actions = "auto"``,
-the default for logs without an action set).
+the default for logs without an action set), derived after reading.
+
+The reader (:func:`revtool.logs.read_steps`) segments a robot log into steps with measured
+actions and marks them ``meta["snap_actions"] = "auto"``; :func:`with_auto_actions` gives
+such a table its action set and reverse pairs (any other table is returned as it is), and
+:func:`read_with_actions` is the two in one call, what ``learn``, ``evaluate``,
+``identify-pairs`` and ``inspect`` use.
 
 1. **Features**: each step's ``[m_trans, m_rot]`` divided per component by the component's
    95th-percentile magnitude (metres and radians are not commensurable).
@@ -28,13 +34,20 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from revtool.core.errors import PairsError
 from revtool.core.steptable import Action, ActionSet, StepTable
+from revtool.pairs.discrete import analyse_discrete
+from revtool.pairs.params import PairParams
+
+if TYPE_CHECKING:
+    from revtool.logs.topicmap import TopicMap
 
 K_MAX = 8
 MIN_PER_CLUSTER = 5
@@ -123,8 +136,6 @@ def cluster(vec: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
 
 def auto_action_set(table: StepTable, *, source: str = "log") -> StepTable:
     """``table`` with automatic actions and reverse pairs (module docstring)."""
-    from revtool.pairs import PairParams, analyse_discrete
-
     vec = table.action_vec
     ids, centres, report = cluster(vec)
     if len(centres) == 0:
@@ -165,4 +176,44 @@ def auto_action_set(table: StepTable, *, source: str = "log") -> StepTable:
     return replace(out, action_set=ActionSet(aset.actions, reverse), meta={**table.meta, "auto_actions": report})
 
 
-__all__ = ["K_MAX", "MIN_PER_CLUSTER", "MIN_SHARE", "SAMPLE", "SILHOUETTE_TOL", "ZERO_MOTION", "auto_action_set", "cluster"]
+def with_auto_actions(table: StepTable) -> StepTable:
+    """``table`` with its automatic action set when the reader left it to be derived
+    (segmented steps, ``meta["snap_actions"] == "auto"``); any other table unchanged.
+
+    The source named in messages is the first log (``(+N more)`` for several).
+
+    >>> import tempfile, pathlib, sim_logger
+    >>> from revtool.logs import read_steps
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = sim_logger.run("scitos-box-v1", "pairs", 80, 3, d / "r.mcap", style="robot")
+    >>> read = read_steps(d / "r.mcap")  # a robot-style log: /cmd_vel, /odom, /scan, no actions
+    >>> read.action_set, read.meta["snap_actions"]
+    (None, 'auto')
+    >>> table = with_auto_actions(read)
+    >>> table.action_set.names, dict(table.action_set.reverse)
+    (('B0.17', 'F0.17', 'L39', 'R39'), {'F0.17': 'B0.17', 'R39': 'L39'})
+    """
+    if table.meta.get("source") != "segmented" or table.meta.get("snap_actions") != "auto":
+        return table
+    paths = [s.path for s in table.sources]
+    source = paths[0] if len(paths) == 1 else f"{paths[0]} (+{len(paths) - 1} more)" if paths else "log"
+    return auto_action_set(table, source=source)
+
+
+def read_with_actions(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | None = None,
+                      **read_opts: Any) -> StepTable:
+    """:func:`revtool.logs.read_steps` (the same arguments), then :func:`with_auto_actions`.
+
+    >>> import tempfile, pathlib, sim_logger
+    >>> log = pathlib.Path(tempfile.mkdtemp()) / "k.mcap"
+    >>> _ = sim_logger.run("khepera-triangle-v1", "pairs", 20, 1, log)
+    >>> read_with_actions(log).action_set.names  # a simulator log keeps its own action set
+    ('F', 'B', 'L', 'R')
+    """
+    from revtool.logs import read_steps
+
+    return with_auto_actions(read_steps(paths, topic_map, **read_opts))
+
+
+__all__ = ["K_MAX", "MIN_PER_CLUSTER", "MIN_SHARE", "SAMPLE", "SILHOUETTE_TOL", "ZERO_MOTION", "auto_action_set", "cluster", "read_with_actions",
+           "with_auto_actions"]

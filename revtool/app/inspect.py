@@ -23,10 +23,10 @@ from revtool.logs.messages import (
     topic_types,
 )
 from revtool.logs.reader import open_log
-from revtool.logs.steps import read_steps
 from revtool.logs.topicmap import TopicMap
 from revtool.logs.verdict import RECORD, verdict
 from revtool.logs.verify import check_log
+from revtool.pairs.auto_actions import read_with_actions
 
 
 def _scan_summary(data: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -119,7 +119,7 @@ def inspect_log(path: Path | str, topic_map: TopicMap | None = None) -> dict[str
     try:
         with warnings.catch_warnings():  # they are in the table's meta: shown once, with the log
             warnings.simplefilter("ignore", LogWarning)
-            table = read_steps([path], tm)
+            table = read_with_actions([path], tm)
     except InconsistentLogError:
         raise  # not a matter of which topics to read: the log contradicts itself
     except (TopicError, StepTableError) as err:
