@@ -9,7 +9,7 @@ generator, so changing the noise settings does not change the action sequence.
 - ``model-pairs`` (App. A §III.a): the forward action of an arbitrary reversibility of a
   given model, its reverse, a random action; repeat. The model is either a revtool model
   file (a zip of ``manifest.json`` + ``arrays.npz``, read here directly because sim_logger
-  never imports revtool) or a callable ``chooser(rng) -> action label``. From a file the
+  imports no revtool model code) or a callable ``chooser(rng) -> action label``. From a file the
   forward actions are the array ``a_fwd`` (action ids into the manifest's action list,
   one per reversibility; also accepted: ``fwd_action``, ``action_fwd``); the reverse of a
   forward action is the manifest's ``reverse`` table (``actions.reverse`` also accepted),

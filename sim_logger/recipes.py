@@ -30,10 +30,10 @@ from typing import Annotated
 
 from pydantic import Field
 
+from revtool.core.schema import NonNegativeInt, PositiveInt, Table, check, loads
 from sim_logger.errors import RecipeError
 from sim_logger.patterns import PATTERNS
 from sim_logger.scenario import NoiseTable
-from sim_logger.schema import NonNegativeInt, PositiveInt, Table, check, loads
 
 
 @dataclass(frozen=True)

@@ -38,8 +38,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from revtool.core.publish import THROUGH, NotWritableError, publish, refusal, target_kind
 from sim_logger.errors import SimError
-from sim_logger.files import THROUGH, NotWritableError, publish, refusal, target_kind
 from sim_logger.mcap_log import RunLogWriter, robot_static_transforms
 from sim_logger.patterns import Chooser, ModelBytes, make_pattern
 from sim_logger.scenario import Scenario, load_scenario

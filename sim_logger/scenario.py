@@ -75,7 +75,7 @@ File format (units: metres, kilograms, seconds; angles in degrees where the key 
     keep_clear = 0.0                    # > 0: redraw motions that would sweep the body
                                         # within this distance of an obstacle (metres)
 
-The file is checked by :class:`ScenarioFile` (:mod:`sim_logger.schema`): unknown keys,
+The file is checked by :class:`ScenarioFile` (:mod:`revtool.core.schema`): unknown keys,
 wrong types, non-finite numbers and values outside their ranges (``MAX_LENGTH`` metres for
 lengths and coordinates, ``[MIN_SCALE, MAX_SCALE]`` for ``sensors.scale``, noise stds up to
 ``MAX_RELATIVE_STD`` / ``MAX_ABS_STD``, ...) raise :class:`sim_logger.errors.ScenarioError`
@@ -95,8 +95,8 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field
 
+from revtool.core.schema import Table, check, loads
 from sim_logger.errors import ScenarioError
-from sim_logger.schema import Table, check, loads
 
 SCENARIO_PACKAGE = "sim_logger"
 SCENARIO_DIR = "scenarios"
@@ -244,7 +244,7 @@ class Scenario:
         return replace(self, noise=_parse_noise(dict(self.noise.to_dict(), **overrides), f"{self.id}: noise"))
 
 
-# -- the file's schema (sim_logger.schema): unknown keys and wrong types are errors --------
+# -- the file's schema (revtool.core.schema): unknown keys and wrong types are errors --------
 
 # Ranges checked up front, so that no value a file can hold overflows in the simulator
 # (e.g. a noise std of 1e308): lengths and coordinates in metres, times in seconds.

@@ -64,7 +64,7 @@ Pose = tuple[float, float, float]
 
 
 def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi] (the simulator's: sim_logger never imports revtool, whose own
+    """Angle in (-pi, pi] (the simulator's own: sim_logger imports no revtool model code, whose own
     vectorised one is ``revtool.core.angles.wrap_angle``; the logs' bytes depend on this form)."""
     return math.atan2(math.sin(a), math.cos(a))
 

@@ -866,7 +866,7 @@ def test_scale_is_applied_once_where_logs_are_read(cli, tmp_path):
 
 
 def test_simulator_model_reader_refuses_crafted_files(cli, model_dir, tmp_path):
-    """sim_logger reads a model's forward actions itself (it never imports revtool): the
+    """sim_logger reads a model's forward actions itself (it imports no revtool model code): the
     same crafted files are one error line there too."""
     parts = members(model_dir / "k.rmodel")
     enc = rezip(tmp_path / "enc.rmodel", parts, encrypted="arrays.npz")

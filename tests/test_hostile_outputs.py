@@ -298,8 +298,8 @@ def test_collect_force_while_another_process_holds_the_claim_is_refused(tmp_path
 
 
 def test_the_simulator_never_touches_another_process_temporary(tmp_path):
+    from revtool.core.publish import publish
     from sim_logger import run
-    from sim_logger.files import publish
 
     (tmp_path / "k.mcap.part").write_text("another process's run")
     run(K, "pairs", 5, 1, tmp_path / "k.mcap")

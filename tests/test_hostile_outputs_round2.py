@@ -1,7 +1,7 @@
 """Data loss through ``--force`` (issue 26, items 6, 7, 8 and 16).
 
 6. a character device or FIFO named as an output is written through, never replaced; a
-   block device or socket is refused (revtool/core/outputs.py rule 6, sim_logger/files.py);
+   block device or socket is refused (revtool/core/outputs.py rule 6, revtool/core/publish.py);
 7. files written into a folder (``evaluate --plots DIR``, ``collect -o DIR``) never replace a
    foreign file of the same name: the folder's ``.revtool-output.json`` lists revtool's own
    (rule 7);
@@ -194,8 +194,8 @@ def test_block_devices_and_sockets_are_refused_with_or_without_force(cli, inputs
 def test_the_simulator_writer_obeys_the_same_rule(tmp_path):
     """sim_logger.run (and its publish) write through a device without force, never replace
     it (the old code raised 'already exists', and with force renamed over it)."""
+    from revtool.core.publish import NotWritableError, publish
     from sim_logger import SimError, run
-    from sim_logger.files import NotWritableError, publish
 
     dev = null_device(tmp_path)
     before = os.lstat(dev)
@@ -295,7 +295,7 @@ def test_folder_marks_do_not_mix(cli, inputs, tmp_path):
 
 def test_files_a_writer_put_in_place_before_a_failure_are_listed(tmp_path):
     """Ctrl-C keeps a collection's completed runs; the mark lists them, so --force may replace them later."""
-    from sim_logger.files import publish
+    from revtool.core.publish import publish
 
     folder = tmp_path / "runs"
     a, b = folder / "a.mcap", folder / "b.mcap"

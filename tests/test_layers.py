@@ -2,7 +2,8 @@
 
 Every module of ``revtool`` sits in one layer's folder (the package root keeps only its
 public faces), and no module imports — at the top or inside a function — from a higher
-layer. ``sim_logger`` never imports ``revtool``.
+layer. ``sim_logger`` imports nothing of ``revtool`` but the two dependency-free modules
+both packages share (:data:`SHARED`: the file schema and the no-clobber publishing).
 """
 
 from __future__ import annotations
@@ -75,7 +76,17 @@ def test_imports_only_go_down(path: Path):
     assert not up, f"{path.relative_to(ROOT)} imports from a higher layer: " + "; ".join(up)
 
 
-def test_sim_logger_never_imports_revtool():
+SHARED = ("revtool.core.schema", "revtool.core.publish")
+
+
+def test_sim_logger_imports_only_the_shared_modules_of_revtool():
     for path in sorted((ROOT / "sim_logger").rglob("*.py")):
-        bad = [m for _, m in _imports(path) if m == "revtool" or m.startswith("revtool.")]
+        bad = [m for _, m in _imports(path) if (m == "revtool" or m.startswith("revtool.")) and m not in SHARED]
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+@pytest.mark.parametrize("module", SHARED)
+def test_the_shared_modules_import_nothing_of_revtool_or_sim_logger(module):
+    path = ROOT / (module.replace(".", "/") + ".py")
+    bad = [m for _, m in _imports(path) if m.split(".")[0] in ("revtool", "sim_logger")]
+    assert not bad, f"{module} imports {bad}"

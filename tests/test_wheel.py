@@ -122,6 +122,10 @@ def test_message_package_builds_as_a_ros2_interface_package():
     assert "rosidl_default_runtime" in deps["exec_depend"]
     assert deps["member_of_group"] == {"rosidl_interface_packages"}
     assert xml.find("export/build_type").text == "ament_cmake"
+    urls = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["urls"]
+    assert {e.get("type"): e.text for e in xml.findall("url")} == {"repository": urls["Repository"], "bugtracker": urls["Issues"]}
+    email = xml.find("maintainer").get("email")  # required by format 3: the project's, not a placeholder domain
+    assert re.fullmatch(r"[\w.+-]+@[\w-]+(\.[\w-]+)+", email) and not re.search(r"@example\.(org|com|net)$", email)
     msgs = sorted(p.relative_to(pkg).as_posix() for p in (pkg / "msg").glob("*.msg"))
     used = set()
     for msg in msgs:

@@ -88,7 +88,7 @@ def resolve_recipe(name: str) -> Path:
 def _written_through(path: Path) -> bool:
     """An existing character device, FIFO or descriptor (``-o /dev/null``, ``-o /dev/stdout``):
     one run's file, written through (revtool/core/outputs.py rule 6)."""
-    from sim_logger.files import THROUGH, target_kind
+    from revtool.core.publish import THROUGH, target_kind
 
     try:
         return target_kind(path) == THROUGH

@@ -3,7 +3,7 @@
 All revtool code (the RMM's dynamics and cycle search, the coverage kinematics, the safety
 module's bearing predicate) wraps angles with :func:`wrap_angle`, vectorised, into
 [-π, π). The simulator has its own scalar ``sim_logger.world.wrap_angle`` (``atan2`` form,
-(-π, π]) because sim_logger never imports revtool and its logs' bytes depend on that form;
+(-π, π]) because sim_logger keeps its own angle code and its logs' bytes depend on that form;
 revtool code that writes simulator-style logs (``revtool.coverage.runlog``) uses the
 simulator's, so its logs match the simulator's.
 

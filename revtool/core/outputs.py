@@ -80,7 +80,7 @@ from typing import Any
 from revtool.core.errors import OutputExistsError, RevtoolError
 from revtool.core.interrupts import check_stop, deferred, pause_point, stop_workers
 
-# sim_logger.files (the one definition of "no clobber" and of what is written through, shared
+# revtool.core.publish (the one definition of "no clobber" and of what is written through, shared
 # with the simulator's writer) is imported where it is used: importing the sim_logger package
 # loads the simulator (pymunk), which no --help may load.
 
@@ -372,7 +372,7 @@ def _check_existing(o: Output, command: str, force: bool) -> None:
             raise OutputExistsError(f"{p}: already exists and is not empty (use --force to replace revtool's own output)")
         check_replaceable_folder(p, command)
         return
-    from sim_logger.files import refusal, target_kind
+    from revtool.core.publish import refusal, target_kind
 
     kind = target_kind(p)
     why = refusal(p, kind)
@@ -436,7 +436,7 @@ class _Claim:
 def publish_file(staged: Path, final: Path, *, force: bool) -> None:
     """Move the finished ``staged`` file onto ``final``: without ``force`` never over an existing name."""
     # The one no-clobber move, shared with the simulator's writer.
-    from sim_logger.files import NotWritableError, publish
+    from revtool.core.publish import NotWritableError, publish
 
     try:
         publish(staged, final, force=force, through=False)  # written-through outputs are not published
@@ -470,7 +470,7 @@ class Outputs:
         inputs: Iterable[Path | str | None] = (),
         force: bool = False,
     ) -> None:
-        from sim_logger.files import THROUGH, target_kind
+        from revtool.core.publish import THROUGH, target_kind
 
         self.command = command
         self.force = force
@@ -652,7 +652,7 @@ class Outputs:
         return out
 
     def _write_through(self) -> None:
-        from sim_logger.files import write_through
+        from revtool.core.publish import write_through
 
         for o in self.outputs:
             if o.path in self._through and os.path.lexists(staged := self._staged(o)):

@@ -117,7 +117,7 @@ class TopicMap:
         """Read a topic map file (:func:`topic_map_schema`): unknown keys, wrong types and
         out-of-range values are errors naming the file, the table and the key — before any
         log is opened, so a setting is never blamed on a bag."""
-        from sim_logger.schema import check
+        from revtool.core.schema import check
 
         path = Path(path)
         try:
@@ -152,13 +152,13 @@ class TopicMap:
 
 @functools.cache
 def topic_map_schema() -> Any:
-    """The topic-map file's tables (:mod:`sim_logger.schema`; built on first use, so that
+    """The topic-map file's tables (:mod:`revtool.core.schema`; built on first use, so that
     reading a log without a topic-map file imports no schema code)."""
     from typing import Annotated, Literal
 
     from pydantic import Field, field_validator
 
-    from sim_logger.schema import NonNegative, Table
+    from revtool.core.schema import NonNegative, Table
 
     class Segmentation(Table):
         still_speed: NonNegative = 0.01

@@ -235,7 +235,7 @@ class SafetyModule:
                 raise RulesError(f"{path}: no such rules file") from None
             except (OSError, UnicodeDecodeError) as err:
                 raise RulesError(f"{path}: cannot read rules file ({err})") from err
-            from sim_logger.schema import loads
+            from revtool.core.schema import loads
 
             data = loads(text, str(path), RulesError)  # also: nested too deeply for the parser
             where = _RulesText(str(path), text)

@@ -1,10 +1,11 @@
-"""Putting a finished file in place without clobbering anyone (used by the run writer and by revtool).
+"""Putting a finished file in place without clobbering anyone (revtool's outputs and the simulator's run writer).
 
 A writer fills a temporary that is unique to its process and then *publishes* it: with
 ``os.link``, which fails if the final name exists (so a file another process finished
 meanwhile is never replaced), or with ``os.replace`` when the caller was told to overwrite.
-revtool's output mechanism (revtool/core/outputs.py) uses the same function, so there is one
-definition of "no clobber" for both packages (sim_logger cannot import revtool).
+revtool's output mechanism (revtool/core/outputs.py) and sim_logger's run writer use the same
+function, so there is one definition of "no clobber" for both packages (this module imports
+only the standard library: it is one of the two revtool modules sim_logger may import).
 
 Only regular files (and symbolic links that are dangling or point to a regular file: the
 link is replaced, never its target) are ever renamed over. What :func:`target_kind` calls

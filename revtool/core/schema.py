@@ -11,7 +11,8 @@ line naming the file, the table and the key::
     scenario.toml: physics.iterations: expected an integer, got 10.5
 
 Used by :mod:`sim_logger.scenario`, :mod:`sim_logger.recipes` and
-:mod:`revtool.logs.topicmap` (revtool may import sim_logger; never the other way round).
+:mod:`revtool.logs.topicmap` (pydantic only: with :mod:`revtool.core.publish`, one of the two
+revtool modules sim_logger may import).
 """
 
 from __future__ import annotations
