@@ -166,7 +166,7 @@ ScaleOpt = Annotated[
 WorkersOpt = Annotated[int, workers_option("one log file each (results in the order the logs are given)")]
 ExecutorOpt = Annotated[
     Executor,
-    typer.Option("--executor", help="local (worker processes on this machine) or dask (a dask.distributed cluster: its workers open the logs by their absolute paths, relative ones taken from this directory, so they must see the same files at the same paths)."),
+    typer.Option("--executor", help="local (worker processes on this machine) or dask (a dask.distributed cluster: relative paths are taken from this directory; the workers open the logs by their absolute paths where they see the same files there, and are sent the logs they cannot see; a line on stderr says which)."),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address for --executor dask, e.g. tcp://host:8786.", show_default=False)]
 
@@ -205,12 +205,26 @@ def info(message: str, *, quiet: bool) -> None:
 
 
 @contextlib.contextmanager
-def progress_bar(description: str, *, quiet: bool, total: int | None = None) -> Iterator[ProgressCallback]:
+def progress_bar(description: str, *, quiet: bool, total: int | None = None,
+                 quiet_notes: bool | None = None) -> Iterator[ProgressCallback]:
     """Yield an ``on_progress(done, total)`` callback drawing a rich bar on stderr.
 
     Each tick also stops the command if a stop signal was swallowed on the way (inside a C
-    callback: :func:`revtool.core.interrupts.check_stop`), bar or no bar.
+    callback: :func:`revtool.core.interrupts.check_stop`), bar or no bar. While it is open,
+    the notes of :func:`revtool.core.parallel.parallel_map` (how the workers of ``--executor
+    dask`` got the logs: from the shared file system, or sent) are lines on stderr, unless
+    ``quiet_notes`` (default: ``quiet``; a command whose bar ``--json`` hides passes its ``--quiet``).
     """
+    from revtool.core.parallel import notes_to
+
+    hush = quiet if quiet_notes is None else quiet_notes
+    with notes_to(lambda line: info(line, quiet=hush)):
+        with _progress_bar(description, quiet=quiet, total=total) as tick:
+            yield tick
+
+
+@contextlib.contextmanager
+def _progress_bar(description: str, *, quiet: bool, total: int | None) -> Iterator[ProgressCallback]:
     from revtool.core.interrupts import check_stop, pause_point
 
     def ticked(update: ProgressCallback) -> ProgressCallback:

@@ -125,7 +125,7 @@ def command(
     from revtool.core.parallel import parallel_map
 
     tm = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro)
-    with progress_bar("inspecting", quiet=quiet or json_out, total=len(logs)) as bar:
+    with progress_bar("inspecting", quiet=quiet or json_out, total=len(logs), quiet_notes=quiet) as bar:
         summaries = parallel_map(inspect_log, logs, tm, workers=workers, executor=executor, scheduler=scheduler, on_done=bar)
     if json_out:
         emit_json({"logs": summaries})
