@@ -78,7 +78,7 @@ def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topi
     from revtool.pairs.auto_actions import read_with_actions
 
     table = read_with_actions(list(logs), topic_map, on_progress=on_progress, workers=workers, executor=executor,
-                       scheduler=scheduler)
+                              scheduler=scheduler)
     if pairs is None:
         _check_learnable(table)
     rev_ids = None
