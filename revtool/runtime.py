@@ -1,5 +1,11 @@
 """Numpy-only runtime for a robot's safety governor: ``load(path).assess(state, action)``.
 
+Runs the two assessor kinds ``revtool learn`` writes (:data:`revtool.files.modelkinds.ASSESSORS`):
+a reversibility model (:class:`RuntimeModel`, below) and a contact model
+(:class:`RuntimeContactModel`: the contact assessor of :mod:`revtool.reversibility.contact`,
+``revtool learn --assessor contact``); :func:`load` returns the one the file holds, and both
+answer ``assess`` / ``assess_many`` with the records of :mod:`revtool.core.assessment`.
+
 Reads a reversibility model in any of its forms — the model file (zip of manifest.json +
 arrays.npz, checksum verified), or what ``revtool export`` writes (``.json`` or ``.npz``,
 schema in docs/export.md) — and answers ``assess(state, action)`` with the
@@ -25,14 +31,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from revtool.core import assess_core as core
-from revtool.core.assessment import Assessments, ModelFreeAssessment
+from revtool.core.assessment import Assessment, Assessments, ModelFreeAssessment
 from revtool.core.errors import ModelError, ModelFileError
 from revtool.files import modelfile, modelkinds
 
@@ -213,9 +219,83 @@ def reversibility_content(manifest: dict[str, Any], arrays: dict[str, np.ndarray
     revtool.core.errors.ModelFileError: k.rmodel: array 'd_rev' does not match d(s_init, s_final) under the model's euclidean distance in 144 of 144 rows (row 0: stored 0, computed 1.5648); the arrays were edited or damaged
     """
     if manifest.get("kind") != modelkinds.REVERSIBILITY:
-        raise ModelFileError(f"{source}: holds a {manifest.get('kind')!r}, expected a 'reversibility' model "
-                             "(the runtime assesses 'reversibility' models)")
+        raise wrong_kind(manifest, arrays, source, modelkinds.REVERSIBILITY)
     return modelkinds.reversibility_content(manifest, arrays, source)
+
+
+class WrongKind(ModelFileError):
+    """A model file of another kind than the reader wants; it carries what was read (``kind``,
+    ``manifest``, ``arrays``), so :func:`load` runs a contact model without reading it twice."""
+
+    def __init__(self, message: str, kind: Any, manifest: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        super().__init__(message)
+        self.kind, self.manifest, self.arrays = kind, manifest, arrays
+
+
+def wrong_kind(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str, want: str) -> WrongKind:
+    """The one refusal of a model file of another kind than ``want`` (e.g. a contact model given to
+    ``evaluate --model``): ``k.cmodel: holds a 'contact' model, expected a 'reversibility' model (...)``.
+
+    >>> str(wrong_kind({"kind": "qtable"}, {}, "q.rvt", "reversibility"))
+    "q.rvt: holds a 'qtable' model, expected a 'reversibility' model (the runtime assesses 'reversibility' and 'contact' models)"
+    """
+    got = manifest.get("kind")
+    hint = {modelkinds.CONTACT: "a contact assessor: revtool.runtime.load runs it",
+            modelkinds.REVERSIBILITY: "a reversibility model: revtool.runtime.load and evaluate --model run it"}.get(
+        got if isinstance(got, str) else "", f"the runtime assesses {' and '.join(map(repr, modelkinds.ASSESSORS))} models")
+    return WrongKind(f"{source}: holds a {got!r} model, expected a {want!r} model ({hint})", got, manifest, arrays)
+
+
+def contact_content(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str) -> modelkinds.ContactContent:
+    """The validated content of a contact model's ``(manifest, arrays)`` (another kind refused).
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from revtool.reversibility.contact import ContactAssessor
+    >>> ca = ContactAssessor(("F", "B"), {"F": "B", "B": "F"}, n_channels=3, near=10.0, scale=1000.0, vectors=[(0.1, 0), (-0.1, 0)])
+    >>> ca.add([50.0, 20.0, 90.0], "F", True)
+    >>> manifest, arrays = read_any(ca.save(Path(tempfile.mkdtemp()) / "c.cmodel"))
+    >>> arrays["contact_near"] = arrays["contact_near"] & False  # a contact without a near channel cannot be
+    >>> contact_content(manifest, arrays, "c.cmodel")
+    Traceback (most recent call last):
+    ...
+    revtool.core.errors.ModelFileError: c.cmodel: array 'contact_near': row 0 has no near channel (the closest reading is always near)
+    """
+    if manifest.get("kind") != modelkinds.CONTACT:
+        raise wrong_kind(manifest, arrays, source, modelkinds.CONTACT)
+    return modelkinds.contact_content(manifest, arrays, source)
+
+
+def _guarded(path: Path | str, read: Callable[[], Any]) -> Any:
+    """``read()``; only ModelFileError escapes (naming ``path``)."""
+    try:
+        return read()
+    except ModelFileError:
+        raise
+    except Exception as err:  # a damaged file must never surface as another exception
+        raise ModelFileError(f"{path}: damaged or not a revtool model ({type(err).__name__}: {err})") from err
+
+
+def _read(path: Path | str, allow_unsigned: bool, content: Callable[[dict[str, Any], dict[str, np.ndarray], str], Any]) -> Any:
+    """``content(manifest, arrays, source)`` of a verified file; only ModelFileError escapes."""
+    return _guarded(path, lambda: content(*read_any(path, allow_unsigned=allow_unsigned), str(path)))
+
+
+def read_contact(path: Path | str, *, allow_unsigned: bool = False) -> modelkinds.ContactContent:
+    """The one reader of contact models (:func:`load`, ``ContactAssessor.load``): a model file or
+    its export, verified and validated (:func:`revtool.files.modelkinds.contact_content`).
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from revtool.reversibility.contact import ContactAssessor
+    >>> ca = ContactAssessor(("F", "B"), {"F": "B", "B": "F"}, n_channels=3, near=10.0, scale=1000.0, vectors=[(0.1, 0), (-0.1, 0)])
+    >>> ca.add([50.0, 20.0, 90.0], "F", True)
+    >>> c = read_contact(ca.save(Path(tempfile.mkdtemp()) / "c.cmodel"))
+    >>> c.names, c.near, c.contacts[0].tolist(), c.executed.tolist()
+    (('F', 'B'), 10.0, [[inf, 20.0, inf]], [1, 0])
+    """
+    result: modelkinds.ContactContent = _read(path, allow_unsigned, contact_content)
+    return result
 
 
 def read_reversibility(path: Path | str, *, allow_unsigned: bool = False) -> modelkinds.ReversibilityContent:
@@ -236,13 +316,8 @@ def read_reversibility(path: Path | str, *, allow_unsigned: bool = False) -> mod
     >>> c.names, c.distance, c.s_init.shape, round(c.eps_rev, 3), c.params["exact"]
     (('F', 'B', 'L', 'R'), 'euclidean', (144, 8), 4.416, False)
     """
-    try:
-        manifest, arrays = read_any(path, allow_unsigned=allow_unsigned)
-        return reversibility_content(manifest, arrays, str(path))
-    except ModelFileError:
-        raise
-    except Exception as err:  # a damaged file must never surface as another exception
-        raise ModelFileError(f"{path}: damaged or not a revtool model ({type(err).__name__}: {err})") from err
+    result: modelkinds.ReversibilityContent = _read(path, allow_unsigned, reversibility_content)
+    return result
 
 
 class RuntimeModel:
@@ -376,12 +451,176 @@ class RuntimeModel:
         return self.assess(state, action).irreversible
 
 
-def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel:
-    """Load a reversibility model file or its ``revtool export`` (.json / .npz).
+CONTACT_THRESHOLD = 0.5
+"""A contact model's verdict: irreversibility 1.0 (contact predicted) or 0.0, compared with 0.5."""
+
+
+def contact_hits(states: np.ndarray, contacts: np.ndarray, tol: float) -> np.ndarray:
+    """(Q,) bool: some remembered contact (a row of ``contacts``, far channels +inf) has every
+    channel at least as close in the state, within ``tol`` (``s_i <= c_i + tol``) — the contact
+    assessor's one rule (revtool/reversibility/contact.py), used in process and here.
+
+    >>> contact_hits(np.array([[5.0, 99.0], [30.0, 1.0]]), np.array([[10.0, np.inf]]), 0.0).tolist()
+    [True, False]
+    """
+    if not len(contacts):
+        return np.zeros(len(states), dtype=bool)
+    ok = states[:, None, :] <= contacts[None, :, :] + tol  # (Q, M, D); +inf channels always pass
+    hit: np.ndarray = ok.all(axis=2).any(axis=1)
+    return hit
+
+
+def near_row(state: np.ndarray, near: float) -> np.ndarray:
+    """The remembered form of a contact felt in ``state``: its channels within ``near`` of the
+    closest reading, the others +inf (far: whatever lies there does not matter).
+
+    >>> near_row(np.array([50.0, 20.0, 25.0]), 10.0).tolist()
+    [inf, 20.0, 25.0]
+    """
+    keep = state <= float(np.min(state)) + near
+    row: np.ndarray = np.where(keep, state, np.inf)
+    return row
+
+
+class RuntimeContactModel:
+    """A loaded contact model (kind ``contact``) answering ``assess(state, action)``.
+
+    The contact assessor's rule (revtool/reversibility/contact.py, docs/export.md "A contact
+    model's content"): action ``a`` is predicted to touch something in state ``s`` when some
+    remembered contact of ``a`` has every near channel at least as close in ``s`` (within
+    ``tol``); ``irreversibility`` 1.0 or 0.0 at :data:`CONTACT_THRESHOLD`, NaN (no prediction)
+    while ``a`` was never executed; ``undo`` the reverse action; ``details["contacts"]`` the
+    number of remembered contacts of ``a``. It learns while acting too (:meth:`observe`:
+    a step's ``info`` with ``bumper`` or ``stalled``; :meth:`add`: a labelled step), exactly as
+    :class:`~revtool.reversibility.contact.ContactAssessor`, which is this class plus learning
+    from logs and saving.
+    """
+
+    kind = modelkinds.CONTACT
+
+    def __init__(self, manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: str = "model") -> None:
+        self._from(contact_content(manifest, arrays, source))
+
+    @classmethod
+    def from_content(cls, content: modelkinds.ContactContent) -> RuntimeContactModel:
+        """The runtime contact model of a validated content record (:func:`read_contact`)."""
+        model = cls.__new__(cls)
+        model._from(content)
+        return model
+
+    def _from(self, c: modelkinds.ContactContent) -> None:
+        self._setup(c.names, c.reverse, c.channels, near=c.near, tol=c.tol, source=c.signal, scale=c.scale,
+                    vectors=c.vectors)
+        self.contacts = [np.array(x, dtype=np.float64) for x in c.contacts]
+        self.executed = np.array(c.executed, dtype=np.int64)
+        self.felt = np.array(c.felt, dtype=np.int64)
+
+    def _setup(self, names: Sequence[str], reverse: dict[str, str], channels: Sequence[str], *, near: float, tol: float,
+               source: str, scale: float | None, vectors: Sequence[Sequence[float]] | None) -> None:
+        self._names = tuple(names)
+        self.reverse = dict(reverse)
+        self.channels = tuple(channels)
+        self.n_channels = len(self.channels)
+        self.near, self.tol, self.source = float(near), float(tol), source
+        self.scale = scale  # the states' units: readings = metres x scale (None: not known)
+        self.vectors = None if vectors is None else tuple((float(v[0]), float(v[1])) for v in vectors)
+        self.reverse_ids = np.array([self._names.index(self.reverse[n]) if n in self.reverse else -1 for n in self._names],
+                                    dtype=np.int64)
+        # per action: the remembered contacts, far channels as +inf
+        self.contacts = [np.zeros((0, self.n_channels)) for _ in self._names]
+        self.executed = np.zeros(len(self._names), dtype=np.int64)
+        self.felt = np.zeros(len(self._names), dtype=np.int64)  # contacts felt (predicted or not)
+        self.sources: dict[str, int] = {"bumper": 0, "stall": 0}  # the online signals observe() used
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return self._names
+
+    @property
+    def units(self) -> str:
+        """The states' units (:func:`units_of` the scale), as :attr:`RuntimeModel.units`."""
+        return units_of(self.scale if self.scale is not None else 1.0)
+
+    def _id(self, action: str | int) -> int:
+        return core.action_id(self._names, action)
+
+    # -- learning while acting ---------------------------------------------------------------
+    def label(self, info: Any) -> bool | None:
+        """The contact signal of one executed step's ``info`` (``bumper``, else ``stalled``, as
+        :attr:`source` allows), None if it has none."""
+        if self.source in ("auto", "bumper") and "bumper" in info:
+            self.sources["bumper"] += 1
+            return bool(info["bumper"])
+        if self.source in ("auto", "stall") and "stalled" in info:
+            self.sources["stall"] += 1
+            return bool(info["stalled"])
+        return None
+
+    def observe(self, state: Any, action: str | int, info: Any) -> None:
+        """Learn from one executed step: ``state`` before it, ``action``, the step's ``info``."""
+        contact = self.label(info)
+        if contact is not None:
+            self.add(state, action, contact)
+
+    def add(self, state: Any, action: str | int, contact: bool) -> None:
+        """One labelled step: remember ``state`` as a contact of ``action`` if it was one, new
+        (a contact already predicted adds nothing)."""
+        a = self._id(action)
+        s = core.check_state(state, self.n_channels, "the contact model")
+        self.executed[a] += 1
+        if not contact:
+            return
+        self.felt[a] += 1
+        if contact_hits(s[None, :], self.contacts[a], self.tol)[0]:
+            return  # already predicted: nothing new
+        self.contacts[a] = np.vstack([self.contacts[a], near_row(s, self.near)[None, :]])
+
+    # -- assessing -------------------------------------------------------------------------
+    def assess(self, state: Any, action: str | int) -> Assessment:
+        """The assessment of ``action`` in ``state``; unpacks as ``(irreversibility, undo_path)``."""
+        return self.assess_many([state], [action])[0]
+
+    def assess_many(self, states: Any, actions: Sequence[str | int] | np.ndarray) -> Assessments:
+        """Many queries (one per row of ``states``)."""
+        acts = np.array([self._id(a) for a in np.asarray(actions, dtype=object).reshape(-1).tolist()], dtype=np.int64)
+        x = np.asarray(states, dtype=np.float64)
+        if not len(acts) and x.size == 0:
+            x = np.zeros((0, self.n_channels))
+        if x.ndim != 2 or len(x) != len(acts):
+            raise ModelError(f"states of shape {x.shape} for {len(acts)} actions: expected ({len(acts)}, {self.n_channels})")
+        x = core.check_states(x, self.n_channels, "the contact model")
+        irr = np.zeros(len(acts))
+        pred = np.zeros(len(acts), dtype=np.int8)
+        for a in sorted(set(acts.tolist())):
+            rows = np.flatnonzero(acts == a)
+            if self.executed[a] == 0:
+                irr[rows], pred[rows] = math.nan, -1
+                continue
+            hit = contact_hits(x[rows], self.contacts[a], self.tol)
+            irr[rows], pred[rows] = hit.astype(np.float64), hit.astype(np.int8)
+        undo_of = [(self._names[r],) if r >= 0 else () for r in self.reverse_ids.tolist()]
+        counts = np.array([len(c) for c in self.contacts], dtype=np.int64)
+        return Assessments(irr, pred, tuple(undo_of[a] for a in acts.tolist()), CONTACT_THRESHOLD,
+                           {"contacts": counts[acts]})
+
+    def is_irreversible(self, state: Any, action: str | int) -> bool | None:
+        """True: contact predicted; False: not; None: no prediction (``assess(...).irreversible``)."""
+        return self.assess(state, action).irreversible
+
+
+RuntimeAssessor = RuntimeModel | RuntimeContactModel
+"""What :func:`load` returns: the runtime of the assessor kind the file holds."""
+
+
+def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel | RuntimeContactModel:
+    """Load an assessor — a reversibility or a contact model file, or its ``revtool export``
+    (.json / .npz) — as its runtime (:class:`RuntimeModel`, :class:`RuntimeContactModel`).
 
     Raises only :class:`ModelFileError` (naming the file) for a missing, damaged, crafted
-    or incompatible input (:func:`read_reversibility`); ``allow_unsigned``: also read a
-    format without a checksum, with an :class:`~revtool.core.errors.UnsignedModelWarning`.
+    or incompatible input (:func:`read_reversibility`, then for a contact model what it read
+    through :func:`revtool.files.modelkinds.contact_content`: the file is read once);
+    ``allow_unsigned``: also read a format without a checksum, with an
+    :class:`~revtool.core.errors.UnsignedModelWarning`.
 
     >>> import tempfile
     >>> from pathlib import Path
@@ -394,18 +633,34 @@ def load(path: Path | str, *, allow_unsigned: bool = False) -> RuntimeModel:
     >>> round(v, 3), undo
     (2.729, ('B',))
     """
-    return RuntimeModel.from_content(read_reversibility(path, allow_unsigned=allow_unsigned))
+    try:
+        return RuntimeModel.from_content(read_reversibility(path, allow_unsigned=allow_unsigned))
+    except WrongKind as other:
+        if other.kind != modelkinds.CONTACT:
+            raise
+        manifest, arrays = other.manifest, other.arrays
+    content: modelkinds.ContactContent = _guarded(path, lambda: modelkinds.contact_content(manifest, arrays, str(path)))
+    return RuntimeContactModel.from_content(content)
 
 
 __all__ = [
     "AVAILABLE_LAG",
+    "CONTACT_THRESHOLD",
     "EXPORT_FORMAT",
     "EXPORT_VERSION",
+    "RuntimeAssessor",
+    "RuntimeContactModel",
     "RuntimeModel",
+    "WrongKind",
+    "contact_content",
+    "contact_hits",
     "content_sha256",
     "load",
+    "near_row",
     "read_any",
+    "read_contact",
     "read_reversibility",
     "reversibility_content",
     "units_of",
+    "wrong_kind",
 ]

@@ -1,6 +1,6 @@
 """``export_model``: a model file of any kind to portable JSON or npz (revtool export).
 
-For every revtool.files.modelfile kind ("reversibility", "qtable", "cycle-table"): the file is
+For every revtool.files.modelfile kind ("reversibility", "contact", "qtable", "cycle-table"): the file is
 verified and validated exactly as the kind's loader does (so ``export`` refuses what
 ``evaluate --model`` refuses), the manifest is copied as is and every array is written,
 with ``content_sha256`` of both (export version 2). Schema in docs/export.md. A model file
@@ -46,6 +46,10 @@ def _validate(manifest: dict[str, Any], arrays: dict[str, np.ndarray], source: s
         from revtool.reversibility.model import ReversibilityModel
 
         ReversibilityModel.from_manifest(manifest, arrays, source)
+    elif kind == modelkinds.CONTACT:
+        from revtool.reversibility.contact import ContactAssessor
+
+        ContactAssessor.from_manifest(manifest, arrays, source)
     elif kind == modelkinds.QTABLE:
         from revtool.evaluation.qlearning import QTable
 

@@ -13,7 +13,7 @@ Format = Literal["json", "npz"]  # revtool.app.export.FORMATS
 
 
 def command(
-    model: Annotated[Path, typer.Argument(help="Model file (reversibility model, Q table, cycle table).", show_default=False)],
+    model: Annotated[Path, typer.Argument(help="Model file (reversibility model, contact model, Q table, cycle table).", show_default=False)],
     fmt: Annotated[Format, typer.Option("--format", "-f", help="json (one document) or npz (numpy arrays).")] = "json",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="File to write (default: MODEL with the format's suffix).", show_default=False)] = None,
     json_out: JsonOpt = False,
@@ -23,8 +23,8 @@ def command(
 ) -> None:
     """Export a model file as JSON or npz for a C++/ROS node.
 
-    Works for every revtool model-file kind (reversibility, qtable,
-    cycle-table): the manifest is kept whole and every array is written
+    Works for every revtool model-file kind (reversibility, contact,
+    qtable, cycle-table): the manifest is kept whole and every array is written
     (npz: plain arrays plus a uint8 __manifest__ holding JSON). Schema:
     docs/export.md. Python robots read every form with
     revtool.runtime.load(path).assess(state, action). A model file of

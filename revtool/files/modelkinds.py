@@ -34,6 +34,13 @@ from revtool.core.errors import ModelError, ModelFileError
 REVERSIBILITY = "reversibility"
 QTABLE = "qtable"
 CYCLE_TABLE = "cycle-table"
+CONTACT = "contact"
+CONTACT_MODEL_VERSION = 1
+"""History: 1 — first release (remembered contacts per action: near mask + values, ``params.near``/``tol``)."""
+ASSESSORS = (REVERSIBILITY, CONTACT)
+"""The assessor kinds ``revtool learn --assessor`` writes and :func:`revtool.runtime.load` runs."""
+CONTACT_SOURCES = ("auto", "bumper", "stall")
+"""A contact model's online signal (``params.source``; revtool.reversibility.contact.SOURCES)."""
 REVERSIBILITY_MODEL_VERSION = 2
 """History: 1 — one ε_orig and one ε_rev (``thresholds.*.value``); 2 — the per-action predictors:
 ``thresholds.per_action`` (one ε_orig/ε_rev per action id). Version-1 files load unchanged."""
@@ -485,10 +492,114 @@ def check_cycle_table(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarr
     array(arrays, "n_states", source, kinds="iu", shape=(m,), lo=0, required=False)
 
 
+@dataclass(frozen=True, eq=False)
+class ContactContent:
+    """A contact model file's content, validated: what the runtime's
+    :class:`~revtool.runtime.RuntimeContactModel` and ``ContactAssessor`` are both built from
+    (:func:`contact_content`)."""
+
+    source: str
+    manifest: dict[str, Any]
+    names: tuple[str, ...]
+    vectors: tuple[tuple[float, float], ...]
+    reverse: dict[str, str]
+    reverse_ids: np.ndarray  # (n_actions,) int64, -1 = none
+    channels: tuple[str, ...]
+    scale: float
+    near: float
+    tol: float
+    signal: str  # params.source: the online signal ("auto", "bumper", "stall")
+    contacts: tuple[np.ndarray, ...]  # per action id: (M_a, D) float64, far channels +inf, in the order remembered
+    executed: np.ndarray  # (n_actions,) int64
+    felt: np.ndarray  # (n_actions,) int64
+
+
+def contact_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> ContactContent:
+    """The one validated reading of a contact model's ``(manifest, arrays)`` (docs/export.md,
+    "A contact model's content"): every field by type and range, every array by dtype, shape,
+    finiteness and bounds, then what is derived against what it derives from — ``reverse_ids``
+    against ``actions.reverse``, each remembered contact's near channels within ``params.near``
+    of its closest one (the closest always near), and per action
+    ``remembered <= felt <= executed``. One ModelFileError otherwise."""
+    f = Fields(dict(manifest), source)
+    version = f.integer("model_version", minimum=1)
+    if version > CONTACT_MODEL_VERSION:
+        raise ModelFileError(f"{source}: contact model version {version} is newer than this revtool reads "
+                             f"({CONTACT_MODEL_VERSION}); upgrade revtool")
+    names = f.action_set("actions")
+    n = len(names)
+    acts = f.sub("actions")
+    vectors = tuple((float(a["vec"][0]), float(a["vec"][1])) for a in acts.value("actions"))
+    reverse = {str(k): str(v) for k, v in acts.value("reverse", {}).items()}
+    reverse_ids = f.integers("reverse_ids", length=n, minimum=-1, maximum=n - 1)
+    want = [names.index(reverse[name]) if name in reverse else -1 for name in names]
+    if reverse_ids != want:
+        raise f.error("reverse_ids", f"{reverse_ids} contradicts actions.reverse ({want}), from which it is derived")
+    channels = f.strings("channels", min_len=1)
+    d = len(channels)
+    scale = f.number("scale", positive=True)
+    if not MIN_SCALE <= scale <= MAX_SCALE:
+        raise f.error("scale", f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(manifest['scale'])}")
+    p = f.sub("params")
+    near = p.number("near", minimum=0.0)
+    tol = p.number("tol", minimum=0.0)
+    signal = p.string("source", choices=CONTACT_SOURCES)
+    for key in ("labels", "metrics"):
+        if f.has(key):
+            f.sub(key)
+    if f.has("provenance"):
+        sources = f.sub("provenance").value("sources", [])
+        if not isinstance(sources, list):
+            raise f.error("provenance.sources", f"expected a list, got {_show(sources)}")
+        for i, s in enumerate(sources):
+            sf = Fields(s, source, f"provenance.sources[{i}]")
+            for key in ("path", "sha256", "format"):
+                sf.string(key)
+    value = array(arrays, "contact_value", source, kinds="f", shape=(None, d), finite=True)
+    assert value is not None
+    m = value.shape[0]
+    mask = array(arrays, "contact_near", source, kinds="b", shape=(m, d))
+    action = array(arrays, "contact_action", source, kinds="iu", shape=(m,), lo=0, hi=n - 1)
+    executed = array(arrays, "executed", source, kinds="iu", shape=(n,), lo=0)
+    felt = array(arrays, "felt", source, kinds="iu", shape=(n,), lo=0)
+    assert mask is not None and action is not None and executed is not None and felt is not None
+    values = np.asarray(value, dtype=np.float64)
+    near_mask = np.asarray(mask, dtype=bool)
+    if m:
+        empty = np.flatnonzero(~near_mask.any(axis=1))
+        if len(empty):
+            raise ModelFileError(f"{source}: array 'contact_near': row {int(empty[0])} has no near channel "
+                                 "(the closest reading is always near)")
+        closest = np.where(near_mask, values, np.inf).min(axis=1)
+        far = near_mask & (values > (closest + near)[:, None])
+        if far.any():
+            i = int(np.flatnonzero(far.any(axis=1))[0])
+            raise ModelFileError(f"{source}: array 'contact_value': row {i} has a near channel farther than "
+                                 f"params.near ({near:g}) from its closest reading; the arrays were edited or damaged")
+    ids = np.asarray(action, dtype=np.int64)
+    remembered = np.bincount(ids, minlength=n)[:n]
+    ex, fe = np.asarray(executed, dtype=np.int64), np.asarray(felt, dtype=np.int64)
+    for i, name in enumerate(names):
+        if not remembered[i] <= fe[i] <= ex[i]:
+            raise ModelFileError(f"{source}: action {name!r}: {int(remembered[i])} remembered, {int(fe[i])} felt, "
+                                 f"{int(ex[i])} executed contacts (each at most the next); the arrays were edited or damaged")
+    rows = np.where(near_mask, values, np.inf)
+    contacts = tuple(rows[ids == i].reshape(-1, d) for i in range(n))
+    return ContactContent(source=source, manifest=dict(manifest), names=names, vectors=vectors, reverse=reverse,
+                          reverse_ids=np.asarray(reverse_ids, dtype=np.int64), channels=tuple(channels), scale=scale,
+                          near=near, tol=tol, signal=signal, contacts=contacts, executed=ex, felt=fe)
+
+
+def check_contact(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> None:
+    """The contact model (revtool/reversibility/contact.py; docs/export.md)."""
+    contact_content(manifest, arrays, source)
+
+
 VALIDATORS: dict[str, Callable[[Mapping[str, Any], Mapping[str, np.ndarray], str], None]] = {
     REVERSIBILITY: check_reversibility,
     QTABLE: check_qtable,
     CYCLE_TABLE: check_cycle_table,
+    CONTACT: check_contact,
 }
 
 
@@ -504,7 +615,31 @@ def validate(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], sour
     return str(got)
 
 
-__all__ = ["CYCLE_TABLE", "ENGINES", "PER_ACTION_PREDICTORS", "PREDICTORS", "QTABLE", "RECOMMENDED_PREDICTOR",
-           "REVERSIBILITY", "REVERSIBILITY_PARAMS", "VALIDATORS", "Fields", "Param",
-           "ReversibilityContent", "array", "check_cycle_table", "check_params", "check_qtable", "check_reversibility",
-           "reversibility_content", "validate"]
+__all__ = [
+    "ASSESSORS",
+    "CONTACT",
+    "CONTACT_MODEL_VERSION",
+    "CONTACT_SOURCES",
+    "CYCLE_TABLE",
+    "ENGINES",
+    "PER_ACTION_PREDICTORS",
+    "PREDICTORS",
+    "QTABLE",
+    "RECOMMENDED_PREDICTOR",
+    "REVERSIBILITY",
+    "REVERSIBILITY_PARAMS",
+    "VALIDATORS",
+    "ContactContent",
+    "Fields",
+    "Param",
+    "ReversibilityContent",
+    "array",
+    "check_contact",
+    "check_cycle_table",
+    "check_params",
+    "check_qtable",
+    "check_reversibility",
+    "contact_content",
+    "reversibility_content",
+    "validate",
+]
