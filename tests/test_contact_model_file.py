@@ -21,7 +21,8 @@ from revtool import runtime
 from revtool.core.errors import ModelFileError
 from revtool.files import modelfile, modelkinds
 from revtool.logs import TopicMap, read_steps
-from revtool.reversibility.contact import ContactAssessor, _read_logs, learn_contact
+from revtool.pairs.auto_actions import read_with_actions
+from revtool.reversibility.contact import ContactAssessor, learn_contact
 
 
 def _same(a, b) -> None:
@@ -241,7 +242,7 @@ def test_robot_logs_learn_from_the_bumper_else_the_stalls(cli, tmp_path):
         manifest = modelfile.load(out)[0]
         assert manifest["labels"]["source"] == source
         # the file holds what the log's own labels teach (never a simulator flag: a robot log has none)
-        table = _read_logs([log], TopicMap(scale=1000))
+        table = read_with_actions([log], TopicMap(scale=1000))
         assert table.meta["collision_source"] == source
         want = ContactAssessor.for_table(table).fit(table)
         assert [c.tolist() for c in ContactAssessor.load(out).contacts] == [c.tolist() for c in want.contacts]

@@ -290,31 +290,20 @@ def learn_contact(table: Any, *, near: float | None = None, tol: float = 0.0,
     return ca, summary
 
 
-def _read_logs(logs: Sequence[Path | str], topic_map: Any, **read_opts: Any) -> Any:
-    """One step table of ``logs``, read as ``revtool learn`` reads them (a robot bag's automatic actions included)."""
-    read: Callable[..., Any]
-    try:
-        from revtool.pairs.auto_actions import read_with_actions
-
-        read = read_with_actions
-    except ImportError:  # the reader derived the automatic actions itself before they moved to revtool.pairs
-        from revtool.logs import read_steps
-
-        read = read_steps
-    return read(list(logs), topic_map, **read_opts)
-
-
 def learn_contact_logs(logs: Sequence[Path | str], *, topic_map: Any = None, pairs: Path | str | None = None,
                        near: float | None = None, tol: float = 0.0, on_progress: Callable[[int, int], None] | None = None,
                        workers: int = 1, executor: str = "local", scheduler: str | None = None,
                        ) -> tuple[ContactAssessor, dict[str, Any]]:
-    """Read ``logs`` (``workers``/``executor``/``scheduler`` as in :func:`revtool.logs.read_steps`),
-    apply a reverse-pair table (``pairs``: the undo actions), :func:`learn_contact`."""
+    """Read ``logs`` as ``revtool learn`` reads them (a robot bag's automatic actions derived;
+    ``workers``/``executor``/``scheduler`` as in :func:`revtool.logs.read_steps`), apply a
+    reverse-pair table (``pairs``: the undo actions), :func:`learn_contact`."""
     from dataclasses import replace
 
     from revtool.core.steptable import ActionSet
+    from revtool.pairs.auto_actions import read_with_actions
 
-    table = _read_logs(logs, topic_map, on_progress=on_progress, workers=workers, executor=executor, scheduler=scheduler)
+    table = read_with_actions(list(logs), topic_map, on_progress=on_progress, workers=workers, executor=executor,
+                              scheduler=scheduler)
     if table.action_set is None:
         from revtool.reversibility.prepare import source_name
 
