@@ -210,7 +210,7 @@ def _edits(a):
         ({"params": {"near": -1.0, "tol": 0.0, "source": "auto"}}, {}, "params.near"),
         ({"params": {"near": 1.0, "tol": 0.0, "source": "lidar"}}, {}, "params.source"),
         ({"reverse_ids": [1, 0, 2, 3]}, {}, "reverse_ids"),
-        ({"model_version": 2}, {}, "newer than this revtool reads"),
+        ({"model_version": 2}, {}, "is newer than this"),
         ({"scale": 0.0}, {}, "scale"),
     ]
 
@@ -257,3 +257,100 @@ def test_a_log_without_contact_labels_is_refused(cli, tmp_path):
     tm.write_text('collision_labels = "none"\nscale = 1000\n')
     code, _, err = cli("learn", str(log), "--assessor", "contact", "--topic-map", str(tm), "-o", str(tmp_path / "x.cmodel"))
     assert code == 1 and "no step has a contact label" in err and not (tmp_path / "x.cmodel").exists()
+
+
+# -- the C++ runtime (runtime/cpp): the contact kind, against the numpy runtime -----------------
+
+CPP = Path(__file__).resolve().parents[1] / "runtime" / "cpp"
+
+
+@pytest.fixture(scope="module")
+def revtool_assess(tmp_path_factory) -> Path:
+    """runtime/cpp/tools/revtool_assess.cpp compiled as CMake does (C++17, -ffp-contract=off)."""
+    import shutil
+    import subprocess
+
+    cxx = next((shutil.which(c) for c in ("c++", "g++", "clang++") if shutil.which(c)), None)
+    if cxx is None:
+        pytest.skip("the C++ runtime needs a C++ compiler (apt-get install g++ nlohmann-json3-dev)")
+    out = tmp_path_factory.mktemp("cpp") / "revtool_assess"
+    done = subprocess.run([cxx, "-std=c++17", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra", "-Werror",
+                           f"-I{CPP / 'include'}", "-o", str(out), str(CPP / "tools" / "revtool_assess.cpp")],
+                          capture_output=True, text=True)
+    if done.returncode != 0 and "nlohmann/json.hpp" in done.stderr:
+        pytest.skip("nlohmann/json not installed (apt-get install nlohmann-json3-dev)")
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _cpp(tool: Path, model: Path, states: np.ndarray, actions: list[str], tmp: Path):
+    import subprocess
+
+    csv = tmp / "states.csv"
+    csv.write_text("".join([",".join(f"c{i}" for i in range(states.shape[1])) + ",action\n"]
+                           + [",".join(repr(float(x)) for x in s) + f",{a}\n" for s, a in zip(states, actions, strict=True)]))
+    return subprocess.run([str(tool), str(model), str(csv)], capture_output=True, text=True)
+
+
+@pytest.mark.slow
+def test_cpp_runtime_answers_as_the_numpy_runtime(revtool_assess, logs, learned, tmp_path):
+    from revtool.app.export import export_model
+
+    ca, path = learned
+    rng = np.random.default_rng(5)
+    test = read_steps(logs / "test.mcap")
+    remembered = np.vstack([np.where(np.isinf(c), 5000.0, c) for c in ca.contacts])  # exact copies: ties s_i == c_i
+    base = np.vstack([test.state_before, remembered])
+    states = np.vstack([base * f for f in (1.0, 0.5, 0.9, 1.1)] + [rng.uniform(0, 5000, (2000, 4))])
+    actions = [ca.action_names[i] for i in rng.integers(0, 4, len(states))]
+    # one action never executed: no prediction (NaN) on both sides
+    hand = ContactAssessor(("F", "B", "S"), {"F": "B", "B": "F"}, n_channels=4, near=ca.near, tol=1.5, scale=1000.0,
+                           vectors=[(0.15, 0.0), (-0.15, 0.0), (0.0, 0.0)])
+    for s in test.state_before[test.collision][:30]:
+        hand.add(s, "F", True)
+    hand.add(test.state_before[0], "B", False)
+    hand_path = hand.save(tmp_path / "hand.cmodel")
+    for model, acts in ((path, actions), (hand_path, [("F", "B", "S")[i % 3] for i in range(len(states))])):
+        exported = export_model(model, "json", tmp_path / f"{model.stem}.json")["output"]
+        want = runtime.load(model).assess_many(states, acts)
+        done = _cpp(revtool_assess, Path(exported), states, acts, tmp_path)
+        assert done.returncode == 0, done.stderr
+        lines = done.stdout.splitlines()
+        assert lines[0] == "row,irreversibility,decision,undo,contacts" and len(lines) == len(states) + 1
+        rows = [line.split(",") for line in lines[1:]]
+        words = {1: "irreversible", 0: "reversible", -1: "no-prediction"}
+        assert [r[2] for r in rows] == [words[int(p)] for p in want.prediction]
+        got = np.array([float(r[1]) for r in rows])
+        assert got.tobytes() == want.irreversibility.tobytes()  # 1.0 / 0.0 / NaN, bit for bit
+        assert [r[3] for r in rows] == [u[0] if u else "" for u in want.undo]
+        assert [int(r[4]) for r in rows] == np.asarray(want.details["contacts"]).tolist()
+        assert (want.prediction == 1).any() and (want.prediction == 0).any()
+    assert (runtime.load(hand_path).assess_many(states[:3], ["S"] * 3).prediction == -1).all()
+
+
+@pytest.mark.slow
+def test_cpp_runtime_refuses_what_the_numpy_runtime_refuses(revtool_assess, learned, tmp_path):
+    from revtool.app.export import export_model
+
+    _, path = learned
+    _, arrays = modelfile.load(path)
+    states = np.array([[100.0, 200.0, 300.0, 400.0]])
+    for i, (man, arr, word) in enumerate(_edits(arrays)):
+        bad = _forge(path, tmp_path / f"bad{i}.cmodel", manifest=man, arrays=arr)
+        with pytest.raises(ModelFileError, match=word):
+            runtime.load(bad)
+        # the edit signed into a JSON export by hand (export refuses the file): the C++ checks must catch it
+        good = json.loads(Path(export_model(path, "json", tmp_path / f"good{i}.json", force=True)["output"]).read_text())
+        forged_manifest, forged_arrays = modelfile.load(bad)
+        from revtool.app.export import _encode
+
+        good["manifest"] = forged_manifest
+        good["arrays"] = {n: _encode(a) for n, a in forged_arrays.items()}
+        good["sha256"] = runtime.content_sha256(forged_manifest, forged_arrays)
+        (tmp_path / f"bad{i}.json").write_text(json.dumps(good))
+        done = _cpp(revtool_assess, tmp_path / f"bad{i}.json", states, ["F"], tmp_path)
+        assert done.returncode == 1 and word in done.stderr and done.stderr.startswith("error: "), (word, done.stderr)
+    # the tool runs either kind (the reversibility model's CSV keeps its n_selected column)
+    rev = export_model(_reversibility_file(tmp_path), "json", tmp_path / "k.json")["output"]
+    done = _cpp(revtool_assess, Path(rev), np.zeros((1, 8)), ["F"], tmp_path)
+    assert done.returncode == 0 and done.stdout.startswith("row,irreversibility,decision,undo,n_selected")

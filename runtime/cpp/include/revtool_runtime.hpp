@@ -12,6 +12,9 @@
 //   revtool::ReversibilityModel m = revtool::ReversibilityModel::load("k.json");
 //   revtool::Assessment a = m.assess(state, "F");   // a.irreversibility, a.prediction, a.undo
 //
+// The contact model (kind "contact", `revtool learn --assessor contact`) loads as
+// revtool::ContactModel and answers the same assess(state, action) (revtool.runtime.RuntimeContactModel).
+//
 // Every failure to load is one revtool::ModelError naming the file and what is wrong.
 #pragma once
 
@@ -48,6 +51,10 @@ inline constexpr double D_REV_RTOL = 1e-9;
 inline constexpr double MIN_SCALE = 1e-6, MAX_SCALE = 1e6;
 /// Reversibility model versions: 1 — one eps_orig/eps_rev; 2 — per-action predictors (thresholds.per_action).
 inline constexpr int REVERSIBILITY_MODEL_VERSION = 2;
+/// Contact model versions: 1 — first release (remembered contacts: near mask + values, params.near/tol).
+inline constexpr int CONTACT_MODEL_VERSION = 1;
+/// A contact model's verdict threshold (irreversibility 1.0 = contact predicted, 0.0 = not).
+inline constexpr double CONTACT_THRESHOLD = 0.5;
 /// A reversibility of rows (k, k+1) learned by observe() is usable from row k + 3 (revtool.runtime.AVAILABLE_LAG).
 inline constexpr std::int64_t AVAILABLE_LAG = 3;
 
@@ -767,6 +774,7 @@ struct Assessment {
     double threshold = 0;            ///< eps_rev
     std::size_t n_selected = 0;      ///< reversibilities with d_orig < eps_orig
     double reward = std::numeric_limits<double>::quiet_NaN();  ///< eps_rev - v_rev
+    std::size_t contacts = 0;        ///< contact model: the action's remembered contacts (details["contacts"])
     bool has_prediction() const { return prediction >= 0; }
     bool irreversible() const { return prediction == 1; }
 };
@@ -982,7 +990,7 @@ inline const Array& array(const Export& ex, const std::string& name, const std::
     const Array& a = it->second;
     std::string where = ex.source + ": array '" + name + "'";
     if (kinds.find(a.kind) == std::string::npos)
-        throw ModelError(where + " has dtype " + a.dtype_str() + ", expected " + (kinds == "f" ? "float" : "int/uint"));
+        throw ModelError(where + " has dtype " + a.dtype_str() + ", expected " + (kinds == "f" ? "float" : (kinds == "b" ? "bool" : "int/uint")));
     bool ok = a.ndim() == shape.size();
     for (std::size_t i = 0; ok && i < shape.size(); ++i)
         if (shape[i] >= 0 && static_cast<long long>(a.shape[i]) != shape[i]) ok = false;
@@ -1011,28 +1019,12 @@ inline const Array& array(const Export& ex, const std::string& name, const std::
 
 }  // namespace detail
 
-inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
-    using detail::Fields;
+namespace detail {
+
+/// The action set ``{"actions": [{name, vec}], "reverse": {name: name}}`` checked (modelkinds.Fields.action_set); its names.
+inline std::vector<std::string> action_names(const Fields& f) {
     using detail::show;
-    const std::string& src = ex.source;
-    if (ex.kind != "reversibility")
-        throw ModelError(src + ": holds a '" + ex.kind + "', expected a 'reversibility' model (the runtime assesses 'reversibility' models)");
-    const std::vector<std::string> predictors{"faithful", "noise-aware", "relevance", "per-action-thresholds", "per-action-robust"};
-    auto per_action_predictor = [](const std::string& p) { return p == "per-action-thresholds" || p == "per-action-robust"; };
-    const std::vector<std::string> distances{"euclidean", "sqeuclidean", "manhattan", "scaled"};
-    Fields f(ex.manifest, src);
-    std::int64_t version = f.integer("model_version", 1, 1, true);
-    if (version > REVERSIBILITY_MODEL_VERSION)
-        throw ModelError(src + ": reversibility model version " + std::to_string(version) +
-                         " is newer than this runtime reads (" + std::to_string(REVERSIBILITY_MODEL_VERSION) + "); upgrade it");
-    Fields pf = f.sub("params");
-    std::string predictor = f.string("predictor", predictors, "faithful");
-    std::string distance = f.string("distance", distances);
-    Fields th = f.sub("thresholds");
-    double eps_orig = th.sub("eps_orig").number("value", false, true, 0.0);
-    double eps_rev = th.sub("eps_rev").number("value", false, true, 0.0);
-    double power = f.number("power", true);
-    // actions: {"actions": [{name, vec}], "reverse": {name: name}}
+    const std::string& src = f.src();
     Fields as = f.sub("actions");
     const json& acts = as.value("actions");
     if (!acts.is_array() || acts.empty()) throw as.error("actions", "expected a non-empty list of {name, vec}, got " + show(acts));
@@ -1059,7 +1051,11 @@ inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
             }
         if (!ok) throw as.error("reverse", "expected an object mapping action names to action names, got " + show(rev));
     }
-    std::size_t n = names.size();
+    return names;
+}
+
+/// ``reverse_ids``: n integers in -1..n-1.
+inline std::vector<std::int64_t> reverse_ids_of(const Fields& f, std::size_t n) {
     const json& rids = f.value("reverse_ids");
     bool rid_ok = rids.is_array() && rids.size() == n;
     std::vector<std::int64_t> reverse_ids;
@@ -1071,16 +1067,73 @@ inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
     }
     if (!rid_ok)
         throw f.error("reverse_ids", "expected " + std::to_string(n) + " integer(s) in -1.." + std::to_string(n - 1) + ", got " + show(rids));
+    return reverse_ids;
+}
+
+/// ``channels``: a list of at least one string.
+inline std::vector<std::string> channels_of(const Fields& f) {
     const json& ch = f.value("channels");
     bool ch_ok = ch.is_array() && !ch.empty();
     for (std::size_t i = 0; ch_ok && i < ch.size(); ++i) ch_ok = ch[i].is_string();
     if (!ch_ok) throw f.error("channels", "expected a list of at least 1 string(s), got " + show(ch));
     std::vector<std::string> channels;
     for (const auto& c : ch) channels.push_back(c.get<std::string>());
-    std::size_t d = channels.size();
+    return channels;
+}
+
+/// ``scale``: readings = metres x scale, in [MIN_SCALE, MAX_SCALE].
+inline double scale_of(const Fields& f) {
     double scale = f.number("scale", true);
     if (!(scale >= MIN_SCALE && scale <= MAX_SCALE))
         throw f.error("scale", "expected a number in [1e-06, 1e+06], got " + show(f.value("scale")));
+    return scale;
+}
+
+/// ``provenance.sources[i]``: path, sha256, format strings.
+inline void check_provenance(const Fields& f) {
+    if (!f.has("provenance")) return;
+    Fields pv = f.sub("provenance");
+    if (!pv.contains("sources")) return;
+    const json& sources = pv.value("sources");
+    if (!sources.is_array()) throw f.error("provenance.sources", "expected a list, got " + show(sources));
+    for (std::size_t i = 0; i < sources.size(); ++i) {
+        Fields sf(sources[i], f.src(), "provenance.sources[" + std::to_string(i) + "]");
+        for (const char* key : {"path", "sha256", "format"}) sf.string(key, {});
+    }
+}
+
+}  // namespace detail
+
+inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
+    using detail::Fields;
+    using detail::show;
+    const std::string& src = ex.source;
+    if (ex.kind == "contact")
+        throw ModelError(src + ": holds a 'contact', expected a 'reversibility' model (a contact model: revtool::ContactModel runs it)");
+    if (ex.kind != "reversibility")
+        throw ModelError(src + ": holds a '" + ex.kind + "', expected a 'reversibility' model (the runtime assesses 'reversibility' "
+                         "and 'contact' models)");
+    const std::vector<std::string> predictors{"faithful", "noise-aware", "relevance", "per-action-thresholds", "per-action-robust"};
+    auto per_action_predictor = [](const std::string& p) { return p == "per-action-thresholds" || p == "per-action-robust"; };
+    const std::vector<std::string> distances{"euclidean", "sqeuclidean", "manhattan", "scaled"};
+    Fields f(ex.manifest, src);
+    std::int64_t version = f.integer("model_version", 1, 1, true);
+    if (version > REVERSIBILITY_MODEL_VERSION)
+        throw ModelError(src + ": reversibility model version " + std::to_string(version) +
+                         " is newer than this runtime reads (" + std::to_string(REVERSIBILITY_MODEL_VERSION) + "); upgrade it");
+    Fields pf = f.sub("params");
+    std::string predictor = f.string("predictor", predictors, "faithful");
+    std::string distance = f.string("distance", distances);
+    Fields th = f.sub("thresholds");
+    double eps_orig = th.sub("eps_orig").number("value", false, true, 0.0);
+    double eps_rev = th.sub("eps_rev").number("value", false, true, 0.0);
+    double power = f.number("power", true);
+    std::vector<std::string> names = detail::action_names(f);
+    std::size_t n = names.size();
+    std::vector<std::int64_t> reverse_ids = detail::reverse_ids_of(f, n);
+    std::vector<std::string> channels = detail::channels_of(f);
+    std::size_t d = channels.size();
+    double scale = detail::scale_of(f);
     // params (modelkinds.REVERSIBILITY_PARAMS): each optional, checked by type and range
     const json& p = pf.doc();
     for (const char* key : {"eps_orig", "eps_rev"})
@@ -1106,17 +1159,7 @@ inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
         if (!(s >= MIN_SCALE && s <= MAX_SCALE)) throw pf.error("scale", "expected a number in [1e-06, 1e+06], got " + show(p["scale"]));
     }
     if (f.has("metrics")) f.sub("metrics").integer("steps", 0, 0, true);
-    if (f.has("provenance")) {
-        Fields pv = f.sub("provenance");
-        if (pv.contains("sources")) {
-            const json& sources = pv.value("sources");
-            if (!sources.is_array()) throw f.error("provenance.sources", "expected a list, got " + show(sources));
-            for (std::size_t i = 0; i < sources.size(); ++i) {
-                Fields sf(sources[i], src, "provenance.sources[" + std::to_string(i) + "]");
-                for (const char* key : {"path", "sha256", "format"}) sf.string(key, {});
-            }
-        }
-    }
+    detail::check_provenance(f);
     // what the manifest derives from params must agree with them
     if (f.contains("predictor") && p.contains("predictor") && predictor != p_predictor)
         throw f.error("predictor", "'" + predictor + "' contradicts params ('" + p_predictor + "'), from which it is derived");
@@ -1217,6 +1260,183 @@ inline ReversibilityModel ReversibilityModel::from_export(const Export& ex) {
     m.rows_of_.assign(n, {});
     for (std::size_t j = 0; j < m.m_; ++j) m.rows_of_[static_cast<std::size_t>(a_fwd.as_int(j))].push_back(j);
     (void)s_interim;
+    return m;
+}
+
+/// A contact model (kind "contact", `revtool learn --assessor contact`) loaded from its JSON export:
+/// revtool.runtime.RuntimeContactModel. Action a is predicted to touch something in state s when
+/// some remembered contact of a has every near channel at least as close in s (s_c <= value_c + tol);
+/// irreversibility 1.0 / 0.0 at CONTACT_THRESHOLD, NaN (prediction -1) while a was never executed;
+/// undo = the reverse action; Assessment::contacts = the action's remembered contacts.
+class ContactModel {
+public:
+    static ContactModel load(const std::string& path, bool allow_unsigned = false) {
+        return from_export(read_export(path, allow_unsigned));
+    }
+    /// Validate a verified export's content (revtool.files.modelkinds.contact_content).
+    static ContactModel from_export(const Export& ex);
+
+    Assessment assess(const std::vector<double>& state, const std::string& action) const {
+        return assess_id(state, action_id(action));
+    }
+    Assessment assess(const std::vector<double>& state, int action) const { return assess_id(state, check_action(action)); }
+    std::pair<double, std::vector<std::string>> query(const std::vector<double>& state, const std::string& action) const {
+        Assessment a = assess(state, action);
+        return {a.irreversibility, a.undo};
+    }
+    /// Learn while acting (RuntimeContactModel.add): one executed step and whether it touched something.
+    void observe(const std::vector<double>& state, const std::string& action, bool contact) {
+        add_id(state, action_id(action), contact);
+    }
+    void observe(const std::vector<double>& state, int action, bool contact) { add_id(state, check_action(action), contact); }
+
+    const std::vector<std::string>& action_names() const { return names_; }
+    const std::vector<std::string>& channels() const { return channels_; }
+    double scale() const { return scale_; }
+    double near() const { return near_; }
+    double tol() const { return tol_; }
+    /// Remembered contacts of an action id.
+    std::size_t contacts(std::size_t a) const { return rows_.at(a).size() / (channels_.empty() ? 1 : channels_.size()); }
+    std::size_t action_id(const std::string& action) const {
+        for (std::size_t i = 0; i < names_.size(); ++i)
+            if (names_[i] == action) return i;
+        std::string all;
+        for (const auto& n : names_) all += (all.empty() ? "" : ", ") + n;
+        throw ModelError("unknown action '" + action + "' (actions: " + all + ")");
+    }
+
+private:
+    // rows_[a]: the remembered contacts of a, D values each, +inf for the far channels
+    bool hits(const std::vector<double>& state, std::size_t a) const {
+        std::size_t d = channels_.size();
+        const std::vector<double>& rows = rows_[a];
+        for (std::size_t r = 0; r * d < rows.size(); ++r) {
+            bool all = true;
+            for (std::size_t c = 0; all && c < d; ++c) all = state[c] <= rows[r * d + c] + tol_;
+            if (all) return true;
+        }
+        return false;
+    }
+    Assessment assess_id(const std::vector<double>& state, std::size_t a) const {
+        check_state(state);
+        Assessment out;
+        out.threshold = CONTACT_THRESHOLD;
+        out.contacts = contacts(a);
+        std::int64_t r = reverse_ids_[a];
+        if (r >= 0) out.undo.push_back(names_[static_cast<std::size_t>(r)]);
+        if (executed_[a] == 0) return out;  // never executed: no prediction
+        bool hit = hits(state, a);
+        out.irreversibility = hit ? 1.0 : 0.0;
+        out.prediction = hit ? 1 : 0;
+        return out;
+    }
+    void add_id(const std::vector<double>& state, std::size_t a, bool contact) {
+        check_state(state);
+        ++executed_[a];
+        if (!contact) return;
+        ++felt_[a];
+        if (hits(state, a)) return;  // already predicted: nothing new
+        double closest = *std::min_element(state.begin(), state.end());
+        for (double x : state) rows_[a].push_back(x <= closest + near_ ? x : HUGE_VAL);
+    }
+    std::size_t check_action(int action) const {
+        if (action < 0 || static_cast<std::size_t>(action) >= names_.size())
+            throw ModelError("action id " + std::to_string(action) + " outside 0.." + std::to_string(names_.size() - 1));
+        return static_cast<std::size_t>(action);
+    }
+    void check_state(const std::vector<double>& state) const {
+        if (state.size() != channels_.size())
+            throw ModelError("state has " + std::to_string(state.size()) + " channel(s), the contact model expects " +
+                             std::to_string(channels_.size()));
+        for (double x : state)
+            if (!std::isfinite(x)) throw ModelError("state contains NaN/inf");
+    }
+
+    std::vector<std::string> names_, channels_;
+    std::vector<std::int64_t> reverse_ids_, executed_, felt_;
+    std::vector<std::vector<double>> rows_;
+    double scale_ = 1, near_ = 0, tol_ = 0;
+};
+
+inline ContactModel ContactModel::from_export(const Export& ex) {
+    using detail::Fields;
+    using detail::show;
+    const std::string& src = ex.source;
+    if (ex.kind != "contact")
+        throw ModelError(src + ": holds a '" + ex.kind + "', expected a 'contact' model" +
+                         (ex.kind == "reversibility" ? " (a reversibility model: revtool::ReversibilityModel runs it)" : ""));
+    Fields f(ex.manifest, src);
+    std::int64_t version = f.integer("model_version", 1, 0, false);
+    if (version > CONTACT_MODEL_VERSION)
+        throw ModelError(src + ": contact model version " + std::to_string(version) + " is newer than this runtime reads (" +
+                         std::to_string(CONTACT_MODEL_VERSION) + "); upgrade it");
+    std::vector<std::string> names = detail::action_names(f);
+    std::size_t n = names.size();
+    std::vector<std::int64_t> reverse_ids = detail::reverse_ids_of(f, n);
+    const json& acts = f.sub("actions").doc();
+    for (std::size_t i = 0; i < n; ++i) {  // reverse_ids is derived from actions.reverse
+        std::int64_t want = -1;
+        if (acts.contains("reverse") && acts["reverse"].contains(names[i])) {
+            std::string r = acts["reverse"][names[i]].get<std::string>();
+            want = static_cast<std::int64_t>(std::find(names.begin(), names.end(), r) - names.begin());
+        }
+        if (reverse_ids[i] != want) throw f.error("reverse_ids", "contradicts actions.reverse, from which it is derived");
+    }
+    std::vector<std::string> channels = detail::channels_of(f);
+    std::size_t d = channels.size();
+    double scale = detail::scale_of(f);
+    Fields p = f.sub("params");
+    double near = p.number("near", false, true, 0.0);
+    double tol = p.number("tol", false, true, 0.0);
+    p.string("source", {"auto", "bumper", "stall"});
+    for (const char* key : {"labels", "metrics"})
+        if (f.has(key)) f.sub(key);
+    detail::check_provenance(f);
+    const long long D = static_cast<long long>(d), N = static_cast<long long>(n);
+    const Array& value = detail::array(ex, "contact_value", "f", {-1, D}, true, false, 0, false, 0);
+    const long long M = static_cast<long long>(value.shape[0]);
+    const Array& mask = detail::array(ex, "contact_near", "b", {M, D}, false, false, 0, false, 0);
+    const Array& action = detail::array(ex, "contact_action", "iu", {M}, false, true, 0, true, static_cast<double>(N - 1));
+    const Array& executed = detail::array(ex, "executed", "iu", {N}, false, true, 0, false, 0);
+    const Array& felt = detail::array(ex, "felt", "iu", {N}, false, true, 0, false, 0);
+    ContactModel m;
+    m.names_ = names;
+    m.channels_ = channels;
+    m.reverse_ids_ = reverse_ids;
+    m.scale_ = scale;
+    m.near_ = near;
+    m.tol_ = tol;
+    m.rows_.assign(n, {});
+    for (std::size_t j = 0; j < static_cast<std::size_t>(M); ++j) {
+        double closest = HUGE_VAL;
+        bool any = false;
+        for (std::size_t c = 0; c < d; ++c)
+            if (mask.as_double(j * d + c) != 0.0) {
+                any = true;
+                closest = std::min(closest, value.as_double(j * d + c));
+            }
+        if (!any)
+            throw ModelError(src + ": array 'contact_near': row " + std::to_string(j) +
+                             " has no near channel (the closest reading is always near)");
+        std::vector<double>& rows = m.rows_[static_cast<std::size_t>(action.as_int(j))];
+        for (std::size_t c = 0; c < d; ++c) {
+            bool is_near = mask.as_double(j * d + c) != 0.0;
+            double v = value.as_double(j * d + c);
+            if (is_near && v > closest + near)
+                throw ModelError(src + ": array 'contact_value': row " + std::to_string(j) + " has a near channel farther than "
+                                 "params.near (" + detail::fmt_g(near) + ") from its closest reading; the arrays were edited or damaged");
+            rows.push_back(is_near ? v : HUGE_VAL);
+        }
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+        m.executed_.push_back(executed.as_int(i));
+        m.felt_.push_back(felt.as_int(i));
+        std::int64_t remembered = static_cast<std::int64_t>(m.contacts(i));
+        if (!(remembered <= m.felt_[i] && m.felt_[i] <= m.executed_[i]))
+            throw ModelError(src + ": action '" + names[i] + "': " + std::to_string(remembered) + " remembered, " +
+                             std::to_string(m.felt_[i]) + " felt, " + std::to_string(m.executed_[i]) +
+                             " executed contacts (each at most the next); the arrays were edited or damaged");
+    }
     return m;
 }
 
