@@ -354,3 +354,12 @@ def test_cpp_runtime_refuses_what_the_numpy_runtime_refuses(revtool_assess, lear
     rev = export_model(_reversibility_file(tmp_path), "json", tmp_path / "k.json")["output"]
     done = _cpp(revtool_assess, Path(rev), np.zeros((1, 8)), ["F"], tmp_path)
     assert done.returncode == 0 and done.stdout.startswith("row,irreversibility,decision,undo,n_selected")
+
+
+def test_the_slim_runtime_package_runs_it(learned, monkeypatch):
+    _, path = learned
+    monkeypatch.syspath_prepend(str(CPP.parent / "python"))
+    import revtool_runtime
+
+    rt = revtool_runtime.load(path)
+    assert isinstance(rt, revtool_runtime.RuntimeContactModel) and rt.assess([100.0, 100.0, 100.0, 100.0], "F").prediction == 1

@@ -1,7 +1,7 @@
 """revtool-runtime: revtool's numpy-only runtime on its own (docs/runtime.md).
 
 ``revtool_runtime.load(path).assess(state, action)`` is ``revtool.runtime.load(path).assess(state,
-action)``: the same code. The wheel carries ``revtool/runtime.py`` and the revtool modules it
+action)``: the same code, for both assessor kinds (a reversibility model, a contact model). The wheel carries ``revtool/runtime.py`` and the revtool modules it
 imports (errors, modelfile, modelkinds, assess_core, ...) in ``revtool_runtime/_revtool``; where the
 full ``revtool`` is not installed, that folder is imported as the package ``revtool`` (so the
 modules' own ``from revtool import ...`` work unchanged), otherwise the installed revtool is used.
@@ -40,11 +40,12 @@ runtime = _runtime()
 errors = importlib.import_module("revtool.core.errors")
 load = runtime.load
 RuntimeModel = runtime.RuntimeModel
+RuntimeContactModel = runtime.RuntimeContactModel  # a contact model (kind "contact"): load() returns it for one
 read_any = runtime.read_any
 content_sha256 = runtime.content_sha256
 ModelError = errors.ModelError
 ModelFileError = errors.ModelFileError
 __version__: str = importlib.import_module("revtool").__version__
 
-__all__ = ["ModelError", "ModelFileError", "RuntimeModel", "__version__", "content_sha256", "errors", "load", "read_any",
+__all__ = ["ModelError", "ModelFileError", "RuntimeContactModel", "RuntimeModel", "__version__", "content_sha256", "errors", "load", "read_any",
            "runtime"]
