@@ -169,6 +169,7 @@ ExecutorOpt = Annotated[
     typer.Option("--executor", help="local (worker processes on this machine) or dask (a dask.distributed cluster: relative paths are taken from this directory; the workers open the logs by their absolute paths where they see the same files there, and are sent the logs they cannot see; a line on stderr says which)."),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="dask scheduler address for --executor dask, e.g. tcp://host:8786.", show_default=False)]
+MemoryMapOpt = Annotated[bool, typer.Option("--memory-map", help="Keep the step table's states in a scratch folder beside the output (.revtool-scratch-PID-*, removed at the end), memory-mapped, instead of in memory: for logs whose step table does not fit in RAM; the same result. Without it, logs too large for the free memory are refused before any work.")]
 
 
 def topic_map_from_options(

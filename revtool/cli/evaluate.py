@@ -24,6 +24,7 @@ from revtool.cli.common import (
     ForceOpt,
     JsonOpt,
     LogsArg,
+    MemoryMapOpt,
     ModelDistance,
     OdomTopicOpt,
     OneOf,
@@ -113,6 +114,7 @@ def command(
     workers: WorkersOpt = 0,
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,
+    memory_map: MemoryMapOpt = False,
     topic_map: TopicMapOpt = None,
     scan_topic: Annotated[str | None, typer.Option("--state-topic", "--scan-topic", help="Topic holding the state: a LaserScan or a PointCloud2 (--scan-topic: its older name).", show_default=False)] = None,
     odom_topic: OdomTopicOpt = None,
@@ -158,6 +160,8 @@ def command(
       revtool evaluate bag_dir --topic-map t.toml --model k.rmodel --predictions p.csv
 
       revtool evaluate runs/k-s*.mcap -j 2
+
+      revtool evaluate fleet/*.mcap --memory-map --plots figs/
     """
     opts = ev.EvaluateOptions(
         logs=tuple(logs), model=model, train=tuple(train or ()), qtable=qtable, pairs=pairs, methods=tuple(methods or ()) or None,
@@ -167,8 +171,11 @@ def command(
     ev.check_options(opts)
     outs = Outputs("evaluate", files=opts.output_files(), into=opts.output_folders(), inputs=opts.input_files(), force=force)
     tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
-    with progress_bar("evaluating", quiet=quiet) as bar:
-        summary, notes = ev.evaluate_logs(replace(opts, topic_map=tmap), outs, on_progress=bar)
+    from revtool.logs.footprint import out_of_core
+
+    with out_of_core([*opts.logs, *opts.train], tmap, memory_map=memory_map, near=_scratch_near(opts),
+                     workers=max(workers, 1), executor=executor) as scratch, progress_bar("evaluating", quiet=quiet) as bar:
+        summary, notes = ev.evaluate_logs(replace(opts, topic_map=tmap, scratch=scratch), outs, on_progress=bar)
     if json_out:
         emit_json(summary)
         return
@@ -186,6 +193,14 @@ def command(
         info(f"wrote {p}", quiet=quiet)
     for warning in summary.get("warnings", []):
         info(f"[yellow]warning:[/] {warning}", quiet=quiet)
+
+
+def _scratch_near(opts: ev.EvaluateOptions) -> Path:
+    """Where --memory-map's scratch folder goes: in the --plots folder, else beside --predictions
+    or --save-qtable, else in the working directory."""
+    if opts.plots is not None:
+        return opts.plots
+    return next((p.parent for p in (opts.predictions, opts.save_qtable) if p is not None), Path.cwd())
 
 
 def _pct(x: float | None, digits: int = 0) -> str:

@@ -15,6 +15,7 @@ from revtool.cli.common import (
     ForceOpt,
     JsonOpt,
     LogsArg,
+    MemoryMapOpt,
     ModelDistance,
     OdomTopicOpt,
     QuietOpt,
@@ -63,6 +64,7 @@ def command(
     workers: WorkersOpt = 1,
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,
+    memory_map: MemoryMapOpt = False,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
@@ -89,11 +91,17 @@ def command(
 
       revtool learn runs/*.mcap -j 4 -o all.rmodel
 
+      revtool learn fleet/*.mcap --memory-map -o fleet.rmodel
+
       revtool learn bag_dir --assessor contact -o bumper.cmodel
     """
     from revtool.core.outputs import Outputs
 
     if assessor == "contact":
+        if memory_map:
+            from revtool.core.errors import UsageError
+
+            raise UsageError("--memory-map is an option of the reversibility model, not of --assessor contact")
         given = {"--eps-orig": eps_orig, "--eps-rev": eps_rev, "--distance": distance, "--predictor": predictor, "--exact": exact}
         outs = Outputs("learn", files=[output], inputs=[*logs, pairs, topic_map], force=force)
         tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
@@ -112,10 +120,13 @@ def command(
                                  distance=distance, predictor=predictor, exact=exact)
     outs = Outputs("learn", files=[output], inputs=[*logs, pairs, topic_map], force=force)
     tmap = topic_map_from_options(topic_map, scan_topic, odom_topic, cmd_vel_topic, channels, ros_distro, scale)
-    with outs:
+    from revtool.logs.footprint import out_of_core
+
+    with outs, out_of_core(logs, tmap, memory_map=memory_map, near=output.parent, workers=workers,
+                           executor=executor) as scratch:
         with progress_bar("learning", quiet=quiet) as bar:
             model, summary = learn_model(logs, params, topic_map=tmap, pairs=pairs, on_progress=bar, workers=workers,
-                                         executor=executor, scheduler=scheduler)
+                                         executor=executor, scheduler=scheduler, scratch=scratch)
         model.save(outs.file(output))
     summary = {"output": str(output), **summary}
     if json_out:

@@ -303,8 +303,12 @@ def _rebuild(fields: dict[str, Any]) -> StepTable:
     return StepTable(**fields)
 
 
-def concat(tables: list[StepTable]) -> StepTable:
+def concat(tables: list[StepTable], *, states: tuple[np.ndarray, np.ndarray] | None = None) -> StepTable:
     """Concatenate tables of the same channels and action set; episodes are kept apart.
+
+    ``states``: the concatenated ``(state_before, state_after)`` already at hand (the
+    memory-mapped rows of :mod:`revtool.logs.statestore`), taken as they are instead of
+    concatenating the tables' own (then placeholders).
 
     >>> from revtool.reversibility.synthetic import khepera_like
     >>> both = concat([khepera_like(50, seed=1), khepera_like(30, seed=2)])
@@ -333,9 +337,15 @@ def concat(tables: list[StepTable]) -> StepTable:
             offset += int(inv.max()) + 1
         else:
             episodes.append(ep)
+    if states is not None:
+        n = sum(len(t) for t in tables)
+        if any(s.shape != (n, first.n_channels) for s in states):
+            raise StepTableError(f"step table: the given states are {states[0].shape}, expected {(n, first.n_channels)}")
+    before, after = states if states is not None else (np.concatenate([t.state_before for t in tables]),
+                                                      np.concatenate([t.state_after for t in tables]))
     return StepTable(
-        state_before=np.concatenate([t.state_before for t in tables]),
-        state_after=np.concatenate([t.state_after for t in tables]),
+        state_before=before,
+        state_after=after,
         action_id=np.concatenate([t.action_id for t in tables]),
         action_vec=np.concatenate([t.action_vec for t in tables]),
         collision=np.concatenate([t.collision for t in tables]),

@@ -67,6 +67,7 @@ class EvaluateOptions:
     save_qtable: Path | None = None
     bands: str = "auto"
     title: str | None = None
+    scratch: Path | None = None  # read the logs' states memory-mapped there (read_steps(scratch=...), --memory-map)
 
     def output_files(self) -> list[Path | None]:
         """Every file the command may write (declared before any work)."""
@@ -200,7 +201,8 @@ def evaluate_logs(opts: EvaluateOptions, outs: Outputs, *, on_progress: Callable
     elif prior_scales and tmap.scale not in prior_scales:
         raise UsageError(f"--scale {tmap.scale:g}: the pre-loaded file holds states in metres x {prior_scales.pop():g}; "
                          "give that scale, or none to read the logs in it")
-    read_opts: dict[str, Any] = {"workers": max(opts.workers, 1), "executor": opts.executor, "scheduler": opts.scheduler}
+    read_opts: dict[str, Any] = {"workers": max(opts.workers, 1), "executor": opts.executor, "scheduler": opts.scheduler,
+                                 "scratch": opts.scratch}
     table = read_with_actions(opts.logs, tmap, on_progress=on_progress, **read_opts)
     source = _source(opts.logs)
     reverse_ids = None

@@ -35,8 +35,10 @@ one SHA-256) is refused: its steps would count twice.
 
 from __future__ import annotations
 
+import tempfile
 import warnings
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -70,8 +72,25 @@ from revtool.logs.messages import (
 )
 from revtool.logs.reader import open_log
 from revtool.logs.segmented import read_segmented
+from revtool.logs.statestore import StateStore
 from revtool.logs.topicmap import TopicMap
 from revtool.logs.verify import check_log
+
+#: ``read_steps(..., scratch=...)`` with workers: files read per worker before their states go to
+#: disk; on a Dask cluster :data:`DASK_BATCH` files per batch (each batch is one round trip).
+BATCH_PER_WORKER = 4
+DASK_BATCH = 64
+
+
+def read_batch(n_files: int, workers: int, executor: str) -> int:
+    """How many files ``read_steps(..., scratch=...)`` reads before their states go to disk.
+
+    >>> read_batch(100, 1, "local"), read_batch(100, 2, "local"), read_batch(100, 1, "dask")
+    (1, 8, 64)
+    """
+    if executor == "dask":
+        return min(n_files, DASK_BATCH)
+    return 1 if workers <= 1 else min(n_files, workers * BATCH_PER_WORKER)
 
 # -- one file ----------------------------------------------------------------------------
 
@@ -262,8 +281,14 @@ def _at_times(stream: dict[str, np.ndarray], times: np.ndarray) -> dict[str, np.
 
 def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | None = None, *, on_progress: ProgressFn | None = None,
                workers: int = 1, executor: str = "local", scheduler: str | None = None,
-               allow_repeats: bool = False) -> StepTable:
+               allow_repeats: bool = False, scratch: Path | None = None) -> StepTable:
     """Read one or more logs into one step table (episodes of different files kept apart).
+
+    ``scratch`` (a folder, e.g. :func:`revtool.core.scratch.scratch_folder`'s): the states go
+    to disk as each file is read and the table's state arrays are read-only memory maps of
+    them (:mod:`revtool.logs.statestore`; the same values as without); with workers, the
+    files are read in batches of :data:`BATCH_PER_WORKER` per worker, so only a batch's
+    tables are in memory at once. The folder must outlive the table.
 
     ``workers > 1`` reads the files in that many worker processes, ``executor="dask"`` on
     the Dask cluster at ``scheduler`` (its workers open the same paths):
@@ -295,13 +320,19 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
         _refuse_repeats([Path(p) for p in paths])
     k = len(paths)
     tables: list[StepTable] = []
+    # each read its own folder in scratch (evaluate reads its --train logs into the same scratch)
+    store = None if scratch is None else StateStore(Path(tempfile.mkdtemp(prefix="steps-", dir=scratch)))
+    keep = (lambda t: t) if store is None else store.stash
     if workers > 1 or executor != "local":
-
-        done = None if on_progress is None else (lambda i, n: on_progress(1000 * i, 1000 * n))
         # A cluster's workers may read paths this process cannot: they hash what they read.
         reader = _read_one_hashed if executor == "dask" else _read_one
-        tables = parallel_map(reader, [Path(p) for p in paths], tm, None, workers=workers, executor=executor,
-                              scheduler=scheduler, on_done=done)  # fmt: skip
+        batch = k if store is None else read_batch(k, workers, executor)
+        for first in range(0, k, batch):
+            done = None if on_progress is None else (lambda i, n, f=first: on_progress(1000 * (f + i), 1000 * k))
+            part = parallel_map(reader, [Path(p) for p in paths[first:first + batch]], tm, None, workers=workers,
+                                executor=executor, scheduler=scheduler, on_done=done)  # fmt: skip
+            tables += [keep(t) for t in part]
+            del part
     for i, p in enumerate(paths if not tables else ()):
         cb = None
         if on_progress is not None:
@@ -309,17 +340,17 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
             def cb(done: int, total: int, i: int = i) -> None:
                 on_progress(i * 1000 + (1000 * done // max(total, 1)), 1000 * k)
 
-        tables.append(_read_one(Path(p), tm, cb))
+        tables.append(keep(_read_one(Path(p), tm, cb)))
+    states = None if store is None else store.finish()
     if len(tables) == 1:
-        return _warn(tables[0], paths)
+        one = tables[0] if states is None else replace(tables[0], state_before=states[0], state_after=states[1])
+        return _warn(one, paths)
     if not allow_repeats:
         _refuse_same_content(tables)
     try:
-        out = concat(tables)
+        out = concat(tables, states=states)
     except RevtoolError as err:
         raise StepTableError(f"{', '.join(str(p) for p in paths)}: {err}") from err
-    from dataclasses import replace
-
     merged = dict(out.meta)
     for key in TREATMENTS:
         if any(key in t.meta for t in tables):

@@ -63,9 +63,10 @@ def _check_learnable(table: StepTable) -> None:
 def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topic_map: Any = None,
                 pairs: Path | str | None = None, on_progress: Callable[[int, int], None] | None = None,
                 workers: int = 1, executor: str = "local", scheduler: str | None = None,
-                ) -> tuple[ReversibilityModel, dict[str, Any]]:
-    """Read ``logs`` (one step table; ``workers``/``executor``/``scheduler`` as in
-    :func:`revtool.logs.read_steps`), fit the model, run it online over the log.
+                scratch: Path | None = None) -> tuple[ReversibilityModel, dict[str, Any]]:
+    """Read ``logs`` (one step table; ``workers``/``executor``/``scheduler``/``scratch`` as in
+    :func:`revtool.logs.read_steps`: ``scratch`` keeps the states memory-mapped there), fit
+    the model, run it online over the log.
 
     >>> import tempfile, pathlib, sim_logger
     >>> from revtool.reversibility.params import ReversibilityParams
@@ -78,7 +79,7 @@ def learn_model(logs: Sequence[Path | str], params: ReversibilityParams, *, topi
     from revtool.pairs.auto_actions import read_with_actions
 
     table = read_with_actions(list(logs), topic_map, on_progress=on_progress, workers=workers, executor=executor,
-                              scheduler=scheduler)
+                              scheduler=scheduler, scratch=scratch)
     if pairs is None:
         _check_learnable(table)
     rev_ids = None
