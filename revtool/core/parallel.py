@@ -313,9 +313,9 @@ SEND_WINDOW = 256 << 20
 
 
 def _batches(items: Sequence[_Item], n_workers: int) -> list[list[int]]:
-    """``items``' indices cut into consecutive batches: about 8 tasks per worker, each at
+    """``items``' indices cut into consecutive batches: about 16 tasks per worker, each at
     most :data:`BATCH_FILES` logs and (unless one log alone) :data:`BATCH_BYTES`."""
-    per = max(1, min(BATCH_FILES, -(-len(items) // (8 * max(n_workers, 1)))))
+    per = max(1, min(BATCH_FILES, -(-len(items) // (16 * max(n_workers, 1)))))
     out: list[list[int]] = []
     size = 0
     for k, item in enumerate(items):
