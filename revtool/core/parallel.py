@@ -38,6 +38,7 @@ import contextlib
 import contextvars
 import dataclasses
 import os
+import stat
 from collections.abc import Callable, Generator, Iterator, Sequence
 from pathlib import Path, PurePath
 from types import MappingProxyType
@@ -166,10 +167,10 @@ def _stamp(path: Path) -> Stamp | None:
     """The :data:`Stamp` of ``path`` in this process; None where it sees nothing there (or
     may not look: no permission)."""
     try:
-        if path.is_dir():
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
             files = sorted(p for p in path.rglob("*") if p.is_file())
             return tuple((f.relative_to(path).as_posix(), (st := f.stat()).st_size, st.st_mtime_ns) for f in files)
-        st = path.stat()
     except OSError:
         return None
     return (("", st.st_size, st.st_mtime_ns),)
@@ -350,7 +351,8 @@ def _dask(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], sch
     items = _dask_paths(paths)
     files = [k for k, item in enumerate(items) if item.given]
     with dask_client(scheduler) as client:
-        seen = client.run(_probe, [(items[k].path, items[k].stamp) for k in files])
+        # A worker that fails to answer is left out: if it gets a log it lacks, it says so then.
+        seen = client.run(_probe, [(items[k].path, items[k].stamp) for k in files], on_error="ignore")
         unseen = {k for k, *sees in zip(files, *seen.values(), strict=True) if not all(sees)} if seen else set()
         send = {k for k in unseen if items[k].stamp is not None}  # missing here too: the worker says so
         if files:
