@@ -122,9 +122,13 @@ def check_tiling(params: QParams, table: StepTable) -> None:
     revtool.core.errors.EvaluationError: --tile 1e-300 is too small for readings up to 76.4696 (channel 's0'): tile indices would pass 2^52; give a tile of at least 1.7e-14
     """
     sizes = params.tile_sizes(table.n_channels)
-    x = np.concatenate([table.state_before, table.state_after]) if len(table) else np.zeros((0, table.n_channels))
-    x = np.where(np.isfinite(x), np.abs(x), 0.0)
-    top = x.max(axis=0) if len(x) else np.zeros(table.n_channels)
+    top = np.zeros(table.n_channels)
+    rows = max(1, (8 << 20) // (8 * max(table.n_channels, 1)))  # in chunks of 8 MiB: no copy of the states
+    for states in (table.state_before, table.state_after):
+        for i in range(0, len(states), rows):
+            x = np.abs(states[i:i + rows])
+            x[~np.isfinite(x)] = 0.0
+            np.maximum(top, x.max(axis=0), out=top)
     with np.errstate(over="ignore", divide="ignore"):
         ratio = top / sizes
     bad = np.flatnonzero(ratio >= float(_POS_INF_TILE))
