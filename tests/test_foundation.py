@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from pathlib import Path
@@ -58,6 +59,22 @@ def test_modelfile_roundtrip_is_deterministic(tmp_path: Path):
     np.testing.assert_array_equal(arrays["a"], np.arange(6.0).reshape(2, 3))
     q = modelfile.save(tmp_path / "n.revmodel", "reversibility", {"params": {"eps": 1.0}}, {"a": np.arange(6.0).reshape(2, 3)})
     assert p.read_bytes() == q.read_bytes()
+
+
+def test_modelfile_streams_the_arrays_into_the_zip(tmp_path: Path):
+    """save() streams the arrays through an unnamed temporary file: the zip's arrays member is
+    exactly npz_bytes() (the same bytes as writing it in one piece), its SHA-256 is the
+    manifest's, and nothing but the model is left in the folder."""
+    arrays = {"a": np.random.default_rng(0).normal(size=(50_000, 8)), "b": np.arange(7), "e": np.zeros((0, 3))}
+    p = modelfile.save(tmp_path / "big.rmodel", "reversibility", {"params": {}}, arrays)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["big.rmodel"]
+    with zipfile.ZipFile(p) as zf:
+        assert [i.filename for i in zf.infolist()] == ["manifest.json", "arrays.npz", "manifest.sha256"]
+        raw = zf.read("arrays.npz")
+        assert raw == modelfile.npz_bytes(arrays)
+        assert json.loads(zf.read("manifest.json"))["arrays_sha256"] == hashlib.sha256(raw).hexdigest()
+    _, back = modelfile.load(p, "reversibility")
+    assert all(np.array_equal(back[k], v) for k, v in arrays.items())
 
 
 def _rewrite(src: Path, dst: Path, manifest_edit=None, arrays_bytes=None) -> Path:

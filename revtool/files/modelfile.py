@@ -98,17 +98,22 @@ def _fixed_info(name: str) -> zipfile.ZipInfo:
     return zipfile.ZipInfo(name, date_time=_FIXED_DATE)
 
 
-def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
-    """The ``.npz`` bytes of ``arrays`` (``np.savez``: its members carry zipfile's fixed
-    1980 date, so the same arrays give the same bytes); object arrays are refused."""
+def write_npz(fh: IO[bytes], arrays: Mapping[str, np.ndarray]) -> None:
+    """Write the ``.npz`` of ``arrays`` to ``fh`` (``np.savez``: its members carry zipfile's
+    fixed 1980 date, so the same arrays give the same bytes); object arrays are refused."""
     clean = {}
     for name, arr in arrays.items():
         a = np.asanyarray(arr)
         if a.dtype.hasobject:
             raise ModelFileError(f"array {name!r}: object arrays cannot be stored")
         clean[name] = a
+    np.savez(fh, **clean)  # type: ignore[arg-type]  # numpy's stubs type **kwds as allow_pickle
+
+
+def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
+    """The ``.npz`` bytes of ``arrays`` (:func:`write_npz`)."""
     buf = io.BytesIO()
-    np.savez(buf, **clean)  # type: ignore[arg-type]  # numpy's stubs type **kwds as allow_pickle
+    write_npz(buf, arrays)
     return buf.getvalue()
 
 
@@ -231,11 +236,34 @@ def read_npz(data: bytes, source: str, declared: Mapping[str, tuple[np.dtype[Any
 
 
 def save(path: Path | str, kind: str, manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], *, force: bool = False) -> Path:
-    """Write a model file of ``kind`` (e.g. "reversibility", "qtable", "cycle-table") atomically."""
-    from revtool.core.atomic import atomic_path
+    """Write a model file of ``kind`` (e.g. "reversibility", "qtable", "cycle-table") atomically.
+
+    The arrays go to an unnamed temporary file (beside the output when its folder takes one,
+    else the system's temporary folder; nothing is left on any exit), are hashed and then
+    streamed into the zip in blocks: no in-memory copy of the arrays' bytes.
+    """
+    import tempfile
 
     clean = {name: np.asarray(arr) for name, arr in arrays.items()}
-    npz = npz_bytes(clean)
+    try:
+        npz_file = tempfile.TemporaryFile(dir=Path(path).parent)
+    except OSError:  # an output in a folder that takes no files of ours (e.g. /dev/null)
+        npz_file = tempfile.TemporaryFile()
+    with npz_file as npz:
+        write_npz(npz, clean)
+        size = npz.tell()
+        npz.seek(0)
+        digest = hashlib.sha256()
+        for block in iter(lambda: npz.read(1 << 20), b""):
+            digest.update(block)
+        _save_zip(path, kind, manifest, clean, npz, size, digest.hexdigest(), force=force)
+    return Path(path)
+
+
+def _save_zip(path: Path | str, kind: str, manifest: Mapping[str, Any], clean: Mapping[str, np.ndarray], npz: IO[bytes],
+              size: int, npz_sha256: str, *, force: bool) -> None:
+    from revtool.core.atomic import atomic_path
+
     full = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -243,7 +271,7 @@ def save(path: Path | str, kind: str, manifest: Mapping[str, Any], arrays: Mappi
         "revtool_version": __version__,
         **dict(manifest),
         "arrays": {n: {"dtype": str(a.dtype), "shape": list(a.shape)} for n, a in clean.items()},
-        "arrays_sha256": hashlib.sha256(npz).hexdigest(),
+        "arrays_sha256": npz_sha256,
     }
     try:
         text = json.dumps(full, indent=2, sort_keys=False, allow_nan=False).encode("utf-8")
@@ -252,11 +280,17 @@ def save(path: Path | str, kind: str, manifest: Mapping[str, Any], arrays: Mappi
     with atomic_path(path, force=force) as tmp:
         # Fixed dates so the same model gives the same bytes.
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for name, data in ((MANIFEST, text), (ARRAYS, npz), (MANIFEST_SHA, hashlib.sha256(text).hexdigest().encode())):
+            for name, data in ((MANIFEST, text), (ARRAYS, None), (MANIFEST_SHA, hashlib.sha256(text).hexdigest().encode())):
                 info = _fixed_info(name)
                 info.compress_type = zipfile.ZIP_DEFLATED
-                zf.writestr(info, data)
-    return Path(path)
+                if data is not None:
+                    zf.writestr(info, data)
+                    continue
+                info.file_size = size  # as writestr sets it: the same local header, the same bytes
+                npz.seek(0)
+                with zf.open(info, "w") as dest:
+                    for block in iter(lambda: npz.read(1 << 20), b""):
+                        dest.write(block)
 
 
 def _stream(zf: zipfile.ZipFile, info: zipfile.ZipInfo, sink: Callable[[bytes], object]) -> None:
