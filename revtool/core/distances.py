@@ -44,6 +44,8 @@ DISTANCES = ("euclidean", "sqeuclidean", "manhattan", "scaled", "chebyshev")
 _U = np.finfo(np.float64).eps
 #: above this many channels the canonical sum runs along rows (see ``_reduce_rows``)
 ROW_MAJOR_CHANNELS = 24
+#: differences per piece of :meth:`Distance.rowwise` (8 MiB of float64 temporaries)
+ROWWISE_ELEMS = 1 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,13 +134,27 @@ class Distance:
         return self._rescued(d, lambda i: memory[i], lambda i: np.broadcast_to(q, (len(i), len(q))))
 
     def rowwise(self, memory_rows: np.ndarray, query_rows: np.ndarray) -> np.ndarray:
-        """Distances d(memory_rows[p], query_rows[p]) for p = 0..P-1 (both (P, D))."""
+        """Distances d(memory_rows[p], query_rows[p]) for p = 0..P-1 (both (P, D)).
+
+        In pieces of rows (:data:`ROWWISE_ELEMS` differences each): every pair's value
+        depends only on its two rows, so the pieces give the values of one pass over all
+        pairs without its (P, D) temporary.
+        """
+        n, dim = memory_rows.shape[0], memory_rows.shape[1]
+        step = max(1, ROWWISE_ELEMS // max(dim, 1))
         with np.errstate(over="ignore", invalid="ignore"):
-            if memory_rows.shape[1] > ROW_MAJOR_CHANNELS:
-                d = self._reduce_rows(np.subtract(memory_rows, query_rows, order="C"))
+            if n <= step or query_rows.shape[0] != n:
+                d = self._rowwise_piece(memory_rows, query_rows)
             else:
-                d = self._reduce(np.subtract(memory_rows.T, query_rows.T, order="C"))
+                d = np.empty(n)
+                for a in range(0, n, step):
+                    d[a : a + step] = self._rowwise_piece(memory_rows[a : a + step], query_rows[a : a + step])
         return self._rescued(d, lambda i: memory_rows[i], lambda i: query_rows[i])
+
+    def _rowwise_piece(self, memory_rows: np.ndarray, query_rows: np.ndarray) -> np.ndarray:
+        if memory_rows.shape[1] > ROW_MAJOR_CHANNELS:
+            return self._reduce_rows(np.subtract(memory_rows, query_rows, order="C"))
+        return self._reduce(np.subtract(memory_rows.T, query_rows.T, order="C"))
 
     def _rescued(self, d: np.ndarray, rows_a: Callable[[np.ndarray], np.ndarray],
                  rows_b: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:

@@ -46,6 +46,7 @@ _U = float(np.finfo(np.float64).eps)
 GROWTH = 1.25
 MIN_TREE = 256
 CHUNK_ELEMS = 1 << 22
+DECIDE_ELEMS = 1 << 16  # (query, entry) pairs per piece of a decision (:meth:`_ActionPass._decide`)
 GRAM_MIN_CHANNELS = ROW_MAJOR_CHANNELS
 PROJ_DIMS = 12
 PROJ_MIN = 3000
@@ -74,6 +75,7 @@ class _ActionPass:
         self.rel, self.abs = dist.screen_tolerance(X.shape[1], coord_max)
         self.stats = stats
         self.tree: cKDTree | None = None
+        self.qidx = np.zeros(0, dtype=np.int64)  # the queries' rows in the states (set by run)
         self.n_tree = 0
         # Many channels (laser scans): k-d trees degrade, screen with BLAS Gram blocks instead.
         # Many channels: BLAS Gram screening over small prefixes, then k-d trees on a PCA
@@ -90,8 +92,10 @@ class _ActionPass:
             self.center = sample.mean(axis=0)
             _, vecs = np.linalg.eigh(np.cov((sample - self.center).T))
             self.V = np.ascontiguousarray(vecs[:, ::-1][:, :PROJ_DIMS])
-            self.P = (self.T - self.center) @ self.V
-            norms = np.sqrt(np.einsum("ij,ij->i", self.T - self.center, self.T - self.center))
+            centred = self.T - self.center  # one (M, D) temporary for both (the same values as two)
+            self.P = centred @ self.V
+            norms = np.sqrt(np.einsum("ij,ij->i", centred, centred))
+            del centred
             self.proj_abs = 1e-9 * float(norms.max() + 1.0)
 
     def _tree_for(self, m: int) -> int:
@@ -112,11 +116,13 @@ class _ActionPass:
         self.n_tree = n
         return n
 
-    def run(self, Q: np.ndarray, m: np.ndarray, out_v: np.ndarray, out_n: np.ndarray, out_nx: np.ndarray,
-            out_p: np.ndarray) -> None:
-        """Assess queries ``Q`` (time-ordered) with ``m`` available entries each."""
+    def run(self, Q: np.ndarray, qidx: np.ndarray, m: np.ndarray, out_v: np.ndarray, out_n: np.ndarray,
+            out_nx: np.ndarray, out_p: np.ndarray) -> None:
+        """Assess the queries ``Q[qidx]`` (time-ordered) with ``m`` available entries each,
+        writing query ``qidx[i]``'s results into ``out_*[qidx[i]]`` (no per-action copies)."""
+        self.qidx = qidx
         start = 0
-        nq = len(Q)
+        nq = len(qidx)
         while start < nq:
             n_tree = self._tree_for(int(m[start]))
             stop = int(np.searchsorted(m, n_tree, side="right"))
@@ -180,7 +186,7 @@ class _ActionPass:
         Writes the rows whose decision is certified into ``out_*`` and returns the others,
         which the caller retries with a larger ``kq`` (up to the whole memory).
         """
-        q = Q[rows]
+        q = Q[self.qidx[rows]]
         mr = m[rows]
         nr = len(rows)
         if kq >= n_tree:  # whole covering prefix: exact distances to every entry
@@ -204,6 +210,19 @@ class _ActionPass:
             r = np.maximum(dd[:, -1] * (1.0 - self.rel) - self.abs, 0.0)
             beta = self.dist.from_norm(r) * (1.0 - 4 * _U)
         width = ii.shape[1]
+        step = max(1, DECIDE_ELEMS // width)  # rows per piece: the decision's (rows, width) temporaries stay bounded
+        if nr <= step:
+            return self._decide(rows, q, mr, np.asarray(ii), beta, out_v, out_n, out_nx, out_p)
+        left = [self._decide(rows[a : a + step], q[a : a + step], mr[a : a + step], np.asarray(ii[a : a + step]),
+                             beta[a : a + step], out_v, out_n, out_nx, out_p) for a in range(0, nr, step)]
+        return np.concatenate(left)
+
+    def _decide(self, rows: np.ndarray, q: np.ndarray, mr: np.ndarray, ii: np.ndarray, beta: np.ndarray,
+                out_v: np.ndarray, out_n: np.ndarray, out_nx: np.ndarray, out_p: np.ndarray) -> np.ndarray:
+        """The decisions of queries ``rows`` from their screened entries ``ii`` and bounds ``beta``
+        (row by row: the same values in pieces of rows as at once); returns the undecided rows."""
+        nr, width = ii.shape
+        dest = self.qidx[rows]
         # canonical distances (memory - query), the same values as naive's to_point
         d_ex = self.dist.gathered(self.X, self.XT, np.asarray(ii).reshape(-1), q,
                                   np.repeat(np.arange(nr), width)).reshape(nr, width)
@@ -212,7 +231,7 @@ class _ActionPass:
         sel = valid & (d_ex < limit[:, None])
         key = np.where(sel, d_ex, np.inf)
         order = np.lexsort((ii, key), axis=-1)
-        ii_s = np.take_along_axis(np.asarray(ii), order, axis=1)
+        ii_s = np.take_along_axis(ii, order, axis=1)
         sel_s = np.take_along_axis(sel, order, axis=1)
         kp = sel_s.sum(axis=1)
         w = (np.arange(1, width + 1, dtype=np.float64) ** -self.power)[None, :]
@@ -227,10 +246,10 @@ class _ActionPass:
             v = S / W
         # complete selections
         c = complete & (kp == 0)
-        out_v[rows[c]] = np.nan
-        out_n[rows[c]] = 0
-        out_nx[rows[c]] = True
-        out_p[rows[c]] = -1
+        out_v[dest[c]] = np.nan
+        out_n[dest[c]] = 0
+        out_nx[dest[c]] = True
+        out_p[dest[c]] = -1
         done |= c
         c = complete & (kp > 0)
         near = c & (np.abs(v - self.eps_rev) <= eta * np.maximum(np.abs(v), abs(self.eps_rev)))
@@ -238,10 +257,10 @@ class _ActionPass:
         for j in recompute:
             v[j] = weighted_vrev(self.dr[ii_s[j, : kp[j]]], self.power)
         self.stats["recomputed"] += len(recompute)
-        out_v[rows[c]] = v[c]
-        out_n[rows[c]] = kp[c]
-        out_nx[rows[c]] = True
-        out_p[rows[c]] = np.where(v[c] > self.eps_rev, 1, 0)
+        out_v[dest[c]] = v[c]
+        out_n[dest[c]] = kp[c]
+        out_nx[dest[c]] = True
+        out_p[dest[c]] = np.where(v[c] > self.eps_rev, 1, 0)
         done |= c
         # incomplete selections: certified interval
         inc = ~complete & (kp > 0)
@@ -257,14 +276,20 @@ class _ActionPass:
             rvs = self.eps_rev >= Uu + marg
             ok = irr | rvs
             idx = np.flatnonzero(inc)[ok]
-            out_v[rows[idx]] = base[ok]
-            out_n[rows[idx]] = nsel_lb[idx]
-            out_nx[rows[idx]] = False
-            out_p[rows[idx]] = np.where(irr[ok], 1, 0)
+            out_v[dest[idx]] = base[ok]
+            out_n[dest[idx]] = nsel_lb[idx]
+            out_nx[dest[idx]] = False
+            out_p[dest[idx]] = np.where(irr[ok], 1, 0)
             if ok.any():
                 self.stats["max_bound"] = max(self.stats["max_bound"], float(np.max(Uu[ok] - L[ok])))
             done[idx] = True
         return rows[~done]
+
+
+def _abs_max(dist: Distance, x: np.ndarray) -> float:
+    """max |dist.transform(x)| (0 for no rows), in row pieces: no (N, D) temporary."""
+    step = max(1, CHUNK_ELEMS // max(x.shape[1], 1))
+    return max((float(np.max(np.abs(dist.transform(x[a : a + step])))) for a in range(0, len(x), step)), default=0.0)
 
 
 def fast_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, dist: Distance,
@@ -283,8 +308,7 @@ def fast_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarra
     h = np.concatenate([[0.0], np.cumsum(np.arange(1, M + 1, dtype=np.float64) ** -float(power))])
     coord_max = 0.0
     if M:
-        coord_max = max(float(np.max(np.abs(dist.transform(memory.s_init)))),
-                        float(np.max(np.abs(dist.transform(states)))) if len(states) else 0.0)
+        coord_max = max(_abs_max(dist, memory.s_init), _abs_max(dist, states))
     done = 0
     acts = np.asarray(actions, dtype=np.int64)
     for a in np.unique(acts[acts >= 0]):
@@ -305,12 +329,8 @@ def fast_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarra
         if len(js):
             p = _ActionPass(memory.s_init[mine], memory.d_rev[mine], dist, eps_orig, eps_rev, power, exact, k, h, coord_max,
                             stats)
-            v = np.empty(len(js))
-            nn = np.empty(len(js), dtype=np.int64)
-            nx = np.empty(len(js), dtype=bool)
-            pp = np.empty(len(js), dtype=np.int8)
-            p.run(states[js], m, v, nn, nx, pp)
-            out_v[js], out_n[js], out_nx[js], out_p[js] = v, nn, nx, pp
+            p.run(states, js, m, out_v, out_n, out_nx, out_p)  # written in place: every js row is decided
+            del p
         done += int((acts == a).sum())
         if on_progress is not None:
             on_progress(done, n)

@@ -19,9 +19,11 @@ ties when ranking.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from revtool.core.distances import ROWWISE_ELEMS, Distance
 from revtool.core.errors import ModelError
 from revtool.core.steptable import StepTable
 
@@ -29,17 +31,85 @@ from revtool.core.steptable import StepTable
 AVAILABLE_LAG = 3
 
 
-@dataclass(frozen=True, eq=False)
 class Reversibilities:
-    """Arrays of M reversibilities, in memory order."""
+    """Arrays of M reversibilities, in memory order.
 
-    s_init: np.ndarray  # (M, D)
-    s_interim: np.ndarray  # (M, D)
-    s_final: np.ndarray  # (M, D)
-    a_fwd: np.ndarray  # (M,) int64 action ids
-    a_rev: np.ndarray  # (M,) int64
-    step: np.ndarray  # (M,) int64 row of the forward step in its table (-1: unknown/prior)
-    available_from: np.ndarray  # (M,) int64
+    ``s_init`` (M, D), ``s_interim`` (M, D), ``s_final`` (M, D), ``a_fwd`` (M,) int64 action
+    ids, ``a_rev`` (M,) int64, ``step`` (M,) int64 row of the forward step in its table
+    (-1: unknown/prior), ``available_from`` (M,) int64.
+
+    Extracted from a step table (:meth:`of_rows`, what :func:`extract` gives), ``s_interim``
+    and ``s_final`` are not copies held beside the table: they are the table's rows
+    ``after[k]`` and ``after[k + 1]``, gathered when read (each read a fresh (M, D) array),
+    so a model learned from a table holds one copy of the states (``s_init``, which every
+    assessment reads) instead of three. :meth:`reversal_distances` gathers them in pieces.
+    """
+
+    __slots__ = ("_after", "_k", "_s_final", "_s_interim", "a_fwd", "a_rev", "available_from", "s_init", "step")
+
+    def __init__(self, s_init: np.ndarray, s_interim: np.ndarray, s_final: np.ndarray, a_fwd: np.ndarray,
+                 a_rev: np.ndarray, step: np.ndarray, available_from: np.ndarray) -> None:
+        self.s_init = s_init
+        self._s_interim: np.ndarray | None = s_interim
+        self._s_final: np.ndarray | None = s_final
+        self._after: np.ndarray | None = None
+        self._k: np.ndarray | None = None
+        self.a_fwd = a_fwd
+        self.a_rev = a_rev
+        self.step = step
+        self.available_from = available_from
+
+    @classmethod
+    def of_rows(cls, s_init: np.ndarray, after: np.ndarray, k: np.ndarray, a_fwd: np.ndarray, a_rev: np.ndarray,
+                step: np.ndarray, available_from: np.ndarray) -> Reversibilities:
+        """Reversibilities whose ``s_interim``/``s_final`` are rows ``k``/``k + 1`` of ``after`` (read lazily)."""
+        out = cls(s_init, s_init[:0], s_init[:0], a_fwd, a_rev, step, available_from)
+        out._s_interim = out._s_final = None
+        out._after, out._k = after, np.asarray(k, dtype=np.int64)
+        return out
+
+    @property
+    def s_interim(self) -> np.ndarray:
+        if self._s_interim is not None:
+            return self._s_interim
+        assert self._after is not None and self._k is not None
+        rows: np.ndarray = self._after[self._k]
+        return rows
+
+    @property
+    def s_final(self) -> np.ndarray:
+        if self._s_final is not None:
+            return self._s_final
+        assert self._after is not None and self._k is not None
+        rows: np.ndarray = self._after[self._k + 1]
+        return rows
+
+    def s_final_rows(self, a: int, b: int) -> np.ndarray:
+        """``s_final[a:b]`` without gathering the rest."""
+        if self._s_final is not None:
+            return self._s_final[a:b]
+        assert self._after is not None and self._k is not None
+        rows: np.ndarray = self._after[self._k[a:b] + 1]
+        return rows
+
+    def reversal_distances(self, dist: Distance) -> np.ndarray:
+        """(M,) d_rev = ``dist.rowwise(s_final, s_init)``, the same values, gathered and
+        computed in pieces of rows (no (M, D) temporary)."""
+        m = len(self)
+        if m == 0:
+            return np.zeros(0)
+        step = max(1, ROWWISE_ELEMS // max(self.n_channels, 1))
+        if m <= step:
+            return dist.rowwise(self.s_final, self.s_init)
+        out = np.empty(m)
+        for a in range(0, m, step):
+            out[a : a + step] = dist.rowwise(self.s_final_rows(a, a + step), self.s_init[a : a + step])
+        return out
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # sent to another process: as plain arrays (not with the whole table the lazy rows come from)
+        return (Reversibilities, (self.s_init, self.s_interim, self.s_final, self.a_fwd, self.a_rev, self.step,
+                                  self.available_from))
 
     def __len__(self) -> int:
         return int(self.a_fwd.shape[0])
@@ -52,6 +122,9 @@ class Reversibilities:
         return np.bincount(self.a_fwd, minlength=n_actions)[:n_actions] if len(self) else np.zeros(n_actions, np.int64)
 
     def select(self, idx: np.ndarray) -> Reversibilities:
+        if self._after is not None and self._k is not None:
+            return Reversibilities.of_rows(self.s_init[idx], self._after, self._k[idx], self.a_fwd[idx], self.a_rev[idx],
+                                           self.step[idx], self.available_from[idx])
         return Reversibilities(
             self.s_init[idx], self.s_interim[idx], self.s_final[idx], self.a_fwd[idx], self.a_rev[idx],
             self.step[idx], self.available_from[idx],
@@ -107,10 +180,10 @@ def extract(table: StepTable, reverse_ids: np.ndarray, states: tuple[np.ndarray,
     """
     before, after = states if states is not None else (table.state_before, table.state_after)
     k = np.flatnonzero(reversal_mask(table.action_id, table.episode, reverse_ids))
-    return Reversibilities(
+    return Reversibilities.of_rows(  # s_interim, s_final: rows k, k + 1 of ``after``, read when needed
         s_init=before[k],
-        s_interim=after[k],
-        s_final=after[k + 1],
+        after=after,
+        k=k,
         a_fwd=table.action_id[k].astype(np.int64),
         a_rev=table.action_id[k + 1].astype(np.int64),
         step=k.astype(np.int64),

@@ -68,7 +68,7 @@ class ReversibilityModel:
             _ = src.sha256
         self.n_steps = int(n_steps)
         # d_rev given: a loaded file's, already checked to be this (revtool.files.modelkinds.reversibility_content)
-        self.d_rev = d_rev if d_rev is not None else (resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0))
+        self.d_rev = d_rev if d_rev is not None else rev.reversal_distances(resolved.dist)
 
     # -- learning --------------------------------------------------------------------------
     @classmethod

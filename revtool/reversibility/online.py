@@ -108,7 +108,7 @@ def online_assess(table: StepTable, params: ReversibilityParams | None = None, *
     if resolved is None:
         resolved = resolve_prepared(prep, params, threshold_rev,
                                     source="the pre-loaded model" if prior is not None else None)
-    d_rev = resolved.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    d_rev = rev.reversal_distances(resolved.dist)
     memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
     times = np.arange(len(table), dtype=np.int64)
     v, pred, nsel, nx, stats = run_engine(memory, prep.before, table.action_id, times, resolved, params,
@@ -139,7 +139,7 @@ def online_assess_per_action(table: StepTable, params: ReversibilityParams | Non
     if resolved is None or resolved.eps_rev_per_action is None:
         resolved = with_per_action(threshold_rev, resolve(params, threshold_rev), names, unimodal)
     overall = resolved
-    d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    d_rev = rev.reversal_distances(overall.dist)
     memory = AssessmentMemory(rev.s_init, rev.a_fwd, d_rev, rev.available_from)
     times = np.arange(len(table), dtype=np.int64)
     v, pred, nsel, nx = assess_per_action(memory, prep.before, np.asarray(table.action_id, np.int64), times, overall,

@@ -162,7 +162,7 @@ def resolve(params: ReversibilityParams, rev: Reversibilities, dist: Distance | 
     if dist is None:
         dist, dist_info = make_distance(params, rev)
     if d_rev is None:
-        d_rev = dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+        d_rev = rev.reversal_distances(dist)
     info: dict[str, Any] = {**(dist_info or {"distance": dist.name})}
     if params.eps_rev == "auto":
         eps_rev, meta = th.auto_eps_rev(d_rev)

@@ -58,7 +58,7 @@ def per_action_resolved(rev: Reversibilities, overall: Resolved, n_actions: int,
     (``unimodal``: the rule for an action whose d_rev has no second mode, one of :data:`UNIMODAL_RULES`)."""
     if unimodal not in UNIMODAL_RULES:
         raise ValueError(f"unimodal: one of {', '.join(UNIMODAL_RULES)}, got {unimodal!r}")
-    d_rev = overall.dist.rowwise(rev.s_final, rev.s_init) if len(rev) else np.zeros(0)
+    d_rev = rev.reversal_distances(overall.dist)
     out = []
     for a in range(n_actions):
         idx = np.flatnonzero(rev.a_fwd == a)

@@ -20,12 +20,25 @@ def source_name(table: StepTable) -> str:
     return "step table"
 
 
+CHECK_ELEMS = 1 << 22
+"""Readings per piece of :func:`check_states` (a 4 MiB mask, not one of the table's size)."""
+
+
 def check_states(table: StepTable, states: np.ndarray, which: str) -> None:
-    bad = ~np.isfinite(states)
-    if bad.any():
-        row, col = (int(x) for x in np.argwhere(bad)[0])
+    step = max(1, CHECK_ELEMS // max(states.shape[1], 1))
+    first: tuple[int, int] | None = None
+    n_bad = 0
+    for a in range(0, len(states), step):
+        bad = ~np.isfinite(states[a : a + step])
+        if bad.any():
+            n_bad += int(bad.any(axis=1).sum())
+            if first is None:
+                row, col = (int(x) for x in np.argwhere(bad)[0])
+                first = (a + row, col)
+    if first is not None:
+        row, col = first
         raise ModelError(
-            f"{source_name(table)}: {int(bad.any(axis=1).sum())} step(s) have NaN/inf states "
+            f"{source_name(table)}: {n_bad} step(s) have NaN/inf states "
             f"(first: step {row}, {which}, channel {table.channels[col]!r}); clean or drop them first"
         )
 
@@ -91,4 +104,4 @@ def check_prior_scale(prior_scale: float, scale: float) -> None:
                          f"read the log with --scale {prior_scale:g}")
 
 
-__all__ = ["Prepared", "check_prior_scale", "check_states", "prepare", "resolve_prepared", "source_name"]
+__all__ = ["CHECK_ELEMS", "Prepared", "check_prior_scale", "check_states", "prepare", "resolve_prepared", "source_name"]

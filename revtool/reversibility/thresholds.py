@@ -26,6 +26,7 @@ given as ``prior`` brings its own thresholds instead.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -88,6 +89,54 @@ def auto_eps_rev(d_rev: np.ndarray) -> tuple[float, dict[str, Any]]:
                  "fraction_above": float(np.mean(d > eps))}
 
 
+GRAM_CHUNK_ELEMS = 1 << 20
+"""Gram elements per piece in :func:`_gram_min` (pieces are at least 8192 columns wide: 16 MiB for 256 rows)."""
+GRAM_CHUNK_MIN_ROWS = 64
+GRAM_CHUNK_MIN_COLS = 8192
+
+
+def gram_pieces(n_rows: int, n_cols: int) -> list[tuple[int, int]]:
+    """Column ranges ``[a, b)`` in which :func:`_gram_min` computes a Gram block of
+    ``n_rows`` × ``n_cols``: one range for a block of fewer than 64 rows (already small)
+    or of few columns; else pieces of at least 8192 columns, a multiple of 1024 (the last
+    one absorbs a short remainder), about :data:`GRAM_CHUNK_ELEMS` elements each.
+
+    The pieces' products are the full product's columns bit for bit (BLAS computes each
+    element of a block of this many rows the same way, whatever the columns beside it:
+    checked by tests/test_reversibility_memory.py); tiny blocks (few rows, or a piece with
+    few columns) may take other BLAS paths, so they are never split.
+
+    >>> gram_pieces(256, 100_000)[:2], gram_pieces(10, 100_000)
+    ([(0, 8192), (8192, 16384)], [(0, 100000)])
+    """
+    width = max(GRAM_CHUNK_MIN_COLS, GRAM_CHUNK_ELEMS // max(n_rows, 1) // 1024 * 1024)
+    if n_rows < GRAM_CHUNK_MIN_ROWS or n_cols < 2 * width:
+        return [(0, n_cols)]
+    edges = [*range(0, n_cols, width), n_cols]
+    if edges[-1] - edges[-2] < width // 2:
+        del edges[-2]
+    return list(itertools.pairwise(edges))
+
+
+def _gram_min(xs: np.ndarray, sq: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """Per sample row ``pb[i]``: min over the earlier rows j < pb[i] of the Gram form
+    ``sq[j] + sq[pb[i]] - 2 xs[pb[i]]·xs[j]`` (inf where there is none), computed in column
+    pieces (:func:`gram_pieces`) instead of one (len(pb), pb[-1]) block: the same values."""
+    n = int(pb[-1])
+    rows = xs[pb]
+    sq_rows = sq[pb][:, None]
+    best = np.full(len(pb), np.inf)
+    for a, b in gram_pieces(len(pb), n):
+        g = sq[None, a:b] + sq_rows
+        prod = rows @ xs[a:b].T
+        prod *= 2.0  # exact: (sq_j + sq_i) - 2 x_i·x_j as in one block
+        g -= prod
+        del prod
+        g[np.arange(a, b)[None, :] >= pb[:, None]] = np.inf
+        np.minimum(best, g.min(axis=1), out=best)
+    return best
+
+
 def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG_SAMPLE, seed: int = 0) -> np.ndarray:
     """d_orig from sampled reversibilities to their nearest earlier one of the same action."""
     rng = np.random.default_rng(seed)
@@ -104,9 +153,7 @@ def nearest_earlier(rev: Reversibilities, dist: Distance, sample: int = EPS_ORIG
                 sq = np.einsum("ij,ij->i", xs, xs)
                 for b in range(0, len(pos), 256):
                     pb = pos[b : b + 256]
-                    g = sq[None, : pb[-1]] + sq[pb][:, None] - 2.0 * (xs[pb] @ xs[: pb[-1]].T)
-                    g[np.arange(pb[-1])[None, :] >= pb[:, None]] = np.inf
-                    for p, v in zip(pb, g.min(axis=1), strict=True):
+                    for p, v in zip(pb, _gram_min(xs, sq, pb), strict=True):
                         if np.isfinite(v):
                             out.append(float(dist.from_norm(np.sqrt(max(v, 0.0)))))
                         else:  # the Gram form overflowed: the exact distances (overflow-free)
