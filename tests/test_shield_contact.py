@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+import sim_logger
 import sim_logger.gym as sg
 from revtool.core.assessment import Assessor
 from revtool.reversibility.contact import ContactAssessor
@@ -133,3 +134,34 @@ def test_contact_is_a_registered_method_marked_as_using_labels(tmp_path):
     run("khepera-triangle-v1", "random", 400, seed=1, out_path=path)
     summary = ev.evaluate(read_steps([path]), methods=["contact", "trivial"]).summary()["methods"]["contact"]
     assert summary["recall"] > 0
+
+
+def test_preloaded_contact_assessor_is_a_model_file_the_shield_reuses(cli, tmp_path):
+    """combined-preloaded writes the contact assessor it learned as a model file (kind contact, the
+    runtime loads it); --contact-model reuses it (the same table), and one learned from a log with
+    `revtool learn --assessor contact`; a file for another robot is one error line."""
+    from revtool import runtime
+
+    args = ["shield", "-s", "scitos-box-v1", "-a", "random", "-c", "combined-preloaded", "--seeds", "1", "--steps", "100",
+            "--train-steps", "200", "-q"]  # fmt: skip
+    code, _, err = cli(*args, "-o", str(tmp_path / "a"))
+    assert code == 0, err
+    cmodel = tmp_path / "a" / "contact-scitos-box-v1.cmodel"
+    assert isinstance(runtime.load(cmodel), runtime.RuntimeContactModel)
+    code, _, err = cli(*args, "--contact-model", str(cmodel), "-o", str(tmp_path / "b"))
+    assert code == 0, err
+    assert (tmp_path / "a" / "table.md").read_text() == (tmp_path / "b" / "table.md").read_text()
+    assert not (tmp_path / "b" / "contact-scitos-box-v1.cmodel").exists()  # an input, not rewritten
+
+    log = tmp_path / "s.mcap"
+    sim_logger.run("scitos-box-v1", "random", 300, 1, log)
+    code, _, err = cli("learn", str(log), "--assessor", "contact", "-o", str(tmp_path / "s.cmodel"), "-q")
+    assert code == 0, err
+    code, _, err = cli(*args, "--contact-model", str(tmp_path / "s.cmodel"), "-o", str(tmp_path / "c"))
+    assert code == 0, err
+
+    klog = tmp_path / "k.mcap"
+    sim_logger.run("khepera-triangle-v1", "random", 300, 1, klog)
+    assert cli("learn", str(klog), "--assessor", "contact", "-o", str(tmp_path / "k.cmodel"), "-q")[0] == 0
+    code, _, err = cli(*args, "--contact-model", str(tmp_path / "k.cmodel"), "-o", str(tmp_path / "d"))
+    assert code == 2 and err.count("error:") == 1 and "channels" in err and not (tmp_path / "d").exists(), err

@@ -54,6 +54,7 @@ StepsOpt = Annotated[int, typer.Option("--steps", help="Time steps per run (exec
 NoiseOpt = Annotated[float, typer.Option("--noise-factor", help="The runs' world: every noise std of the scenario times this (the pre-loaded model learned at x1).")]
 TrainOpt = Annotated[int, typer.Option("--train-steps", help="Steps of the nominal pairs log the pre-loaded model is learned from.")]
 ModelOpt = Annotated[Path | None, typer.Option("--model", "-m", help="Pre-loaded model (`revtool learn`) instead of learning one; needs one --scenario.", show_default=False)]
+ContactModelOpt = Annotated[Path | None, typer.Option("--contact-model", help="Pre-loaded contact assessor of combined-preloaded (`revtool learn --assessor contact`) instead of learning one; needs one --scenario.", show_default=False)]
 CycleOpt = Annotated[Path | None, typer.Option("--cycle-table", help="Cycle table for the rmm condition (`revtool cycles`); default: built (paths <= --rmm-depth).", show_default=False)]
 DepthOpt = Annotated[int, typer.Option("--rmm-depth", help="Longest undo cycle of the rmm condition's table.")]
 ReplacementOpt = Annotated[Replacement, typer.Option("--replacement", help="What runs instead of a vetoed action: preferred (the agent's next choice), safest, noop.")]
@@ -75,6 +76,7 @@ def command(
     noise_factor: NoiseOpt = 2.0,
     train_steps: TrainOpt = 5200,
     model: ModelOpt = None,
+    contact_model: ContactModelOpt = None,
     cycle_table: CycleOpt = None,
     rmm_depth: DepthOpt = 10,
     replacement: ReplacementOpt = "preferred",
@@ -104,7 +106,8 @@ def command(
     summary.json, runs.csv, curves-SCENARIO.png (cumulative collisions,
     collisions per 1000 steps, return, vetoes over time),
     model-SCENARIO.rmodel (the pre-loaded model it learned) and
-    contact-SCENARIO.json (the pre-loaded contact assessor).
+    contact-SCENARIO.cmodel (the pre-loaded contact assessor it learned; both
+    model files the runtime loads).
 
     Examples:
 
@@ -131,7 +134,8 @@ def command(
         info(f"building the rmm condition's cycle table (paths <= {rmm_depth} actions)", quiet=quiet)
     total = len(params.scenarios) * len(params.agents) * len(params.conditions) * params.seeds
     with progress_bar("shield runs", quiet=quiet, total=total) as bar:
-        _, summary = run_benchmark_to_folder(params, out, model=model, cycle_table=cycle_table, shield=shield,
+        _, summary = run_benchmark_to_folder(params, out, model=model, contact_model=contact_model,
+                                             cycle_table=cycle_table, shield=shield,
                                              workers=workers, force=force, on_progress=bar, allow_unsigned=allow_unsigned)
     if json_out:
         emit_json(summary)

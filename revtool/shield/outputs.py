@@ -87,7 +87,25 @@ def runs_csv(traces: Sequence[RunTrace]) -> str:
     return buf.getvalue()
 
 
+def load_contact_prior(path: Path, scenario_id: str, *, allow_unsigned: bool = False) -> Any:
+    """A contact model file (or export) as the pre-loaded contact assessor of ``scenario_id``'s
+    env: its actions and channels must be the env's (a UsageError says what differs)."""
+    from revtool.reversibility.contact import ContactAssessor
+    from sim_logger.gym import RobotEnv
+
+    ca = ContactAssessor.load(path, allow_unsigned=allow_unsigned)
+    env = RobotEnv(scenario_id)
+    want = ContactAssessor.for_env(env)
+    if tuple(ca.action_names) != tuple(want.action_names) or ca.n_channels != want.n_channels:
+        raise UsageError(f"--contact-model {path}: a model of actions {list(ca.action_names)} on {ca.n_channels} channels; "
+                         f"{scenario_id} has actions {list(want.action_names)} on {want.n_channels} channels")
+    if ca.scale is not None and want.scale is not None and float(ca.scale) != float(want.scale):
+        raise UsageError(f"--contact-model {path}: states in metres x {ca.scale:g}; {scenario_id} observes metres x {want.scale:g}")
+    return ca
+
+
 def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path | None = None,
+                            contact_model: Path | None = None,
                             cycle_table: Path | None = None, shield: dict[str, Any] | None = None, workers: int = 1,
                             force: bool = False, on_progress: Callable[[int, int], None] | None = None,
                             allow_unsigned: bool = False) -> tuple[list[RunTrace], dict[str, Any]]:
@@ -95,14 +113,17 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
 
     ``model``: the pre-loaded model (one scenario only; default: learned here and saved as
     ``model-<scenario>.rmodel``; ``allow_unsigned``: also a format without a checksum, with an
-    UnsignedModelWarning); ``cycle_table``: the rmm condition's table (default: built).
+    UnsignedModelWarning); ``contact_model``: the pre-loaded contact assessor of the
+    combined-preloaded condition (a ``revtool learn --assessor contact`` file or its export; one
+    scenario only; default: learned here and saved as ``contact-<scenario>.cmodel``);
+    ``cycle_table``: the rmm condition's table (default: built).
     """
     from revtool.shield.benchmark import PRELOADED, build_rmm, train_contact_prior, train_prior
     from revtool.shield.plots import plot_curves
 
-    if (model is not None or cycle_table is not None) and len(params.scenarios) != 1:
-        raise UsageError("--model / --cycle-table: give one --scenario (they belong to one world)")
-    outs = Outputs("shield", folders=[out], inputs=[model, cycle_table], force=force)
+    if (model is not None or contact_model is not None or cycle_table is not None) and len(params.scenarios) != 1:
+        raise UsageError("--model / --contact-model / --cycle-table: give one --scenario (they belong to one world)")
+    outs = Outputs("shield", folders=[out], inputs=[model, contact_model, cycle_table], force=force)
     with outs:
         tmp = outs.folder(out)
         files: list[str] = []
@@ -111,9 +132,12 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
         contact_priors: dict[str, Any] = {}
         if "combined-preloaded" in params.conditions:
             for s in params.scenarios:
-                contact_priors[s] = train_contact_prior(s, params.train_steps, params.train_seed)
-                (tmp / f"contact-{s}.json").write_text(dumps(contact_priors[s].to_dict()), encoding="utf-8")
-                files.append(f"contact-{s}.json")
+                if contact_model is not None:
+                    contact_priors[s] = load_contact_prior(contact_model, s, allow_unsigned=allow_unsigned)
+                else:
+                    contact_priors[s] = train_contact_prior(s, params.train_steps, params.train_seed)
+                    contact_priors[s].save(tmp / f"contact-{s}.cmodel")
+                    files.append(f"contact-{s}.cmodel")
         if any(c in params.conditions for c in PRELOADED):
             from revtool.reversibility import ReversibilityModel
 

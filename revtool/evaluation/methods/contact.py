@@ -20,20 +20,12 @@ from revtool.core.steptable import StepTable
 from revtool.evaluation.registry import Method, MethodContext, MethodOutput, register
 
 
-def assessor_for(table: StepTable):  # type: ignore[no-untyped-def]
-    """A fresh contact assessor for ``table``'s actions, channels and units (``near``: twice the longest translation)."""
+def run(table: StepTable, context: MethodContext) -> MethodOutput:
     from revtool.reversibility.contact import ContactAssessor
 
     if table.action_set is None:
         raise ModelError("the contact method needs the log's discrete action set")
-    aset = table.action_set
-    longest = max(abs(float(a.vec[0])) for a in aset.actions)
-    return ContactAssessor(aset.names, dict(aset.reverse), n_channels=table.n_channels,
-                           near=2.0 * longest * float(table.scale), scale=float(table.scale))
-
-
-def run(table: StepTable, context: MethodContext) -> MethodOutput:
-    ca = assessor_for(table)
+    ca = ContactAssessor.for_table(table)  # near: twice the longest translation, in the table's units
     preloaded = 0
     if context.train is not None:
         if context.train.n_channels != table.n_channels:
