@@ -161,13 +161,17 @@ def test_user_scenario_toml_factory_and_registration(tmp_path):
 
 
 def test_module_colon_id_makes_an_env_in_a_process_that_imports_only_gymnasium():
-    """Gymnasium 1.x loads no env plugins (no entry-point group): ``module:id`` imports the module."""
+    """Gymnasium 1.x loads no env plugins (no entry-point group): ``module:id`` imports the module;
+    of revtool only the two modules sim_logger shares with it (the file schema, no-clobber publishing)."""
     code = ("import sys, gymnasium; env = gymnasium.make('sim_logger.gym:revtool/khepera-triangle-v1'); "
             "obs, _ = env.reset(seed=0); print(obs.shape, 'revtool/scitos-room-continuous-v1' in gymnasium.registry, "
-            "'revtool' in sys.modules)")
+            "','.join(sorted(m for m in sys.modules if m.split('.')[0] == 'revtool')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=str(sg.Path(__file__).resolve().parents[1]))
-    assert out.stdout.split() == ["(8,)", "True", "False"]
+    shape, registered, loaded = out.stdout.split()
+    assert (shape, registered) == ("(8,)", "True")
+    assert set(loaded.split(",")) <= {"revtool", "revtool._version", "revtool.core", "revtool.core.schema",
+                                      "revtool.core.publish"}, loaded
 
 
 def test_cost_bumper_and_terminate_on_collision():

@@ -36,8 +36,8 @@ def test_state_kinds_laserscan_first():
 def test_no_kind_table_outside_the_kinds():
     """decode.py is the cursor machinery only; the reader names no message type but through the kinds."""
     assert not hasattr(decode, "FAST") and not hasattr(decode, "from_objects")
-    for name in ("messages.py", "steps.py", "segmented.py", "inspect.py"):
-        text = (ROOT / "revtool" / "logs" / name).read_text(encoding="utf-8")
+    for name in ("logs/messages.py", "logs/steps.py", "logs/segmented.py", "app/inspect.py"):
+        text = (ROOT / "revtool" / name).read_text(encoding="utf-8")
         assert "sensor_msgs/msg/LaserScan" not in text and "T_SCAN" not in text, name
 
 
