@@ -236,10 +236,11 @@ class OnlineLearner:
         if self.scale is not None:
             check_prior_scale(prior.scale, self.scale)  # states are scaled once, where they are read
         r = prior.rev
+        s_interim, s_final = r.s_interim, r.s_final  # read once: a fitted model's are gathered from its table's rows
         for j in range(len(r)):
             a, ra = int(mapping[r.a_fwd[j]]), int(mapping[r.a_rev[j]])
             if a >= 0:
-                self.memory.add(r.s_init[j], a, r.s_interim[j], ra, r.s_final[j], -1, 0)
+                self.memory.add(r.s_init[j], a, s_interim[j], ra, s_final[j], -1, 0)
         self.n_prior = len(self.memory)
         self._fixed = True  # a prior brings its thresholds (as online_assess(prior=...) does)
 
