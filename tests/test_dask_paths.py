@@ -362,6 +362,21 @@ def test_learn_many_small_logs_same_model_bytes(cli, cluster, here):
     _same_model_bytes(cli, cluster[0], _sim_logs(here / "local" / "sim", 40))
 
 
+def test_learn_memory_mapped_on_dask_same_model_bytes(cli, cluster, here, blind):
+    """--memory-map with --executor dask (the workers' tables in batches, the states to the client's
+    scratch folder beside the model), shared and sent: the local in-memory model's bytes, no scratch left."""
+    logs = _sim_logs(here / "local" / "sim", 12)
+    assert cli("learn", *logs, "-o", "mm_local.rmodel", "-q")[0] == 0
+    for tag in ("", "_sent"):
+        if tag:
+            blind(str(here))
+        code, _, err = cli("learn", *logs, "-o", f"mm_dask{tag}.rmodel", "-q", "--memory-map", "--executor", "dask",
+                           "--scheduler", cluster[0])  # fmt: skip
+        assert code == 0, err
+        assert Path(f"mm_dask{tag}.rmodel").read_bytes() == Path("mm_local.rmodel").read_bytes()
+    assert not [p for p in Path(".").iterdir() if p.name.startswith(".revtool-scratch")]
+
+
 @pytest.mark.slow
 def test_learn_200_small_logs_same_model_bytes(cli, cluster, here, blind):
     """Issue 31 item 3: 200 small logs on two workers, shared and sent: the local model's bytes."""
