@@ -386,6 +386,27 @@ def test_learn_200_small_logs_same_model_bytes(cli, cluster, here, blind):
     _same_model_bytes(cli, cluster[0], logs, "_sent")
 
 
+def test_a_sent_log_is_written_inside_its_folder_only(tmp_path, monkeypatch):
+    """A log given as '..' goes by its real name (the path is normalised), and a name or a bag
+    member that would leave the worker's fresh folder is refused, nothing written outside it."""
+    from revtool.core.parallel import _dask_paths, _pack, _Packed, _unpack
+
+    bag = tmp_path / "bag"
+    (bag / "sub").mkdir(parents=True)
+    (bag / "metadata.yaml").write_text("m")
+    monkeypatch.chdir(bag / "sub")
+    item = _dask_paths([".."])[0]
+    assert item.path == bag and item.given == ".."
+    folder = tmp_path / "w" / "sent"
+    folder.mkdir(parents=True)
+    assert _unpack(_pack(item.path, item.given), folder) == folder / "bag" and (folder / "bag" / "metadata.yaml").exists()
+    for bad in (_Packed("..", (("metadata.yaml", b"x"),)), _Packed("", (("", b"x"),)), _Packed("a/b", (("", b"x"),)),
+                _Packed("bag2", (("../../escaped", b"x"),))):  # fmt: skip
+        with pytest.raises(ValueError):
+            _unpack(bad, folder)
+    assert sorted(p.name for p in (tmp_path / "w").iterdir()) == ["sent"] and not (tmp_path / "escaped").exists()
+
+
 def test_relabel_names_paths_as_given():
     from revtool.core.parallel import _relabel
     from revtool.core.steptable import SourceFile

@@ -227,3 +227,15 @@ def test_learn_memory_map_with_workers_reads_in_batches_and_gives_the_same_model
     code, _, err = cli("learn", *map(str, logs), "-o", str(mapped), "-q", "-j", "2", "--memory-map")
     assert code == 0, err
     assert plain.read_bytes() == mapped.read_bytes() and _scratch_left(tmp_path) == []
+
+
+@pytest.mark.parametrize("value", ["inf", "1e400", "nan", "-1"])
+def test_memory_override_out_of_range_is_one_error_line(cli, tmp_path, monkeypatch, value):
+    import sim_logger
+
+    log = tmp_path / "k.mcap"
+    sim_logger.run("khepera-triangle-v1", "pairs", 40, 1, log)
+    monkeypatch.setenv("REVTOOL_MEMORY_AVAILABLE_MB", value)
+    code, _, err = cli("learn", str(log), "-o", str(tmp_path / "m.rmodel"), "--memory-map", "-q")
+    assert code != 0 and err.count("error:") == 1 and "REVTOOL_MEMORY_AVAILABLE_MB" in err and "internal" not in err, err
+    assert not (tmp_path / "m.rmodel").exists()

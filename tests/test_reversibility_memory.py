@@ -141,3 +141,14 @@ def test_learn_and_assess_peak_is_bounded_by_the_table() -> None:
     peak = _peak_rss()
     assert peak is not None and len(res.prediction) == len(tab)
     assert peak - before <= 2.0 * size, f"learn + assess added {(peak - before) / 2**20:.0f} MiB for a {size / 2**20:.0f} MiB table"
+
+
+@pytest.mark.parametrize("where", [0, -1])
+def test_abs_max_in_pieces_keeps_a_nan_wherever_it_is(monkeypatch, where):
+    """One np.max over all rows gives NaN for a NaN anywhere: so do the pieces' maxima."""
+    monkeypatch.setattr(fast, "CHUNK_ELEMS", 16)
+    x = np.ones((40, 4))
+    x[where, 2] = np.nan
+    assert np.isnan(fast._abs_max(Distance("euclidean"), x))
+    assert fast._abs_max(Distance("euclidean"), np.ones((40, 4)) * -3) == 3.0
+    assert fast._abs_max(Distance("euclidean"), np.zeros((0, 4))) == 0.0

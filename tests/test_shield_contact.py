@@ -165,3 +165,14 @@ def test_preloaded_contact_assessor_is_a_model_file_the_shield_reuses(cli, tmp_p
     assert cli("learn", str(klog), "--assessor", "contact", "-o", str(tmp_path / "k.cmodel"), "-q")[0] == 0
     code, _, err = cli(*args, "--contact-model", str(tmp_path / "k.cmodel"), "-o", str(tmp_path / "d"))
     assert code == 2 and err.count("error:") == 1 and "channels" in err and not (tmp_path / "d").exists(), err
+
+
+@pytest.mark.parametrize(("option", "value", "needs"), [("--model", "m.rmodel", "preloaded or combined-preloaded"),
+                                                        ("--contact-model", "c.cmodel", "combined-preloaded"),
+                                                        ("--cycle-table", "t.rvt", "rmm")])  # fmt: skip
+def test_a_pre_loaded_file_no_condition_uses_is_refused(cli, tmp_path, option, value, needs):
+    (tmp_path / value).write_bytes(b"unread")
+    code, _, err = cli("shield", "-s", "scitos-box-v1", "-c", "none,online", option, str(tmp_path / value), "--seeds", "1",
+                       "--steps", "100", "-o", str(tmp_path / "out"), "-q")  # fmt: skip
+    assert code == 2 and err.strip() == f"error: {option}: no --condition uses it (give {needs})"
+    assert not (tmp_path / "out").exists()

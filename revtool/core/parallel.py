@@ -213,12 +213,19 @@ def _pack(path: Path, given: str) -> _Packed:
 
 
 def _unpack(packed: _Packed, folder: Path) -> Path:
-    """Write ``packed`` under ``folder``, by its own name (a log's format goes by its name)."""
+    """Write ``packed`` under ``folder``, by its own name (a log's format goes by its name).
+    Nothing is written outside ``folder``: a name or a bag member that would leave it is refused."""
+    if packed.name in ("", ".", "..") or "/" in packed.name or "\\" in packed.name:
+        raise ValueError(f"a sent log's name {packed.name!r} is not a file name")
     where = folder / packed.name
+    root = folder.resolve()
     for rel, data in packed.files:
         f = where / rel if rel else where
+        if not f.resolve().is_relative_to(root) or any(part == ".." for part in Path(rel).parts):
+            raise ValueError(f"a sent log's member {rel!r} would leave its folder")
         f.parent.mkdir(parents=True, exist_ok=True)
-        f.write_bytes(data)
+        with open(f, "xb") as fh:  # a fresh folder: never an existing file
+            fh.write(data)
     return where
 
 
@@ -260,8 +267,12 @@ def _guarded_remote(fn: Callable[..., T], item: _Item, *args: Any) -> tuple[bool
     folder = None
     try:
         if item.packed is not None:
-            folder = tempfile.mkdtemp(prefix="revtool-sent-", dir=_scratch())
-            path = _unpack(item.packed, Path(folder))
+            try:
+                folder = tempfile.mkdtemp(prefix="revtool-sent-", dir=_scratch())
+                path = _unpack(item.packed, Path(folder))
+            except (OSError, ValueError) as err:
+                reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+                return False, LogError(f"{item.given}: {_worker_name()} cannot write the log sent to it ({reason})")
         elif _worker_sees(item.path, item.stamp):
             path = item.path
         else:
@@ -297,7 +308,7 @@ def _dask_paths(paths: Sequence[Any]) -> list[_Item]:
     out = []
     for p in paths:
         if isinstance(p, str | PurePath):
-            path = Path(p).absolute()
+            path = Path(os.path.abspath(p))  # normalised: no '.' or '..' left (a sent log goes by its last part)
             out.append(_Item(path, os.fspath(Path(p)), _stamp(path)))
         else:
             out.append(_Item(p))
@@ -355,7 +366,9 @@ def _dask(fn: Callable[..., T], paths: Sequence[Any], args: tuple[Any, ...], sch
         seen = client.run(_probe, [(items[k].path, items[k].stamp) for k in files], on_error="ignore")
         unseen = {k for k, *sees in zip(files, *seen.values(), strict=True) if not all(sees)} if seen else set()
         send = {k for k in unseen if items[k].stamp is not None}  # missing here too: the worker says so
-        if files:
+        if files and not seen:
+            note("dask: no worker answered whether it sees the logs: they are sent to a worker that says it cannot")
+        elif files:
             sent = [items[k] for k in sorted(send)]
             note(_send_note(sent, len(files)) if sent else "dask: the workers read the logs from the shared file system")
 
@@ -410,19 +423,21 @@ def notes_to(sink: Callable[[str], None]) -> Iterator[None]:
 
 def parallel_map(fn: Callable[..., T], paths: Sequence[Path | str], *args: Any, workers: int = 1, executor: str = "local",
              scheduler: str | None = None, on_done: Callable[[int, int], None] | None = None,
-             on_note: Callable[[str], None] | None = None) -> list[T]:
+             on_note: Callable[[str], None] | None = None, each: Callable[[Any], Any] | None = None) -> list[Any]:
     """``[fn(p, *args) for p in paths]``, the files read in parallel (see the module docstring).
 
     ``workers`` local processes (1: in this process, one file after the other); ``executor``
     ``"dask"`` sends the calls to the cluster at ``scheduler`` instead. ``on_done(k, n)`` is
     called as the k-th result (in input order) arrives; ``on_note(line)`` with how the Dask
-    workers got the logs (default: the sink of :func:`notes_to`, if any).
+    workers got the logs (default: the sink of :func:`notes_to`, if any); ``each(result)``
+    replaces each result as it arrives, before the next is taken (e.g. its arrays moved to disk).
     """
+    keep = each or (lambda value: value)
     check_workers(workers, executor, scheduler)
     if executor == "local" and (workers == 1 or len(paths) <= 1):
         out = []
         for k, p in enumerate(paths):
-            out.append(fn(p, *args))
+            out.append(keep(fn(p, *args)))
             if on_done is not None:
                 on_done(k + 1, len(paths))
         return out
@@ -433,7 +448,7 @@ def parallel_map(fn: Callable[..., T], paths: Sequence[Path | str], *args: Any, 
         for k, (ok, value) in enumerate(results):
             if not ok:
                 raise value
-            out.append(value)
+            out.append(keep(value))
             if on_done is not None:
                 on_done(k + 1, len(paths))
     return out

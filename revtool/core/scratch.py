@@ -25,6 +25,7 @@ False
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
@@ -48,8 +49,8 @@ def _env_mb(name: str) -> int | None:
         value = float(text)
     except ValueError:
         raise RevtoolError(f"{name}={text!r}: expected a number of MiB") from None
-    if not value >= 0:
-        raise RevtoolError(f"{name}={text!r}: expected a number of MiB >= 0")
+    if not (value >= 0 and math.isfinite(value) and value * MIB < 2**63):
+        raise RevtoolError(f"{name}={text!r}: expected a finite number of MiB >= 0")
     return int(value * MIB)
 
 

@@ -77,16 +77,17 @@ from revtool.logs.topicmap import TopicMap
 from revtool.logs.verify import check_log
 
 #: ``read_steps(..., scratch=...)`` with workers: files read per worker before their states go to
-#: disk; on a Dask cluster :data:`DASK_BATCH` files per batch (each batch is one round trip).
+#: disk; on a Dask cluster the tables come back one task at a time (at most :data:`DASK_BATCH`
+#: logs, :data:`revtool.core.parallel.BATCH_FILES`), each put on disk as it arrives.
 BATCH_PER_WORKER = 4
-DASK_BATCH = 64
+DASK_BATCH = 16
 
 
 def read_batch(n_files: int, workers: int, executor: str) -> int:
     """How many files ``read_steps(..., scratch=...)`` reads before their states go to disk.
 
     >>> read_batch(100, 1, "local"), read_batch(100, 2, "local"), read_batch(100, 1, "dask")
-    (1, 8, 64)
+    (1, 8, 16)
     """
     if executor == "dask":
         return min(n_files, DASK_BATCH)
@@ -326,13 +327,13 @@ def read_steps(paths: Sequence[Path | str] | Path | str, topic_map: TopicMap | N
     if workers > 1 or executor != "local":
         # A cluster's workers may read paths this process cannot: they hash what they read.
         reader = _read_one_hashed if executor == "dask" else _read_one
-        batch = k if store is None else read_batch(k, workers, executor)
+        # Dask: one call (one question to the workers, one note), each table to disk as it arrives;
+        # local workers: in batches (joblib runs ahead of what is taken from it).
+        batch = k if store is None or executor == "dask" else read_batch(k, workers, executor)
         for first in range(0, k, batch):
             done = None if on_progress is None else (lambda i, n, f=first: on_progress(1000 * (f + i), 1000 * k))
-            part = parallel_map(reader, [Path(p) for p in paths[first:first + batch]], tm, None, workers=workers,
-                                executor=executor, scheduler=scheduler, on_done=done)  # fmt: skip
-            tables += [keep(t) for t in part]
-            del part
+            tables += parallel_map(reader, [Path(p) for p in paths[first:first + batch]], tm, None, workers=workers,
+                                   executor=executor, scheduler=scheduler, on_done=done, each=keep)  # fmt: skip
     for i, p in enumerate(paths if not tables else ()):
         cb = None
         if on_progress is not None:

@@ -289,7 +289,10 @@ class _ActionPass:
 def _abs_max(dist: Distance, x: np.ndarray) -> float:
     """max |dist.transform(x)| (0 for no rows), in row pieces: no (N, D) temporary."""
     step = max(1, CHUNK_ELEMS // max(x.shape[1], 1))
-    return max((float(np.max(np.abs(dist.transform(x[a : a + step])))) for a in range(0, len(x), step)), default=0.0)
+    if not len(x):
+        return 0.0
+    # np.max over the pieces' maxima: a NaN anywhere gives NaN, as one np.max over all rows does
+    return float(np.max([np.max(np.abs(dist.transform(x[a : a + step]))) for a in range(0, len(x), step)]))
 
 
 def fast_assess(memory: AssessmentMemory, states: np.ndarray, actions: np.ndarray, times: np.ndarray, dist: Distance,

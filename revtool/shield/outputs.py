@@ -123,6 +123,12 @@ def run_benchmark_to_folder(params: BenchmarkParams, out: Path, *, model: Path |
 
     if (model is not None or contact_model is not None or cycle_table is not None) and len(params.scenarios) != 1:
         raise UsageError("--model / --contact-model / --cycle-table: give one --scenario (they belong to one world)")
+    unused = [(opt, conds) for opt, given, conds in (("--model", model, PRELOADED), ("--contact-model", contact_model, ("combined-preloaded",)),
+                                                     ("--cycle-table", cycle_table, ("rmm",)))
+              if given is not None and not set(conds) & set(params.conditions)]  # fmt: skip
+    if unused:
+        opt, conds = unused[0]
+        raise UsageError(f"{opt}: no --condition uses it (give {' or '.join(conds)})")
     outs = Outputs("shield", folders=[out], inputs=[model, contact_model, cycle_table], force=force)
     with outs:
         tmp = outs.folder(out)
