@@ -339,6 +339,26 @@ def check_reversibility(manifest: Mapping[str, Any], arrays: Mapping[str, np.nda
     reversibility_content(manifest, arrays, source)
 
 
+def _state_scale(f: Fields, manifest: Mapping[str, Any]) -> float:
+    """A model's ``scale`` (metres x scale = its state units), within [MIN_SCALE, MAX_SCALE]."""
+    scale = f.number("scale", positive=True)
+    if not MIN_SCALE <= scale <= MAX_SCALE:
+        raise f.error("scale", f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(manifest['scale'])}")
+    return scale
+
+
+def _check_provenance(f: Fields, source: str) -> None:
+    """The optional ``provenance.sources``: a list of {path, sha256, format} strings."""
+    if f.has("provenance"):
+        sources = f.sub("provenance").value("sources", [])
+        if not isinstance(sources, list):
+            raise f.error("provenance.sources", f"expected a list, got {_show(sources)}")
+        for i, s in enumerate(sources):
+            sf = Fields(s, source, f"provenance.sources[{i}]")
+            for key in ("path", "sha256", "format"):
+                sf.string(key)
+
+
 def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray], source: str) -> ReversibilityContent:
     """The one validated reading of a reversibility model's ``(manifest, arrays)``.
 
@@ -364,20 +384,11 @@ def reversibility_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.n
     reverse_ids = f.integers("reverse_ids", length=n, minimum=-1, maximum=n - 1)
     channels = f.strings("channels", min_len=1)
     d = len(channels)
-    scale = f.number("scale", positive=True)
-    if not MIN_SCALE <= scale <= MAX_SCALE:
-        raise f.error("scale", f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(manifest['scale'])}")
+    scale = _state_scale(f, manifest)
     params = check_params(pf, d)
     if f.has("metrics"):
         f.sub("metrics").integer("steps", minimum=0, default=0)
-    if f.has("provenance"):
-        sources = f.sub("provenance").value("sources", [])
-        if not isinstance(sources, list):
-            raise f.error("provenance.sources", f"expected a list, got {_show(sources)}")
-        for i, s in enumerate(sources):
-            sf = Fields(s, source, f"provenance.sources[{i}]")
-            for key in ("path", "sha256", "format"):
-                sf.string(key)
+    _check_provenance(f, source)
     # what the manifest derives from params (ReversibilityParams -> resolve): the same values.
     # Only for the params a file holds (first-milestone files lack some).
     given = pf.doc
@@ -537,9 +548,7 @@ def contact_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray
         raise f.error("reverse_ids", f"{reverse_ids} contradicts actions.reverse ({want}), from which it is derived")
     channels = f.strings("channels", min_len=1)
     d = len(channels)
-    scale = f.number("scale", positive=True)
-    if not MIN_SCALE <= scale <= MAX_SCALE:
-        raise f.error("scale", f"expected a number in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {_show(manifest['scale'])}")
+    scale = _state_scale(f, manifest)
     p = f.sub("params")
     near = p.number("near", minimum=0.0)
     tol = p.number("tol", minimum=0.0)
@@ -547,14 +556,7 @@ def contact_content(manifest: Mapping[str, Any], arrays: Mapping[str, np.ndarray
     for key in ("labels", "metrics"):
         if f.has(key):
             f.sub(key)
-    if f.has("provenance"):
-        sources = f.sub("provenance").value("sources", [])
-        if not isinstance(sources, list):
-            raise f.error("provenance.sources", f"expected a list, got {_show(sources)}")
-        for i, s in enumerate(sources):
-            sf = Fields(s, source, f"provenance.sources[{i}]")
-            for key in ("path", "sha256", "format"):
-                sf.string(key)
+    _check_provenance(f, source)
     value = array(arrays, "contact_value", source, kinds="f", shape=(None, d), finite=True)
     assert value is not None
     m = value.shape[0]
