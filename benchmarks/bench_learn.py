@@ -78,13 +78,8 @@ def distinct_bytes(t: StepTable) -> int:
 
 def peak_rss() -> int:
     """Peak resident memory of this process in bytes (Linux VmHWM; else ru_maxrss)."""
-    try:
-        for line in open("/proc/self/status"):
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = common.proc_status(("VmHWM",)).get("VmHWM")
+    return peak if peak is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def reset_peak_rss() -> bool:
@@ -98,13 +93,7 @@ def reset_peak_rss() -> bool:
 
 def rss() -> int:
     """Resident memory of this process now, in bytes (Linux VmRSS; 0 where unknown)."""
-    try:
-        for line in open("/proc/self/status"):
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 0
+    return common.proc_status(("VmRSS",)).get("VmRSS", 0)
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, int]:

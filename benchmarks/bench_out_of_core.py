@@ -34,13 +34,7 @@ FIELDS = ("VmHWM", "RssAnon", "RssFile")
 
 def status() -> dict[str, int]:
     """The fields of /proc/self/status in :data:`FIELDS`, in bytes."""
-    out = {}
-    with open("/proc/self/status", encoding="ascii") as fh:
-        for line in fh:
-            key, _, rest = line.partition(":")
-            if key in FIELDS:
-                out[key] = int(rest.split()[0]) * 1024
-    return out
+    return common.proc_status(FIELDS)
 
 
 def child(args: list[str]) -> None:

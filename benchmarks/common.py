@@ -274,6 +274,21 @@ class Times:
         return statistics.median(self.cpu) if self.cpu else math.nan
 
 
+def proc_status(fields: Sequence[str]) -> dict[str, int]:
+    """The memory ``fields`` of this process's /proc/self/status (e.g. VmHWM, VmRSS, RssAnon), in
+    bytes; those it does not list (or all, off Linux) are absent."""
+    out: dict[str, int] = {}
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                key, _, rest = line.partition(":")
+                if key in fields:
+                    out[key] = int(rest.split()[0]) * 1024
+    except OSError:
+        pass
+    return out
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
